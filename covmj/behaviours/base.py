@@ -1,0 +1,94 @@
+"""What every behaviour shares: the tick context and a path follower."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+from shapely.geometry import Polygon
+
+
+@dataclass
+class Tick:
+    """What a behaviour sees at one control tick.
+
+    | field      | shape            | meaning                                                        |
+    |------------|------------------|----------------------------------------------------------------|
+    | t          | -                | simulated time (s)                                             |
+    | dt         | -                | control period (s)                                             |
+    | estimates  | (n, 2)           | shared noisy positions (paper Assumption 3)                   |
+    | views      | (n, n, 2) / None | per-observer estimates when Assumption 3 is dropped            |
+    | poses      | (n, 3)           | true poses x, y, yaw (for odometry and bookkeeping only)       |
+    | region     | -                | the mission space                                              |
+    """
+
+    t: float
+    dt: float
+    estimates: np.ndarray
+    poses: np.ndarray
+    region: Polygon
+    rng: np.random.Generator
+    views: np.ndarray | None = None
+    teleport: Callable[[int, float, float, float, float, float], None] | None = None
+
+    def view_of(self, observer: int) -> np.ndarray:
+        """Positions of all agents as ``observer`` sees them."""
+        return self.estimates if self.views is None else self.views[observer]
+
+
+def saturate(v: np.ndarray, max_speed: np.ndarray | float) -> np.ndarray:
+    """Clip the norm of each row of ``v`` at ``max_speed``."""
+    speed = np.linalg.norm(v, axis=-1)
+    limit = np.broadcast_to(np.asarray(max_speed, dtype=float), speed.shape)
+    scale = np.where(speed > limit, limit / np.maximum(speed, 1e-300), 1.0)
+    return v * scale[..., None]
+
+
+def go_to(position: np.ndarray, target: np.ndarray, speed: float, gain: float = 2.0) -> np.ndarray:
+    """Velocity toward ``target``: proportional near it, ``speed`` far from it."""
+    return saturate(gain * (np.asarray(target) - np.asarray(position)), speed)
+
+
+def resample(path: np.ndarray, step: float) -> np.ndarray:
+    """Return the polyline ``path`` resampled at spacing ``step`` (vertices kept)."""
+    path = np.asarray(path, dtype=float)
+    out = [path[:1]]
+    for a, b in zip(path[:-1], path[1:]):
+        length = float(np.hypot(*(b - a)))
+        k = max(1, int(np.ceil(length / step)))
+        out.append(a + (b - a) * (np.arange(1, k + 1) / k)[:, None])
+    return np.vstack(out)
+
+
+@dataclass
+class PathFollower:
+    """Follow a polyline point by point: each point must be passed within ``tolerance``.
+
+    Points are visited in order even after an avoidance manoeuvre pushed the agent off the path, so a
+    sweep path is traced completely (what the swept-area metric needs).
+    """
+
+    path: np.ndarray
+    speed: float
+    tolerance: float
+    index: int = 0
+    spacing: float = field(default=0.0)
+
+    def __post_init__(self) -> None:
+        step = self.spacing if self.spacing > 0 else self.tolerance
+        self.path = resample(self.path, step)
+
+    @property
+    def done(self) -> bool:
+        return self.index >= len(self.path)
+
+    def velocity(self, position: np.ndarray) -> np.ndarray:
+        while not self.done and np.hypot(*(self.path[self.index] - position)) < self.tolerance:
+            self.index += 1
+        if self.done:
+            return go_to(position, self.path[-1], self.speed)
+        if self.index == len(self.path) - 1:
+            return go_to(position, self.path[-1], self.speed)
+        direction = self.path[self.index] - position
+        return saturate(direction / max(np.hypot(*direction), 1e-12) * self.speed, self.speed)

@@ -1,0 +1,65 @@
+"""Pushing through a crowd (paper §4.2): robots cross the space along the Voronoi graph of a team.
+
+The crossing robots wait until ``crossing.start_time`` (or until the roadmap team's coverage has
+converged), then plan once on the Voronoi graph of that team's cells — a maximum-clearance roadmap —
+from where they stand to their goal, and follow it, running ORCA like everybody else.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from covmj import roadmap
+from covmj.behaviours.base import PathFollower, Tick
+from covmj.behaviours.coverage import CoverageBehaviour
+from covmj.scenario import Crossing
+
+
+class CrossingBehaviour:
+    kind = "crossing"
+
+    def __init__(self, name: str, agents: np.ndarray, crossing: Crossing, roadmap_team: CoverageBehaviour) -> None:
+        self.name = name
+        self.agents = np.asarray(agents, dtype=int)
+        self.cr = crossing
+        self.roadmap_team = roadmap_team
+        self.goals = np.array(crossing.goals, dtype=float)
+        self.followers: list[PathFollower] | None = None
+        self.started_at: float | None = None
+        self.paths: list[np.ndarray] = []
+        self.reached = np.zeros(len(self.agents), dtype=bool)
+        self.reached_at: list[float | None] = [None] * len(self.agents)
+
+    converged_at = None
+
+    def groups(self) -> list[str]:
+        return [self.name] * len(self.agents)
+
+    def cooperation(self, cooperates: np.ndarray, groups: list[str]) -> None:
+        """Crossing robots cooperate with everybody (α = 0.5 for all, paper §4.2)."""
+
+    def _ready(self, t: float) -> bool:
+        if self.cr.start_time is not None:
+            return t >= self.cr.start_time - 1e-9
+        return self.roadmap_team.converged_at is not None
+
+    def preferred(self, tick: Tick) -> np.ndarray:
+        estimates = tick.estimates[self.agents]
+        v = np.zeros((len(self.agents), 2))
+        if self.followers is None:
+            if not self._ready(tick.t):
+                return v
+            generators = self.roadmap_team.generator_positions(tick.estimates)
+            graph = roadmap.voronoi_graph(generators, tick.region)
+            self.paths = [roadmap.shortest_path(graph, estimates[k], self.goals[k]) for k in range(len(self.agents))]
+            self.followers = [PathFollower(p, self.cr.speed, self.cr.waypoint_tolerance) for p in self.paths]
+            self.started_at = tick.t
+        for k, follower in enumerate(self.followers):
+            if not self.reached[k] and np.hypot(*(self.goals[k] - estimates[k])) < self.cr.goal_tolerance:
+                self.reached[k], self.reached_at[k] = True, tick.t
+            v[k] = 0.0 if self.reached[k] else follower.velocity(estimates[k])
+        return v
+
+    def metrics(self) -> dict:
+        return {"reached_goal": self.reached.tolist(), "reached_at": self.reached_at,
+                "crossing_started_at": self.started_at}

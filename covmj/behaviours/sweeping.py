@@ -1,0 +1,80 @@
+"""Hybrid coverage by pairs (paper §4.3): pairs deploy as one entity, then sweep their fixed cell.
+
+Phase 1: each pair is one generator (the midpoint of its members); the members drive toward their
+cell's centroid side by side (offset ± ``pair_offset`` / 2 along x), avoiding each other and the
+other pairs. Phase 2 (at convergence): the CVT is fixed and, in each cell, the first member follows
+an inward spiral and the second back-and-forth passes (``sweeping.patterns``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from covmj import coverage, sweep
+from covmj.behaviours.base import PathFollower, Tick, go_to
+from covmj.behaviours.coverage import CoverageBehaviour
+from covmj.scenario import Coverage, Sweeping
+
+_PATTERNS = {"spiral": sweep.spiral_path, "boustrophedon": sweep.boustrophedon_path}
+
+
+class PairSweepingBehaviour(CoverageBehaviour):
+    kind = "pair_sweeping"
+
+    def __init__(self, name: str, agents: np.ndarray, max_speeds: np.ndarray, radii: np.ndarray,
+                 params: Coverage, sweeping: Sweeping, footprint_margin: float) -> None:
+        super().__init__(name, agents, max_speeds, params)
+        self.sw = sweeping
+        self.size = len(sweeping.patterns)
+        self.pairs = np.arange(len(self.agents)).reshape(-1, self.size)  # member k of pair j: pairs[j, k]
+        self.radii = np.asarray(radii, dtype=float)
+        self.footprint_margin = footprint_margin
+        offsets = (np.arange(self.size) - (self.size - 1) / 2) * sweeping.pair_offset
+        self.offsets = np.stack([offsets, np.zeros(self.size)], axis=1)
+        self.followers: list[PathFollower] | None = None
+        self.cells: list | None = None
+        self.sweep_started_at: float | None = None
+        self.patterns = [sweeping.patterns[k % self.size] for k in range(len(self.agents))]
+
+    def groups(self) -> list[str]:
+        return [f"{self.name}/pair{j}" for j in range(len(self.pairs)) for _ in range(self.size)]
+
+    def generator_positions(self, positions: np.ndarray) -> np.ndarray:
+        return positions[self.agents][self.pairs].mean(axis=1)
+
+    def _start_sweeping(self, tick: Tick, generators: np.ndarray) -> None:
+        self.cells = coverage.voronoi_cells(generators, tick.region)
+        self.followers = []
+        for k in range(len(self.agents)):
+            cell = self.cells[k // self.size]
+            footprint = max(self.radii[k] - self.footprint_margin, 0.5 * self.radii[k])
+            path = _PATTERNS[self.patterns[k]](cell, footprint, self.sw.pass_spacing)
+            self.followers.append(PathFollower(path, self.sw.speed, self.sw.waypoint_tolerance))
+        self.sweep_started_at = tick.t
+
+    @property
+    def sweep_done(self) -> bool:
+        return self.followers is not None and all(f.done for f in self.followers)
+
+    def preferred(self, tick: Tick) -> np.ndarray:
+        estimates = tick.estimates[self.agents]
+        generators = estimates[self.pairs].mean(axis=1)
+        v = np.zeros((len(self.agents), 2))
+        if self.followers is None:
+            state = coverage.coverage_state(generators, tick.region)
+            self.last_state = state
+            self.clock.update(tick.t, np.linalg.norm(state.centroids - state.points, axis=1))
+            for j, members in enumerate(self.pairs):
+                for k, m in enumerate(members):
+                    target = state.centroids[j] + self.offsets[k]
+                    v[m] = go_to(estimates[m], target, self.max_speeds[m], self.params.gain)
+            if self.converged_at is not None:
+                self._start_sweeping(tick, state.points)
+            return v
+        for k, follower in enumerate(self.followers):
+            v[k] = follower.velocity(estimates[k])
+        return v
+
+    def metrics(self) -> dict:
+        return {"sweep_started_at": self.sweep_started_at, "sweep_done": self.sweep_done,
+                "patterns": self.patterns}

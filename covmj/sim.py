@@ -1,0 +1,352 @@
+"""The simulation loop: one scenario, one seed, tick by tick.
+
+``Simulation`` owns the world and every layer above it; ``step()`` advances one control period
+(sense -> behaviours -> responsibilities -> ORCA -> tracking plan -> physics substeps with torque
+control and collision counting -> recording). ``run()`` drives it to the end and returns a
+``Result``. A sweep, a Gymnasium env and a renderer all drive the same ``Simulation``: listeners
+given to ``Simulation(listeners=...)`` are called after every control tick with the simulation.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Callable, Iterable
+
+import numpy as np
+from shapely.geometry import Point, Polygon
+
+from covmj import coverage, nonholonomic, orca, sensing, taxonomy
+from covmj.behaviours import (CoverageBehaviour, CrossingBehaviour, IdleBehaviour, ObstacleStream,
+                              PairSweepingBehaviour, RechargingBehaviour, Tick)
+from covmj.collisions import CollisionCounter, CollisionEvent
+from covmj.recorder import LabelledEvent, Recorder, Result
+from covmj.scenario import Scenario, Team, agent_radius
+from covmj.specs import SPECS
+from covmj.tracking import Tracker
+from covmj.world import WALL, AgentConfig, World
+
+Listener = Callable[["Simulation"], None]
+
+_PARK_DISTANCE = 50.0  # m outside the mission space where obstacle pools wait (beyond any neighbor_dist)
+_COVERAGE_KINDS = ("coverage", "recharging", "pair_sweeping")
+
+
+class StartPlacementError(ValueError):
+    """Random start positions could not be found without overlaps."""
+
+
+def place_agents(scenario: Scenario, rng: np.random.Generator) -> list[AgentConfig]:
+    """Return one ``AgentConfig`` per agent: explicit poses first, then non-overlapping random starts."""
+    region = scenario.region
+    minx, miny, _, _ = region.bounds
+    placed: list[tuple[float, float, float]] = []  # x, y, r of agents inside the mission space
+    configs: dict[tuple[int, int], AgentConfig] = {}
+    for k, team in enumerate(scenario.teams):
+        if team.start_poses is not None:
+            r = agent_radius(team)
+            for m, (x, y, yaw) in enumerate(team.start_poses):
+                configs[(k, m)] = _config(team, m, x, y, yaw)
+                placed.append((x, y, r))
+    parked = 0
+    for k, team in enumerate(scenario.teams):
+        r = agent_radius(team)
+        if team.behaviour == "obstacles":
+            for m in range(team.count):
+                x, y = minx - _PARK_DISTANCE - 4 * r * parked, miny - _PARK_DISTANCE
+                configs[(k, m)] = _config(team, m, x, y, 0.0, parked=True)
+                parked += 1
+            continue
+        if team.start_region is None:
+            continue
+        area = _shrink(team.start_region, r)
+        bx0, by0, bx1, by1 = area.bounds
+        for m in range(team.count):
+            for _ in range(20000):
+                x, y = rng.uniform(bx0, bx1), rng.uniform(by0, by1)
+                if area.contains(Point(x, y)) and all(math.hypot(x - px, y - py) >= r + pr + 0.01
+                                                      for px, py, pr in placed):
+                    break
+            else:
+                raise StartPlacementError(
+                    f"{scenario.path or scenario.name}: teams.{team.name}.start_region: no room for "
+                    f"{team.count} agents of radius {r:g} m without overlaps")
+            yaw = team.start_yaw if team.start_yaw is not None else float(rng.uniform(-math.pi, math.pi))
+            configs[(k, m)] = _config(team, m, x, y, yaw)
+            placed.append((x, y, r))
+    return [configs[(k, m)] for k, team in enumerate(scenario.teams) for m in range(team.count)]
+
+
+def _shrink(vertices: tuple, r: float) -> Polygon:
+    """The region where the centre of a disc of radius r keeps the disc inside ``vertices``."""
+    poly = Polygon(vertices).buffer(-r)
+    return poly if not poly.is_empty else Polygon(vertices)
+
+
+def _config(team: Team, m: int, x: float, y: float, yaw: float, parked: bool = False) -> AgentConfig:
+    return AgentConfig(model=team.model, x=float(x), y=float(y), yaw=float(yaw), name=f"{team.name}_{m}",
+                       team=team.name, radius=team.radius, parked=parked)
+
+
+@dataclass
+class _Avoiders:
+    """Per-agent ORCA inputs that do not change during a run."""
+
+    radii: np.ndarray
+    max_speeds: np.ndarray
+    epsilon: np.ndarray
+    nonholonomic: np.ndarray  # bool
+
+
+class Simulation:
+    """One run of a scenario; see the module docstring.
+
+    Args:
+        scenario: a validated ``Scenario`` (``covmj.load_scenario``).
+        seed: seeds start placement, sensing noise and obstacle injection.
+        avoidance: None = the scenario's ``avoidance.enabled``; False sends preferred velocities straight
+            to tracking (the paper's "no collision avoidance" runs).
+        duration: simulated seconds (default: the scenario's).
+        listeners: called with the simulation after every control tick.
+    """
+
+    def __init__(self, scenario: Scenario, seed: int | None = None, avoidance: bool | None = None,
+                 duration: float | None = None, listeners: Iterable[Listener] = ()) -> None:
+        self.scenario = scenario
+        self.seed = scenario.scenario.seed if seed is None else int(seed)
+        self.avoidance = scenario.avoidance.enabled if avoidance is None else bool(avoidance)
+        self.duration = scenario.duration if duration is None else float(duration)
+        if not self.duration > 0:
+            raise ValueError(f"duration: expected a number > 0, got {duration}")
+        self.rng = np.random.default_rng(self.seed)
+        self.region = scenario.region
+        ph = scenario.physics
+        self.world = World(scenario.mission_space.polygon, place_agents(scenario, self.rng), sim_dt=ph.sim_dt,
+                           ctrl_dt=ph.ctrl_dt, walls=ph.walls, seed=self.seed)
+        self.tracker = Tracker(self.world, time_to_heading=scenario.avoidance.time_to_heading)
+        self.counter = CollisionCounter(self.world)
+        self.behaviours = self._make_behaviours()
+        self.primary = next((b for b in self.behaviours if b.kind in _COVERAGE_KINDS), None)
+        self.avoiders = self._avoider_params()
+        n = self.world.n
+        self.is_obstacle = np.array([c == "obstacle" for c in self.world.categories], dtype=bool)
+        self.parked = np.zeros(n, dtype=bool)
+        for b in self.behaviours:
+            if isinstance(b, ObstacleStream):
+                self.parked[b.agents] = True
+        self.cooperates = np.ones((n, n), dtype=bool)
+        self.groups: list[str] = list(self.world.teams)
+        self.v_pref = np.zeros((n, 2))
+        self.v_safe = np.zeros((n, 2))
+        self.estimates = self.world.poses()[:, :2].copy()
+        self.tick_count = 0
+        self.recorder = Recorder(self)
+        self.events: list[LabelledEvent] = []
+        self.counter.subscribe(self._label_event)
+        self.listeners = list(listeners)
+        self.wall_time = 0.0
+        self._outside = np.zeros(n, dtype=bool)
+        self.boundary_violations = 0
+        self.max_border_excursion = 0.0
+
+    # ------------------------------------------------------------------ construction
+    def _make_behaviours(self) -> list:
+        s, w = self.scenario, self.world
+        out, by_name, start = [], {}, 0
+        for team in s.teams:
+            agents = np.arange(start, start + team.count)
+            start += team.count
+            speed = team.max_speed if team.max_speed is not None else SPECS[team.model].max_speed
+            speeds = np.full(team.count, speed)
+            radii = w.radii[agents]
+            if team.behaviour == "coverage":
+                b = CoverageBehaviour(team.name, agents, speeds, s.coverage)
+            elif team.behaviour == "recharging":
+                b = RechargingBehaviour(team.name, agents, speeds, radii, s.coverage, s.recharging)
+            elif team.behaviour == "pair_sweeping":
+                b = PairSweepingBehaviour(team.name, agents, speeds, radii, s.coverage, s.sweeping,
+                                          footprint_margin=s.avoidance.tracking_error)
+            elif team.behaviour == "crossing":
+                b = None  # needs its roadmap team; made below
+            elif team.behaviour == "obstacles":
+                parking = w.poses()[agents, :2]
+                b = ObstacleStream(team.name, agents, agent_radius(team), s.obstacles, self.region, parking)
+            else:
+                b = IdleBehaviour(team.name, agents)
+            by_name[team.name] = (team, agents, b)
+            out.append((team, agents, b))
+        made = []
+        for team, agents, b in out:
+            if b is None:
+                b = CrossingBehaviour(team.name, agents, s.crossing, by_name[s.crossing.roadmap_team][2])
+            made.append(b)
+        return made
+
+    def _avoider_params(self) -> _Avoiders:
+        s, w = self.scenario, self.world
+        av = s.avoidance
+        speeds = np.empty(w.n)
+        for b in self.behaviours:
+            team = s.team(b.name)
+            speeds[b.agents] = team.max_speed if team.max_speed is not None else SPECS[team.model].max_speed
+        nh = (~w.holonomic) & av.nonholonomic
+        epsilon = np.where(nh, av.tracking_error, 0.0)
+        radii = w.radii + av.safety_margin + epsilon + (s.sensing.noise if av.inflate_by_noise else 0.0)
+        return _Avoiders(radii=radii, max_speeds=speeds, epsilon=epsilon, nonholonomic=nh)
+
+    # ------------------------------------------------------------------ state
+    @property
+    def time(self) -> float:
+        return self.world.time
+
+    @property
+    def done(self) -> bool:
+        return self.time >= self.duration - 1e-9
+
+    @property
+    def phase(self) -> int:
+        """1 before the primary coverage team first converged, 2 after (paper §2.1)."""
+        if self.primary is None or self.primary.converged_at is None:
+            return 1
+        return 2
+
+    def coverage_generators(self, positions: np.ndarray) -> np.ndarray | None:
+        if self.primary is None:
+            return None
+        return self.primary.generator_positions(positions)
+
+    # ------------------------------------------------------------------ one control tick
+    def _teleport(self, i: int, x: float, y: float, yaw: float, vx: float, vy: float) -> None:
+        self.world.set_pose(i, x, y, yaw)
+        self.world.set_velocity(i, vx, vy)
+        self.parked[i] = not self.region.buffer(_PARK_DISTANCE / 2).contains(Point(x, y))
+
+    def step(self) -> None:
+        """Advance one control period."""
+        started = time.perf_counter()
+        s, w = self.scenario, self.world
+        poses = w.poses()
+        self.estimates = sensing.observe(poses[:, :2], self.rng, s.sensing.noise)
+        views = None
+        if not s.sensing.shared_estimates:
+            views = sensing.observe(poses[:, :2], self.rng, s.sensing.noise, shared=False)
+            own = np.arange(w.n)
+            views[own, own] = self.estimates  # an observer's view of itself is its own estimate
+        tick = Tick(t=w.time, dt=w.ctrl_dt, estimates=self.estimates, poses=poses, region=self.region,
+                    rng=self.rng, views=views, teleport=self._teleport)
+        v_pref = np.zeros((w.n, 2))
+        groups: list[str] = [""] * w.n
+        for b in self.behaviours:
+            v_pref[b.agents] = b.preferred(tick)
+            for i, g in zip(b.agents, b.groups()):
+                groups[i] = g
+        self.groups = groups
+        cooperates = np.ones((w.n, w.n), dtype=bool)
+        for b in self.behaviours:
+            b.cooperation(cooperates, groups)
+        self.cooperates = cooperates
+        self.v_pref = v_pref
+        self.v_safe = self._avoid(w.poses(), v_pref, views) if self.avoidance else v_pref.copy()
+        self.tracker.plan(self.v_safe, w.poses())
+        self.wall_time += time.perf_counter() - started
+        self._physics()
+        started = time.perf_counter()
+        self._check_border()
+        self.tick_count += 1
+        self.recorder.record()
+        self.wall_time += time.perf_counter() - started
+        for listener in self.listeners:
+            listener(self)
+
+    def _physics(self) -> None:
+        started = time.perf_counter()
+        for _ in range(self.world.n_substeps):
+            self.world.step(self.tracker.torques())
+            self.counter.update()
+        self.wall_time += time.perf_counter() - started
+
+    def _avoid(self, poses: np.ndarray, v_pref: np.ndarray, views: np.ndarray | None) -> np.ndarray:
+        s, w, a = self.scenario, self.world, self.avoiders
+        av = s.avoidance
+        velocities = w.velocities()[:, :2]
+        alpha = taxonomy.responsibility(self.cooperates, av.alpha_cooperative, av.alpha_noncooperative)
+        alpha[:, self.parked] = 0.0  # parked obstacles are out of the game
+        polygons: list[np.ndarray | None] = [None] * w.n
+        for i in np.flatnonzero(a.nonholonomic):
+            spec = w.specs[i]
+            polygons[i] = nonholonomic.allowed_velocity_polygon(
+                poses[i, 2], a.epsilon[i], av.time_to_heading, spec.wheel_radius * spec.max_wheel_speed,
+                spec.axle_track)
+        kwargs = dict(time_horizon=av.time_horizon, time_step=w.ctrl_dt, neighbor_dist=av.neighbor_dist,
+                      max_neighbors=av.max_neighbors, responsibility=alpha, time_horizon_obst=av.time_horizon_obst,
+                      mission_space=w.vertices, velocity_constraints=polygons)
+        if views is None:
+            v = orca.solve(self.estimates, velocities, v_pref, a.radii, a.max_speeds, **kwargs)
+        else:
+            v = np.empty_like(v_pref)
+            for i in range(w.n):  # every observer solves with its own view (footnote 2 of the paper)
+                v[i] = orca.solve(views[i], velocities, v_pref, a.radii, a.max_speeds, **kwargs)[i]
+        non_reactive = ~self.cooperates.any(axis=1)  # obstacles: they follow their own velocity
+        v[non_reactive] = v_pref[non_reactive]
+        return v
+
+    def _check_border(self) -> None:
+        """Count onsets of an agent's centre leaving the mission space; track the footprint's excursion."""
+        xy = self.world.poses()[:, :2]
+        inside = ~self.parked & ~self.is_obstacle
+        if not inside.any():
+            return
+        v = self.world.vertices
+        edges = np.roll(v, -1, axis=0) - v
+        normals = np.stack([edges[:, 1], -edges[:, 0]], axis=1) / np.linalg.norm(edges, axis=1)[:, None]
+        # signed distance outside each edge line (CCW vertices: outward normal is (dy, -dx))
+        outside_by = ((xy[:, None, :] - v[None, :, :]) * normals[None, :, :]).sum(axis=2).max(axis=1)
+        outside = (outside_by > 0) & inside
+        self.boundary_violations += int(np.count_nonzero(outside & ~self._outside))
+        self._outside = outside
+        excursion = outside_by + self.world.radii
+        self.max_border_excursion = max(self.max_border_excursion, float(np.max(np.where(inside, excursion, 0.0))))
+
+    def _label_event(self, event: CollisionEvent) -> None:
+        i, j = event.agents
+        if j == WALL:
+            relation, cooperative = "agent-wall", False
+        else:
+            relation = taxonomy.relation(self.groups[i], self.groups[j])
+            cooperative = bool(self.cooperates[i, j] and self.cooperates[j, i])
+        self.events.append(LabelledEvent(event=event, phase=self.phase, relation=relation, cooperative=cooperative))
+
+    # ------------------------------------------------------------------ the whole run
+    def run(self, progress: bool = False) -> Result:
+        """Step until ``duration``; return the ``Result``."""
+        n_ticks = int(round(self.duration / self.world.ctrl_dt))
+        bar = None
+        if progress:
+            from tqdm import tqdm
+
+            bar = tqdm(total=n_ticks, unit="tick", desc=self.scenario.name, leave=False)
+        while not self.done:
+            self.step()
+            if bar is not None:
+                bar.update(1)
+        if bar is not None:
+            bar.close()
+        return self.result()
+
+    def result(self) -> Result:
+        return self.recorder.result()
+
+    def coverage_cost(self) -> tuple[float, float]:
+        """H of the primary team's generators at their true positions, and its hexagon lower bound."""
+        gens = self.coverage_generators(self.world.poses()[:, :2])
+        if gens is None or len(gens) == 0:
+            return math.nan, math.nan
+        return coverage.cost(gens, self.region), coverage.lower_bound(self.region, len(gens))
+
+
+def run(scenario: Scenario, seed: int | None = None, avoidance: bool | None = None,
+        duration: float | None = None, *, progress: bool = False,
+        listeners: Iterable[Listener] = ()) -> Result:
+    """Run ``scenario`` headless and return its ``Result`` (see ``covmj.recorder``)."""
+    return Simulation(scenario, seed=seed, avoidance=avoidance, duration=duration, listeners=listeners).run(progress)
