@@ -7,7 +7,7 @@ each number's source is in ``assets/<model>/README.md``.
 |------------------|--------|--------------------------------------------------------------------------|
 | kinematics       | -      | ``"diff_drive"`` (two torque-driven wheels) or ``"holonomic"`` (planar base) |
 | radius           | m      | footprint radius for avoidance: the circle enclosing the collision geoms  |
-| height           | m      | body height (for drawing and cameras)                                     |
+| height           | m      | top of the body collision geoms above the floor (drawing, cameras)        |
 | mass             | kg     | total mass, wheels included                                               |
 | max_speed        | m/s    | top linear speed (diff drive: wheel_radius * max_wheel_speed)             |
 | wheel_radius     | m      | diff drive only                                                           |
@@ -58,19 +58,23 @@ def _diff_drive(name: str, *, radius: float, height: float, mass: float, wheel_r
 SPECS: dict[str, ModelSpec] = {
     spec.name: spec
     for spec in (
-        # Khepera III: Webots Khepera3.proto geometry; the speed-regulated top speed of the
-        # K-Team manual v2.2 (0.298 m/s) sets the wheel-speed limit.
+        # Khepera III: Webots Khepera3.proto geometry, masses and torque; the speed-regulated top
+        # speed of the K-Team manual v2.2 (0.298 m/s) sets the wheel-speed limit.
         _diff_drive("khepera3", radius=0.064, height=0.07, mass=0.71, wheel_radius=0.0212,
                     axle_track=0.0916, max_wheel_speed=0.298 / 0.0212, max_torque=0.057),
-        # Pioneer 3-DX: Webots Pioneer3dx.proto wheels, 1.2 m/s top speed.
-        _diff_drive("pioneer3dx", radius=0.26, height=0.217, mass=9.0, wheel_radius=0.0975,
+        # Pioneer 3-DX: Webots Pioneer3dx.proto wheels (r 0.0975 m, track 0.33 m, 12.3 rad/s) and
+        # 0.485 x 0.381 x 0.217 m body, 9 kg; the axle sits 4.25 cm ahead of the footprint's centre
+        # (ARIA p3dx front/rear lengths), so the circle about the axle is set by the rear corners.
+        # No public torque figure: 2 N m is chosen (README).
+        _diff_drive("pioneer3dx", radius=0.2994, height=0.217, mass=9.0, wheel_radius=0.0975,
                     axle_track=0.33, max_wheel_speed=12.3, max_torque=2.0),
-        # e-puck: e-puck.org / Webots E-puck.proto; stepper limit 1000 steps/s = 6.28 rad/s.
-        _diff_drive("epuck", radius=0.037, height=0.045, mass=0.16, wheel_radius=0.0205,
+        # e-puck: e-puck.org wheels (41 mm, 53 mm apart), Webots E-puck.proto body and masses;
+        # stepper limit 1000 steps/s = 6.28 rad/s. No public torque figure: 0.01 N m is chosen.
+        _diff_drive("epuck", radius=0.037, height=0.0475, mass=0.16, wheel_radius=0.0205,
                     axle_track=0.053, max_wheel_speed=6.28, max_torque=0.01),
         ModelSpec("human", "holonomic", radius=0.3, height=1.7, mass=70.0, max_speed=1.3,
                   max_force=300.0, max_yaw_torque=50.0),
-        ModelSpec("epuck_holonomic", "holonomic", radius=0.037, height=0.045, mass=0.16,
+        ModelSpec("epuck_holonomic", "holonomic", radius=0.037, height=0.0475, mass=0.16,
                   max_speed=0.13, max_force=1.0, max_yaw_torque=0.01),
         # Dynamic obstacle: a disc whose radius is chosen when composed; the row holds the default.
         ModelSpec("obstacle", "holonomic", radius=0.037, height=0.05, mass=0.16, max_speed=0.3,
