@@ -86,6 +86,7 @@ class Avoidance:
     tracking_error: float = 0.01  # m, ε allowed for differential drives
     safety_margin: float = 0.005  # m added to every radius
     inflate_by_noise: bool = True  # add the sensing noise amplitude to every radius
+    border_margin: float = 0.0  # m kept between a footprint and the mission-space border (< 0: may overhang)
 
 
 @dataclass(frozen=True)
@@ -128,6 +129,7 @@ class Sweeping:
     speed: float = 0.15  # m/s along the sweep path
     waypoint_tolerance: float = 0.03  # m
     pair_offset: float = 0.2  # m between the two members of a pair while deploying
+    overhang: float = 0.005  # m the footprint reaches past the cell border, so tracking leaves no gaps
     patterns: tuple[str, ...] = ("spiral", "boustrophedon")  # per pair member
 
 
@@ -416,6 +418,9 @@ def _check(s: Scenario, where: str) -> None:
         _positive(getattr(av, name), where, f"avoidance.{name}")
     for name in ("tracking_error", "safety_margin"):
         _non_negative(getattr(av, name), where, f"avoidance.{name}")
+    smallest = min(agent_radius(t) for t in s.teams) if s.teams else 0.0
+    _require(av.border_margin > -smallest, where, "avoidance.border_margin",
+             f"expected a number > -{smallest:g} (minus the smallest footprint radius), got {av.border_margin:g}")
     _require(av.max_neighbors >= 0, where, "avoidance.max_neighbors", f"expected >= 0, got {av.max_neighbors}")
     for name in ("alpha_cooperative", "alpha_noncooperative"):
         value = getattr(av, name)
@@ -510,6 +515,7 @@ def _check_use_cases(s: Scenario, region: Polygon, where: str) -> None:
         sw = s.sweeping
         for name in ("pass_spacing", "speed", "waypoint_tolerance", "pair_offset"):
             _positive(getattr(sw, name), where, f"sweeping.{name}")
+        _non_negative(sw.overhang, where, "sweeping.overhang")
         for m, pattern in enumerate(sw.patterns):
             _require(pattern in ("spiral", "boustrophedon"), where, f"sweeping.patterns[{m}]",
                      f"expected 'spiral' or 'boustrophedon', got {pattern!r}")
@@ -546,7 +552,8 @@ def _check_use_cases(s: Scenario, region: Polygon, where: str) -> None:
                 continue
             r = agent_radius(team)
             crossing_time = (maxy - miny + 4 * r) / ob.speed
-            needed = math.ceil(ob.rate * (crossing_time + 1.0)) + 1
+            # at most this many are on their way at once (injection ends at stop_time)
+            needed = math.ceil(ob.rate * min(crossing_time + 1.0, ob.stop_time - ob.start_time)) + 1
             _require(team.count >= needed, where, f"teams[{k}].count",
                      f"a pool of {team.count} obstacles is too small for rate {ob.rate:g}/s and a "
                      f"{crossing_time:.0f} s crossing; expected >= {needed}")

@@ -94,9 +94,10 @@ class _Avoiders:
     """Per-agent ORCA inputs that do not change during a run."""
 
     radii: np.ndarray
+    border_radii: np.ndarray  # kept from the mission-space border: the footprint, not the enlarged radius
     max_speeds: np.ndarray
     epsilon: np.ndarray
-    nonholonomic: np.ndarray  # bool
+    body_polygons: dict[int, np.ndarray]  # S_AHV in the body frame, per differential drive (nonholonomic mode)
 
 
 class Simulation:
@@ -165,8 +166,7 @@ class Simulation:
             elif team.behaviour == "recharging":
                 b = RechargingBehaviour(team.name, agents, speeds, radii, s.coverage, s.recharging)
             elif team.behaviour == "pair_sweeping":
-                b = PairSweepingBehaviour(team.name, agents, speeds, radii, s.coverage, s.sweeping,
-                                          footprint_margin=s.avoidance.tracking_error)
+                b = PairSweepingBehaviour(team.name, agents, speeds, radii, s.coverage, s.sweeping)
             elif team.behaviour == "crossing":
                 b = None  # needs its roadmap team; made below
             elif team.behaviour == "obstacles":
@@ -193,7 +193,14 @@ class Simulation:
         nh = (~w.holonomic) & av.nonholonomic
         epsilon = np.where(nh, av.tracking_error, 0.0)
         radii = w.radii + av.safety_margin + epsilon + (s.sensing.noise if av.inflate_by_noise else 0.0)
-        return _Avoiders(radii=radii, max_speeds=speeds, epsilon=epsilon, nonholonomic=nh)
+        polygons = {}
+        for i in np.flatnonzero(nh):
+            spec = w.specs[i]
+            polygons[int(i)] = nonholonomic.body_frame_polygon(
+                av.tracking_error, av.time_to_heading, spec.wheel_radius * spec.max_wheel_speed, spec.axle_track,
+                bidirectional=self.tracker.bidirectional)
+        border_radii = np.maximum(w.radii + av.border_margin, 0.0)
+        return _Avoiders(radii=radii, border_radii=border_radii, max_speeds=speeds, epsilon=epsilon, body_polygons=polygons)
 
     # ------------------------------------------------------------------ state
     @property
@@ -273,14 +280,12 @@ class Simulation:
         alpha = taxonomy.responsibility(self.cooperates, av.alpha_cooperative, av.alpha_noncooperative)
         alpha[:, self.parked] = 0.0  # parked obstacles are out of the game
         polygons: list[np.ndarray | None] = [None] * w.n
-        for i in np.flatnonzero(a.nonholonomic):
-            spec = w.specs[i]
-            polygons[i] = nonholonomic.allowed_velocity_polygon(
-                poses[i, 2], a.epsilon[i], av.time_to_heading, spec.wheel_radius * spec.max_wheel_speed,
-                spec.axle_track)
+        for i, body in a.body_polygons.items():  # S_AHV turns with the robot's heading
+            c, sn = math.cos(poses[i, 2]), math.sin(poses[i, 2])
+            polygons[i] = body @ np.array([[c, sn], [-sn, c]])
         kwargs = dict(time_horizon=av.time_horizon, time_step=w.ctrl_dt, neighbor_dist=av.neighbor_dist,
                       max_neighbors=av.max_neighbors, responsibility=alpha, time_horizon_obst=av.time_horizon_obst,
-                      mission_space=w.vertices, velocity_constraints=polygons)
+                      mission_space=w.vertices, velocity_constraints=polygons, border_radii=a.border_radii)
         if views is None:
             v = orca.solve(self.estimates, velocities, v_pref, a.radii, a.max_speeds, **kwargs)
         else:

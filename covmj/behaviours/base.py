@@ -66,29 +66,44 @@ class PathFollower:
     """Follow a polyline point by point: each point must be passed within ``tolerance``.
 
     Points are visited in order even after an avoidance manoeuvre pushed the agent off the path, so a
-    sweep path is traced completely (what the swept-area metric needs).
+    sweep path is traced completely (what the swept-area metric needs). A point the agent has not got
+    closer to for ``stall_time`` seconds (blocked by others or by the border) is given up, so a
+    follower never waits forever; ``skipped`` counts them.
     """
 
     path: np.ndarray
     speed: float
     tolerance: float
+    dt: float = 0.05
+    stall_time: float = 5.0
     index: int = 0
-    spacing: float = field(default=0.0)
+    skipped: int = 0
+    _best: float = field(default=np.inf, repr=False)
+    _stalled: float = field(default=0.0, repr=False)
 
     def __post_init__(self) -> None:
-        step = self.spacing if self.spacing > 0 else self.tolerance
-        self.path = resample(self.path, step)
+        self.path = resample(self.path, self.tolerance)
 
     @property
     def done(self) -> bool:
         return self.index >= len(self.path)
 
+    def _advance(self) -> None:
+        self.index += 1
+        self._best, self._stalled = np.inf, 0.0
+
     def velocity(self, position: np.ndarray) -> np.ndarray:
         while not self.done and np.hypot(*(self.path[self.index] - position)) < self.tolerance:
-            self.index += 1
-        if self.done:
+            self._advance()
+        if self.done or self.index == len(self.path) - 1:
             return go_to(position, self.path[-1], self.speed)
-        if self.index == len(self.path) - 1:
-            return go_to(position, self.path[-1], self.speed)
-        direction = self.path[self.index] - position
-        return saturate(direction / max(np.hypot(*direction), 1e-12) * self.speed, self.speed)
+        distance = float(np.hypot(*(self.path[self.index] - position)))
+        if distance < self._best - 1e-3:
+            self._best, self._stalled = distance, 0.0
+        else:
+            self._stalled += self.dt
+            if self._stalled >= self.stall_time:
+                self.skipped += 1
+                self._advance()
+        direction = self.path[min(self.index, len(self.path) - 1)] - position
+        return direction / max(np.hypot(*direction), 1e-12) * self.speed

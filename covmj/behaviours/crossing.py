@@ -52,7 +52,8 @@ class CrossingBehaviour:
             generators = self.roadmap_team.generator_positions(tick.estimates)
             graph = roadmap.voronoi_graph(generators, tick.region)
             self.paths = [roadmap.shortest_path(graph, estimates[k], self.goals[k]) for k in range(len(self.agents))]
-            self.followers = [PathFollower(p, self.cr.speed, self.cr.waypoint_tolerance) for p in self.paths]
+            self.followers = [PathFollower(p, self.cr.speed, self.cr.waypoint_tolerance, dt=tick.dt)
+                              for p in self.paths]
             self.started_at = tick.t
         for k, follower in enumerate(self.followers):
             if not self.reached[k] and np.hypot(*(self.goals[k] - estimates[k])) < self.cr.goal_tolerance:

@@ -47,10 +47,24 @@ class ObstacleStream:
         if len(free) == 0:  # the scenario check sizes the pool; this only guards a too-long stop_time
             raise RuntimeError(f"teams.{self.name}: obstacle pool exhausted at t = {tick.t:.2f} s")
         k = int(free[0])
-        x = float(tick.rng.uniform(*self.x_range))
+        x = self._entry_x(tick)
         tick.teleport(int(self.agents[k]), x, self.entry_y, math.pi / 2, 0.0, self.ob.speed)
         self.active[k] = True
         self.injected += 1
+
+    def _entry_x(self, tick: Tick) -> float:
+        """A random entry x that keeps the new obstacle clear of those still near the entry line.
+
+        Obstacles move in parallel at one speed, so ones that start apart never touch.
+        """
+        near = self.active & (tick.poses[self.agents, 1] < self.entry_y + 2.5 * self.radius)
+        taken = tick.poses[self.agents[near], 0]
+        for _ in range(1000):
+            x = float(tick.rng.uniform(*self.x_range))
+            if np.all(np.abs(taken - x) >= 2.5 * self.radius):
+                return x
+        raise RuntimeError(f"teams.{self.name}: no free entry position at t = {tick.t:.2f} s; "
+                           "lower obstacles.rate or raise obstacles.speed")
 
     def preferred(self, tick: Tick) -> np.ndarray:
         if self.ob.rate > 0:

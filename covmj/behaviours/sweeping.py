@@ -22,13 +22,12 @@ class PairSweepingBehaviour(CoverageBehaviour):
     kind = "pair_sweeping"
 
     def __init__(self, name: str, agents: np.ndarray, max_speeds: np.ndarray, radii: np.ndarray,
-                 params: Coverage, sweeping: Sweeping, footprint_margin: float) -> None:
+                 params: Coverage, sweeping: Sweeping) -> None:
         super().__init__(name, agents, max_speeds, params)
         self.sw = sweeping
         self.size = len(sweeping.patterns)
         self.pairs = np.arange(len(self.agents)).reshape(-1, self.size)  # member k of pair j: pairs[j, k]
         self.radii = np.asarray(radii, dtype=float)
-        self.footprint_margin = footprint_margin
         offsets = (np.arange(self.size) - (self.size - 1) / 2) * sweeping.pair_offset
         self.offsets = np.stack([offsets, np.zeros(self.size)], axis=1)
         self.followers: list[PathFollower] | None = None
@@ -47,9 +46,9 @@ class PairSweepingBehaviour(CoverageBehaviour):
         self.followers = []
         for k in range(len(self.agents)):
             cell = self.cells[k // self.size]
-            footprint = max(self.radii[k] - self.footprint_margin, 0.5 * self.radii[k])
-            path = _PATTERNS[self.patterns[k]](cell, footprint, self.sw.pass_spacing)
-            self.followers.append(PathFollower(path, self.sw.speed, self.sw.waypoint_tolerance))
+            r = float(self.radii[k])
+            path = _PATTERNS[self.patterns[k]](cell, r, self.sw.pass_spacing, offset=max(r - self.sw.overhang, 0.0))
+            self.followers.append(PathFollower(path, self.sw.speed, self.sw.waypoint_tolerance, dt=tick.dt))
         self.sweep_started_at = tick.t
 
     @property

@@ -1,0 +1,107 @@
+"""Scenario files: every bundled file validates, cases merge, and each bad file gives its one-line error."""
+
+from __future__ import annotations
+
+import re
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from covmj.scenario import ScenarioError, bundled_scenarios, load_scenario
+
+BASE = """
+[scenario]
+duration = 2.0
+[mission_space]
+polygon = [[0, 0], [1, 0], [1, 1], [0, 1]]
+[[teams]]
+name = "a"
+model = "khepera3"
+count = 2
+start_poses = [[0.2, 0.2, 0.0], [0.7, 0.7, 0.0]]
+"""
+
+
+def write(tmp_path: Path, text: str, name: str = "bad.toml") -> Path:
+    path = tmp_path / name
+    path.write_text(textwrap.dedent(text))
+    return path
+
+
+@pytest.mark.parametrize("path", bundled_scenarios(), ids=lambda p: p.stem)
+def test_bundled_files_validate_with_every_case(path: Path) -> None:
+    scenario = load_scenario(path)
+    assert scenario.teams and scenario.region.area > 0
+    for case in scenario.cases:
+        assert load_scenario(path, case=case).case == case
+
+
+def test_base_file_loads(tmp_path: Path) -> None:
+    s = load_scenario(write(tmp_path, BASE, "ok.toml"))
+    assert s.name == "ok" and s.duration == 2.0 and s.teams[0].count == 2
+    assert s.avoidance.alpha_cooperative == 0.5  # defaults fill what the file leaves out
+
+
+def test_cases_and_overrides_merge(tmp_path: Path) -> None:
+    text = BASE + '\n[cases.noisy]\nsensing.noise = 0.05\nteams.a.max_speed = 0.1\n'
+    path = write(tmp_path, text, "cases.toml")
+    s = load_scenario(path, case="noisy", duration=5.0, avoidance={"time_horizon": 3.0})
+    assert (s.sensing.noise, s.teams[0].max_speed, s.duration, s.avoidance.time_horizon) == (0.05, 0.1, 5.0, 3.0)
+    assert load_scenario(path).sensing.noise == 0.0
+    with pytest.raises(ScenarioError, match=r"cases.toml: case 'loud' not found"):
+        load_scenario(path, case="loud")
+
+
+BAD = [
+    # (what, replacement applied to BASE, key expected in the message)
+    ("unknown key", ("duration = 2.0", "duration = 2.0\ndurration = 3"), r"scenario\.durration: unknown key"),
+    ("unknown table", ("[scenario]", "[physic]\nsim_dt = 0.1\n[scenario]"), r"physic: unknown table"),
+    ("wrong type", ("duration = 2.0", 'duration = "long"'), r"scenario\.duration: expected a finite number"),
+    ("bool for int", ("count = 2", "count = true"), r"teams\[0\]\.count: expected an integer"),
+    ("unknown model", ('model = "khepera3"', 'model = "roomba"'), r"teams\[0\]\.model: unknown model 'roomba'"),
+    ("start outside", ("[0.7, 0.7, 0.0]", "[0.98, 0.7, 0.0]"), r"teams\[0\]\.start_poses\[1\]: .*not inside"),
+    ("overlapping starts", ("[0.7, 0.7, 0.0]", "[0.25, 0.2, 0.0]"), r"teams\[0\]\.start_poses\[1\]: .*overlaps"),
+    ("negative speed", ("count = 2", "count = 2\nmax_speed = -0.1"), r"teams\[0\]\.max_speed: expected a number > 0"),
+    ("non-convex", ("[[0, 0], [1, 0], [1, 1], [0, 1]]", "[[0, 0], [1, 0], [0.5, 0.2], [1, 1], [0, 1]]"),
+     r"mission_space\.polygon: expected a convex polygon"),
+    ("self-intersecting", ("[[0, 0], [1, 0], [1, 1], [0, 1]]", "[[0, 0], [1, 1], [1, 0], [0, 1]]"),
+     r"mission_space\.polygon: expected a simple polygon"),
+    ("too few vertices", ("[[0, 0], [1, 0], [1, 1], [0, 1]]", "[[0, 0], [1, 0]]"),
+     r"mission_space\.polygon: expected at least 3 vertices"),
+    ("ctrl_dt not a multiple", ("[scenario]", "[physics]\nsim_dt = 0.002\nctrl_dt = 0.051\n[scenario]"),
+     r"physics\.ctrl_dt: expected an integer multiple"),
+    ("negative noise", ("[scenario]", "[sensing]\nnoise = -0.01\n[scenario]"), r"sensing\.noise: expected a number >= 0"),
+    ("alpha out of range", ("[scenario]", "[avoidance]\nalpha_cooperative = 1.5\n[scenario]"),
+     r"avoidance\.alpha_cooperative: expected a number in \[0, 1\]"),
+    ("wrong pose count", ("count = 2", "count = 3"), r"teams\[0\]\.start_poses: expected 3 poses"),
+    ("unknown behaviour", ('model = "khepera3"', 'model = "khepera3"\nbehaviour = "dance"'),
+     r"teams\[0\]\.behaviour: unknown behaviour 'dance'"),
+    ("missing use-case table", ('model = "khepera3"', 'model = "khepera3"\nbehaviour = "recharging"'),
+     r"recharging: missing table"),
+    ("radius on a robot", ("count = 2", "count = 2\nradius = 0.1"), r"teams\[0\]\.radius: only obstacle teams"),
+    ("not TOML", ("[scenario]", "[scenario"), r"not valid TOML"),
+]
+
+
+@pytest.mark.parametrize("what,change,pattern", BAD, ids=[b[0] for b in BAD])
+def test_bad_file_gives_one_line_error_naming_file_and_key(tmp_path: Path, what: str, change, pattern: str) -> None:
+    old, new = change
+    assert old in BASE
+    path = write(tmp_path, BASE.replace(old, new, 1))
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(path)
+    message = str(info.value)
+    assert "\n" not in message
+    assert message.startswith("bad.toml: "), message
+    assert re.search(pattern, message), message
+
+
+def test_missing_file_lists_bundled_scenarios() -> None:
+    with pytest.raises(ScenarioError, match=r"no such scenario file .*recharging"):
+        load_scenario("no_such_scenario")
+
+
+def test_obstacle_pool_too_small_is_an_error() -> None:
+    with pytest.raises(ScenarioError, match=r"teams\[1\]\.count: a pool of 3 obstacles is too small"):
+        load_scenario("perturbation", case="vi", teams={"obstacles": {"count": 3}})

@@ -1,0 +1,95 @@
+"""The paper's four use cases, end to end on real physics: collisions, coverage, use-case metrics.
+
+Each test runs a bundled scenario through ``covmj.run`` (MuJoCo contacts count the collisions) and
+asserts on its summary. The default run uses one or two seeds per use case; ``-m slow`` adds more.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import pytest
+
+import covmj
+
+FAST_SEEDS = (0, 1)
+SLOW_SEEDS = (2, 3, 4)
+
+
+@lru_cache(maxsize=None)
+def summary(name: str, seed: int, case: str | None = None, avoidance: bool = True) -> dict:
+    return covmj.run(covmj.load_scenario(name, case=case), seed=seed, avoidance=avoidance).summary
+
+
+def assert_safe(s: dict) -> None:
+    """No contact between agents, nobody outside the mission space."""
+    events = s["collisions"]["events"]
+    assert s["collisions"]["total"] == 0, events[:5]
+    assert s["boundary_violations"] == 0
+    assert s["max_border_excursion_m"] < 0.005  # footprints stay inside (5 mm tracking slack)
+
+
+def seeds(fast=FAST_SEEDS, slow=SLOW_SEEDS):
+    return [*fast, *(pytest.param(k, marks=pytest.mark.slow) for k in slow)]
+
+
+# ----------------------------------------------------------------------------------------- recharging
+@pytest.mark.parametrize("seed", seeds())
+def test_recharging_with_avoidance_is_collision_free_and_converges(seed: int) -> None:
+    s = summary("recharging", seed)
+    assert_safe(s)
+    recharges = s["metrics"]["recharges"]
+    assert len(recharges) == 4 and min(recharges) >= 1, recharges  # every robot recharged
+    assert sum(recharges) >= 6, recharges  # about twice each, as in the paper
+    assert s["coverage_ratio_final"] < 1.3
+
+
+@pytest.mark.parametrize("seed", seeds((0,), (1, 2)))
+def test_recharging_without_avoidance_collides(seed: int) -> None:
+    s = summary("recharging", seed, avoidance=False)
+    assert s["avoidance"] is False
+    assert s["collisions"]["by_kind"].get("robot-robot", 0) > 0
+    labels = {(e["relation"], e["cooperative"]) for e in s["collisions"]["events"]}
+    assert labels <= {("intragroup", True), ("intergroup", False), ("intergroup", True)}
+
+
+# ----------------------------------------------------------------------------------------- sweeping
+@pytest.mark.parametrize("seed", seeds((0,), (1, 2)))
+def test_sweeping_pairs_cover_the_space_twice_without_collisions(seed: int) -> None:
+    s = summary("sweeping", seed)
+    assert_safe(s)
+    assert s["metrics"]["sweep_done"] is True
+    fractions = s["metrics"]["swept_fraction"]
+    assert set(fractions) == {"spiral", "boustrophedon"}
+    assert min(fractions.values()) >= 0.98, fractions
+
+
+# ----------------------------------------------------------------------------------------- push-through
+@pytest.mark.parametrize("seed", seeds((0,), (1, 2)))
+def test_push_through_pioneers_reach_the_far_side(seed: int) -> None:
+    s = summary("push_through", seed)
+    assert_safe(s)
+    assert s["metrics"]["reached_goal"] == [True, True]
+    assert s["metrics"]["crossing_started_at"] is not None
+
+
+# ----------------------------------------------------------------------------------------- perturbation
+@pytest.mark.parametrize("case,seed", [("vi", 0), ("iii", 1), pytest.param("iv", 0, marks=pytest.mark.slow),
+                                       pytest.param("v", 0, marks=pytest.mark.slow)])
+def test_perturbation_obstacles_are_injected_and_avoided(case: str, seed: int) -> None:
+    s = summary("perturbation", seed, case)
+    assert_safe(s)
+    rate = covmj.load_scenario("perturbation", case=case).obstacles.rate
+    assert s["metrics"]["obstacles_injected"] == int(round(20 * rate))
+    settling = s["metrics"]["settling"]
+    # The team settles after the injection stops: it moves much less in the last 5 s than right after 20 s.
+    assert settling["mean_speed_last_5s"] < 0.01
+    assert settling["cost_ratio_final"] < 1.3
+
+
+@pytest.mark.parametrize("case", ["i", "ii"])
+def test_perturbation_by_noise_alone(case: str) -> None:
+    s = summary("perturbation", 0, case)
+    assert_safe(s)
+    assert s["metrics"]["obstacles_injected"] == 0
+    assert s["coverage_ratio_final"] < 1.3
