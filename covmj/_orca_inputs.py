@@ -30,6 +30,7 @@ class Prepared:
     resp_mat: np.ndarray
     border: np.ndarray
     border_radii: np.ndarray
+    border_hard: bool
     vc_lines: np.ndarray
     vc_start: np.ndarray
 
@@ -167,7 +168,7 @@ def _velocity_constraints(value: Any, n: int) -> tuple[np.ndarray, np.ndarray]:
 def prepare(positions: Any, velocities: Any, pref_velocities: Any, radii: Any, max_speeds: Any, *,
             time_horizon: Any, time_step: Any, neighbor_dist: Any, max_neighbors: Any,
             responsibility: Any = None, time_horizon_obst: Any = None, mission_space: Any = None,
-            velocity_constraints: Any = None, border_radii: Any = None) -> Prepared:
+            velocity_constraints: Any = None, border_radii: Any = None, border_hard: Any = True) -> Prepared:
     """Validate every argument of :func:`covmj.orca.solve` (ValueError naming the argument)."""
     pos = _vectors("positions", positions, None)
     n = pos.shape[0]
@@ -187,7 +188,9 @@ def prepare(positions: Any, velocities: Any, pref_velocities: Any, radii: Any, m
     border = np.zeros((0, 4)) if mission_space is None else polygon_lines(
         convex_ccw("mission_space", mission_space))
     rb = r if border_radii is None else _per_agent("border_radii", border_radii, n, positive=False)
+    if not isinstance(border_hard, (bool, np.bool_)):
+        raise ValueError(f"border_hard: expected a bool, got {border_hard!r}")
     vc, start = _velocity_constraints(velocity_constraints, n)
     return Prepared(pos, vel, pref, r, vmax, np.ascontiguousarray(1.0 / tau),
                     np.ascontiguousarray(tau_obst), nd, maxn, float(1.0 / dt), mode, scalar, mat,
-                    border, rb, vc, start)
+                    border, rb, bool(border_hard), vc, start)

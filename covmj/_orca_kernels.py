@@ -203,17 +203,17 @@ def linear_program3(lines, n_lines, n_hard, begin, radius, x, y, proj):
 
 
 @njit(cache=True)
-def solve_lines(lines, n_lines, n_strict, n_hard, radius, opt_x, opt_y, proj):
+def solve_lines(lines, n_lines, n_strict, n_hard, radius, opt_x, opt_y, proj, border_hard=True):
     """RVO2's top level for one agent: LP2, then LP3 from the failing line.
 
     ``[0, n_strict)`` are the velocity-constraint lines (always hard), ``[n_strict, n_hard)`` the other
-    hard lines (mission border); when the hard lines themselves conflict, LP3 keeps only the strict
-    ones hard. Returns ``(x, y, used_lp3)``.
+    hard lines (mission border); when the hard lines themselves conflict, or when ``border_hard`` is
+    false (a virtual border), LP3 keeps only the strict ones hard. Returns ``(x, y, used_lp3)``.
     """
     fail, x, y = linear_program2(lines, n_lines, radius, opt_x, opt_y, False)
     if fail >= n_lines:
         return x, y, False
-    keep = n_hard if fail >= n_hard else n_strict
+    keep = n_hard if (fail >= n_hard and border_hard) else n_strict
     x, y = linear_program3(lines, n_lines, keep, fail, radius, x, y, proj)
     return x, y, True
 
@@ -373,7 +373,8 @@ def query_neighbors(i, pos, order, node_int, node_box, range_sq, max_neighbors,
 
 @njit(cache=True)
 def solve_all(pos, vel, pref, radii, vmax, inv_tau, tau_obst, neighbor_dist, max_neighbors,
-              inv_dt, resp_mode, resp_scalar, resp_mat, border, border_radii, vc_lines, vc_start, record,
+              inv_dt, resp_mode, resp_scalar, resp_mat, border, border_radii, border_hard, vc_lines, vc_start,
+              record,
               out_vel, out_lines, out_counts, out_nbrs, out_lp3, out_pen):
     """Compute every agent's new velocity from the old state (RVO2 ``doStep``'s first loop).
 
@@ -435,7 +436,8 @@ def solve_all(pos, vel, pref, radii, vmax, inv_tau, tau_obst, neighbor_dist, max
             dist = border_d[s]
             # Inward normal n_in = (-d.y, d.x); constraint n_in·v >= (r - dist)/T, T = τ_obst, or the
             # time step once closer than r (pushed back to distance r within one step).
-            t_inv = 1.0 / tau_obst[i] if dist >= rb else inv_dt
+            # A virtual border (not border_hard) pulls back gently over τ_obst, never with 1/Δt.
+            t_inv = 1.0 / tau_obst[i] if (dist >= rb or not border_hard) else inv_dt
             c = (rb - dist) * t_inv
             lines[nl, 0] = -border[e, 3] * c
             lines[nl, 1] = border[e, 2] * c
@@ -458,7 +460,8 @@ def solve_all(pos, vel, pref, radii, vmax, inv_tau, tau_obst, neighbor_dist, max
             lines[nl, 2] = dx
             lines[nl, 3] = dy
             nl += 1
-        x, y, used = solve_lines(lines, nl, n_strict, n_hard, vmax[i], pref[i, 0], pref[i, 1], proj)
+        x, y, used = solve_lines(lines, nl, n_strict, n_hard, vmax[i], pref[i, 0], pref[i, 1], proj,
+                                 border_hard)
         out_vel[i, 0] = x
         out_vel[i, 1] = y
         if record:

@@ -65,7 +65,7 @@ def reference_lines(i: int, p) -> tuple[np.ndarray, np.ndarray]:
         rb = p.border_radii[i]
         near = np.flatnonzero(dist < p.tau_obst[i] * p.vmax[i] + rb)
         near = near[np.argsort(dist[near], kind="stable")]
-        t = np.where(dist[near] >= rb, p.tau_obst[i], 1.0 / p.inv_dt)
+        t = np.where((dist[near] >= rb) | (not p.border_hard), p.tau_obst[i], 1.0 / p.inv_dt)
         c = (rb - dist[near]) / t
         inward = np.stack([-dd[near, 1], dd[near, 0]], axis=1)
         lines.append(np.hstack([inward * c[:, None], dd[near]]))

@@ -26,6 +26,9 @@ Hard-line order is: velocity-constraint lines, then border lines nearest first (
 slot). LP3 keeps all hard lines hard; if the hard lines themselves conflict (a border push that the
 velocity polygon forbids), LP3 keeps only the velocity-constraint lines hard and minimises the
 largest violation of the border and agent lines together, so the velocity polygon is never left.
+With ``border_hard=False`` (a virtual border, no walls) LP3 always softens the border with the agent
+lines: an agent squeezed between the border and a non-cooperative agent steps over the line rather
+than into the other agent; an agent already over the line is pulled back over τ_obst, not Δt.
 Static polygonal obstacles (RVO2 ``addObstacle``) are not implemented.
 
 Parameters shared by :func:`solve`, :func:`solve_with_info` and :func:`solve_qp_reference`:
@@ -47,6 +50,8 @@ time_horizon_obst      s         τ_obst for the border, default τ
 mission_space          m         convex shapely Polygon or (m, 2) vertices, any orientation
 velocity_constraints   m/s       None or a length-n sequence of None / convex (k, 2) polygons
 border_radii           m         (n,) or scalar, >= 0: radius kept from the border (default radii)
+border_hard            -         True: LP3 keeps border lines hard (walls, as RVO2's obstacles);
+                                 False: a virtual border, softened with the agent lines in LP3
 =====================  ========  =================================================================
 """
 
@@ -113,14 +118,15 @@ def _run(p: Prepared, record: bool) -> tuple[np.ndarray, tuple[np.ndarray, ...]]
                np.zeros(1, dtype=np.bool_), np.zeros(1))
     _k.solve_all(p.pos, p.vel, p.pref, p.radii, p.vmax, p.inv_tau, p.tau_obst, p.neighbor_dist,
                  p.max_neighbors, p.inv_dt, p.resp_mode, p.resp_scalar, p.resp_mat, p.border,
-                 p.border_radii, p.vc_lines, p.vc_start, record, out_vel, *out)
+                 p.border_radii, p.border_hard, p.vc_lines, p.vc_start, record, out_vel, *out)
     return out_vel, out
 
 
 def solve(positions: Any, velocities: Any, pref_velocities: Any, radii: Any, max_speeds: Any, *,
           time_horizon: Any, time_step: float, neighbor_dist: Any, max_neighbors: Any,
           responsibility: Any = None, time_horizon_obst: Any = None, mission_space: Any = None,
-          obstacles: Any = None, velocity_constraints: Any = None, border_radii: Any = None) -> np.ndarray:
+          obstacles: Any = None, velocity_constraints: Any = None, border_radii: Any = None,
+          border_hard: bool = True) -> np.ndarray:
     """Return the new velocities (n, 2) of all agents, RVO2's ``computeNewVelocity`` for each.
 
     See the module docstring for the parameter table. ``obstacles`` (static polygons) is not
@@ -132,7 +138,7 @@ def solve(positions: Any, velocities: Any, pref_velocities: Any, radii: Any, max
                 time_step=time_step, neighbor_dist=neighbor_dist, max_neighbors=max_neighbors,
                 responsibility=responsibility, time_horizon_obst=time_horizon_obst,
                 mission_space=mission_space, velocity_constraints=velocity_constraints,
-                border_radii=border_radii)
+                border_radii=border_radii, border_hard=border_hard)
     vel, _ = _run(p, record=False)
     return vel
 
@@ -141,7 +147,8 @@ def solve_with_info(positions: Any, velocities: Any, pref_velocities: Any, radii
                     max_speeds: Any, *, time_horizon: Any, time_step: float, neighbor_dist: Any,
                     max_neighbors: Any, responsibility: Any = None, time_horizon_obst: Any = None,
                     mission_space: Any = None, obstacles: Any = None,
-                    velocity_constraints: Any = None, border_radii: Any = None) -> OrcaInfo:
+                    velocity_constraints: Any = None, border_radii: Any = None,
+                    border_hard: bool = True) -> OrcaInfo:
     """Like :func:`solve` but return an :class:`OrcaInfo` with the lines, neighbours and LP3 flags."""
     if obstacles is not None:
         raise ValueError("obstacles: static polygonal obstacles are not implemented; pass None")
@@ -149,7 +156,7 @@ def solve_with_info(positions: Any, velocities: Any, pref_velocities: Any, radii
                 time_step=time_step, neighbor_dist=neighbor_dist, max_neighbors=max_neighbors,
                 responsibility=responsibility, time_horizon_obst=time_horizon_obst,
                 mission_space=mission_space, velocity_constraints=velocity_constraints,
-                border_radii=border_radii)
+                border_radii=border_radii, border_hard=border_hard)
     vel, (lines, counts, nbrs, lp3, pen) = _run(p, record=True)
     return OrcaInfo(velocities=vel, line_points=lines[:, :, :2].copy(),
                     line_directions=lines[:, :, 2:].copy(), num_lines=counts[:, 2].copy(),

@@ -87,6 +87,7 @@ class Avoidance:
     safety_margin: float = 0.005  # m added to every radius
     inflate_by_noise: bool = True  # add the sensing noise amplitude to every radius
     border_margin: float = 0.0  # m kept between a footprint and the mission-space border (< 0: may overhang)
+    soft_border: bool = False  # true: when avoidance is infeasible, overstep the (virtual) border, not hit agents
 
 
 @dataclass(frozen=True)
@@ -418,9 +419,6 @@ def _check(s: Scenario, where: str) -> None:
         _positive(getattr(av, name), where, f"avoidance.{name}")
     for name in ("tracking_error", "safety_margin"):
         _non_negative(getattr(av, name), where, f"avoidance.{name}")
-    smallest = min(agent_radius(t) for t in s.teams) if s.teams else 0.0
-    _require(av.border_margin > -smallest, where, "avoidance.border_margin",
-             f"expected a number > -{smallest:g} (minus the smallest footprint radius), got {av.border_margin:g}")
     _require(av.max_neighbors >= 0, where, "avoidance.max_neighbors", f"expected >= 0, got {av.max_neighbors}")
     for name in ("alpha_cooperative", "alpha_noncooperative"):
         value = getattr(av, name)
@@ -433,6 +431,9 @@ def _check(s: Scenario, where: str) -> None:
     for k, team in enumerate(s.teams):
         _check_team(team, k, s, region, where)
         _require(names.count(team.name) == 1, where, f"teams[{k}].name", f"duplicate team name {team.name!r}")
+    smallest = min(agent_radius(t) for t in s.teams) 
+    _require(av.border_margin > -smallest, where, "avoidance.border_margin",
+             f"expected a number > -{smallest:g} (minus the smallest footprint radius), got {av.border_margin:g}")
     _check_starts(s, region, where)
     _check_use_cases(s, region, where)
 

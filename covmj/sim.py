@@ -199,7 +199,9 @@ class Simulation:
             polygons[int(i)] = nonholonomic.body_frame_polygon(
                 av.tracking_error, av.time_to_heading, spec.wheel_radius * spec.max_wheel_speed, spec.axle_track,
                 bidirectional=self.tracker.bidirectional)
-        border_radii = np.maximum(w.radii + av.border_margin, 0.0)
+        # The border is checked on estimates too: keep the noise amplitude from it, but no ε (it is virtual).
+        noise = s.sensing.noise if av.inflate_by_noise else 0.0
+        border_radii = np.maximum(w.radii + noise + av.border_margin, 0.0)
         return _Avoiders(radii=radii, border_radii=border_radii, max_speeds=speeds, epsilon=epsilon, body_polygons=polygons)
 
     # ------------------------------------------------------------------ state
@@ -285,7 +287,8 @@ class Simulation:
             polygons[i] = body @ np.array([[c, sn], [-sn, c]])
         kwargs = dict(time_horizon=av.time_horizon, time_step=w.ctrl_dt, neighbor_dist=av.neighbor_dist,
                       max_neighbors=av.max_neighbors, responsibility=alpha, time_horizon_obst=av.time_horizon_obst,
-                      mission_space=w.vertices, velocity_constraints=polygons, border_radii=a.border_radii)
+                      mission_space=w.vertices, velocity_constraints=polygons, border_radii=a.border_radii,
+                      border_hard=s.physics.walls or not av.soft_border)  # never overstep a wall
         if views is None:
             v = orca.solve(self.estimates, velocities, v_pref, a.radii, a.max_speeds, **kwargs)
         else:

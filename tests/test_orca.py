@@ -274,6 +274,26 @@ def test_border_radii_set_the_distance_kept_from_the_border():
                    max_neighbors=10, mission_space=square, border_radii=-0.1)
 
 
+def test_virtual_border_gives_way_to_a_non_cooperative_agent():
+    # Agent 0 sits on the top edge; agent 1 drives up into it and ignores it (α_10 = 0, α_01 = 1).
+    square = [[0, 0], [4, 0], [4, 4], [0, 4]]
+    pos = np.array([[2.0, 3.5], [2.0, 2.85]])
+    vel = np.array([[0.0, 0.0], [0.0, 1.0]])
+    alpha = np.array([[0.0, 1.0], [0.0, 0.0]])
+    kw = dict(time_horizon=2.0, time_step=0.1, neighbor_dist=3.0, max_neighbors=10, mission_space=square,
+              time_horizon_obst=0.5, responsibility=alpha)
+    hard = orca.solve_with_info(pos, vel, np.zeros((2, 2)), 0.5, 0.5, **kw)
+    soft = orca.solve_with_info(pos, vel, np.zeros((2, 2)), 0.5, 0.5, border_hard=False, **kw)
+    assert hard.used_lp3[0] and soft.used_lp3[0]
+    # With a wall the agent must stay below the border line: n_in·v >= (r - dist)/τ_obst = 0.
+    assert hard.velocities[0, 1] <= 1e-9
+    # A virtual border lets it move up, out of the way: it penetrates the agent line less.
+    assert soft.velocities[0, 1] > 0.0
+    assert soft.max_penetration[0] < hard.max_penetration[0]
+    with pytest.raises(ValueError, match="border_hard"):
+        orca.solve(pos, vel, np.zeros((2, 2)), 0.5, 0.5, border_hard="yes", **kw)
+
+
 def test_velocity_polygon_is_hard_even_when_infeasible():
     rng, pos, r = _crowd(3, 40, 3.0)
     n = len(pos)
