@@ -25,7 +25,8 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--no-avoidance", action="store_true", help="send preferred velocities straight to tracking")
     run.add_argument("--out", type=Path, default=None, help="output folder (default: runs/<scenario>[-case]-s<seed>)")
     run.add_argument("--video", action="store_true", help="also render DIR/video.mp4 from the top camera")
-    run.add_argument("--video-every", type=int, default=2, help="render one frame per N control ticks (default 2)")
+    run.add_argument("--video-every", type=int, default=4,
+                     help="render one frame per N control ticks (default 4: 20 fps at 4x real time)")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
 
     mjcf = sub.add_parser("mjcf", help="write the composed MuJoCo world of a scenario (for python -m mujoco.viewer)")

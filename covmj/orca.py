@@ -132,15 +132,16 @@ def solve(positions: Any, velocities: Any, pref_velocities: Any, radii: Any, max
     See the module docstring for the parameter table. ``obstacles`` (static polygons) is not
     implemented and must be None.
     """
-    if obstacles is not None:
-        raise ValueError("obstacles: static polygonal obstacles are not implemented; pass None")
-    p = prepare(positions, velocities, pref_velocities, radii, max_speeds, time_horizon=time_horizon,
-                time_step=time_step, neighbor_dist=neighbor_dist, max_neighbors=max_neighbors,
-                responsibility=responsibility, time_horizon_obst=time_horizon_obst,
-                mission_space=mission_space, velocity_constraints=velocity_constraints,
-                border_radii=border_radii, border_hard=border_hard)
+    p = _prepare(**locals())
     vel, _ = _run(p, record=False)
     return vel
+
+
+def _prepare(*, obstacles: Any, **arguments: Any) -> Prepared:
+    """Validate the arguments shared by :func:`solve` and :func:`solve_with_info`."""
+    if obstacles is not None:
+        raise ValueError("obstacles: static polygonal obstacles are not implemented; pass None")
+    return prepare(**arguments)
 
 
 def solve_with_info(positions: Any, velocities: Any, pref_velocities: Any, radii: Any,
@@ -150,13 +151,7 @@ def solve_with_info(positions: Any, velocities: Any, pref_velocities: Any, radii
                     velocity_constraints: Any = None, border_radii: Any = None,
                     border_hard: bool = True) -> OrcaInfo:
     """Like :func:`solve` but return an :class:`OrcaInfo` with the lines, neighbours and LP3 flags."""
-    if obstacles is not None:
-        raise ValueError("obstacles: static polygonal obstacles are not implemented; pass None")
-    p = prepare(positions, velocities, pref_velocities, radii, max_speeds, time_horizon=time_horizon,
-                time_step=time_step, neighbor_dist=neighbor_dist, max_neighbors=max_neighbors,
-                responsibility=responsibility, time_horizon_obst=time_horizon_obst,
-                mission_space=mission_space, velocity_constraints=velocity_constraints,
-                border_radii=border_radii, border_hard=border_hard)
+    p = _prepare(**locals())
     vel, (lines, counts, nbrs, lp3, pen) = _run(p, record=True)
     return OrcaInfo(velocities=vel, line_points=lines[:, :, :2].copy(),
                     line_directions=lines[:, :, 2:].copy(), num_lines=counts[:, 2].copy(),

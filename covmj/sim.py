@@ -199,9 +199,8 @@ class Simulation:
             polygons[int(i)] = nonholonomic.body_frame_polygon(
                 av.tracking_error, av.time_to_heading, spec.wheel_radius * spec.max_wheel_speed, spec.axle_track,
                 bidirectional=self.tracker.bidirectional)
-        # The border is checked on estimates too: keep the noise amplitude from it, but no ε (it is virtual).
-        noise = s.sensing.noise if av.inflate_by_noise else 0.0
-        border_radii = np.maximum(w.radii + noise + av.border_margin, 0.0)
+        # The border is virtual: keep the footprint (not the ε- and noise-enlarged radius) inside it.
+        border_radii = np.maximum(w.radii + av.border_margin, 0.0)
         return _Avoiders(radii=radii, border_radii=border_radii, max_speeds=speeds, epsilon=epsilon, body_polygons=polygons)
 
     # ------------------------------------------------------------------ state

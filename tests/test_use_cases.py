@@ -27,9 +27,13 @@ def assert_safe(s: dict) -> None:
     assert s["collisions"]["total"] == 0, events[:5]
     assert s["boundary_violations"] == 0
     scenario = covmj.load_scenario(s["scenario"], case=s["case"])
-    # The border is kept at footprint radius + noise + border_margin on estimates: allow the noise once
-    # more (true vs estimate), the overhang a negative margin asks for, and 1 cm of tracking error.
-    allowed = scenario.sensing.noise + max(0.0, -scenario.avoidance.border_margin) + 0.01
+    if scenario.avoidance.soft_border:
+        # A soft border may be overstepped by a squeezed robot (its centre stays inside, checked above).
+        allowed = min(covmj.spec(t.model).radius for t in scenario.teams)
+    else:
+        # The footprint is kept inside on noisy estimates: allow the noise, the overhang a negative
+        # border margin asks for, and 1 cm of tracking error.
+        allowed = scenario.sensing.noise + max(0.0, -scenario.avoidance.border_margin) + 0.01
     assert s["max_border_excursion_m"] < allowed
 
 
@@ -94,7 +98,7 @@ def test_perturbation_obstacles_are_injected_and_avoided(case: str, seed: int) -
 @pytest.mark.parametrize("seed", seeds((0, 1), (2, 3)))
 def test_perturbation_large_fast_obstacles_rarely_touch(seed: int) -> None:
     # Case (vi), the strongest perturbation: robots herded against the border by large non-cooperative
-    # obstacles are occasionally grazed (2 of 4 seeds measured: 0, 0, 2, 0; the paper saw such jams too).
+    # obstacles are occasionally grazed (seeds 0-3 measured: 0, 0, 1, 0 collisions; the paper saw such jams too).
     s = summary("perturbation", seed, "vi")
     assert s["boundary_violations"] == 0
     assert set(s["collisions"]["by_kind"]) <= {"robot-obstacle"}
