@@ -122,6 +122,7 @@ class Simulation:
             raise ValueError(f"duration: expected a number > 0, got {duration}")
         self.rng = np.random.default_rng(self.seed)
         self.region = scenario.region
+        self.cells_region = coverage.as_region(self.region, "mission_space")  # validated once, reused every tick
         ph = scenario.physics
         self.world = World(scenario.mission_space.polygon, place_agents(scenario, self.rng), sim_dt=ph.sim_dt,
                            ctrl_dt=ph.ctrl_dt, walls=ph.walls, seed=self.seed)
@@ -241,7 +242,7 @@ class Simulation:
             views = sensing.observe(poses[:, :2], self.rng, s.sensing.noise, shared=False)
             own = np.arange(w.n)
             views[own, own] = self.estimates  # an observer's view of itself is its own estimate
-        tick = Tick(t=w.time, dt=w.ctrl_dt, estimates=self.estimates, poses=poses, region=self.region,
+        tick = Tick(t=w.time, dt=w.ctrl_dt, estimates=self.estimates, poses=poses, region=self.cells_region,
                     rng=self.rng, views=views, teleport=self._teleport)
         v_pref = np.zeros((w.n, 2))
         groups: list[str] = [""] * w.n
@@ -349,7 +350,7 @@ class Simulation:
         gens = self.coverage_generators(self.world.poses()[:, :2])
         if gens is None or len(gens) == 0:
             return math.nan, math.nan
-        return coverage.cost(gens, self.region), coverage.lower_bound(self.region, len(gens))
+        return coverage.cost(gens, self.cells_region), coverage.lower_bound(self.cells_region, len(gens))
 
 
 def run(scenario: Scenario, seed: int | None = None, avoidance: bool | None = None,

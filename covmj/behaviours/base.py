@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
-from shapely.geometry import Polygon
+from covmj.coverage import ConvexRegion
 
 
 @dataclass
@@ -20,14 +20,14 @@ class Tick:
     | estimates  | (n, 2)           | shared noisy positions (paper Assumption 3)                   |
     | views      | (n, n, 2) / None | per-observer estimates when Assumption 3 is dropped            |
     | poses      | (n, 3)           | true poses x, y, yaw (for odometry and bookkeeping only)       |
-    | region     | -                | the mission space                                              |
+    | region     | -                | the mission space, a validated ``coverage.ConvexRegion``       |
     """
 
     t: float
     dt: float
     estimates: np.ndarray
     poses: np.ndarray
-    region: Polygon
+    region: ConvexRegion
     rng: np.random.Generator
     views: np.ndarray | None = None
     teleport: Callable[[int, float, float, float, float, float], None] | None = None
