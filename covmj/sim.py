@@ -115,6 +115,8 @@ class Simulation:
     def __init__(self, scenario: Scenario, seed: int | None = None, avoidance: bool | None = None,
                  duration: float | None = None, listeners: Iterable[Listener] = ()) -> None:
         self.scenario = scenario
+        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0):
+            raise ValueError(f"seed: expected an integer >= 0, got {seed!r}")
         self.seed = scenario.scenario.seed if seed is None else int(seed)
         self.avoidance = scenario.avoidance.enabled if avoidance is None else bool(avoidance)
         self.duration = scenario.duration if duration is None else float(duration)

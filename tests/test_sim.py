@@ -83,6 +83,15 @@ def test_cli_bad_input_is_one_line_error(tmp_path: Path, capsys) -> None:
     assert err.count("\n") == 0 and "bad.toml: teams[0].model: unknown model 'tank'" in err
 
 
+@pytest.mark.parametrize("args,message", [(["--seed", "-1"], "seed: expected an integer >= 0"),
+                                          (["--duration", "0"], "duration: expected a number > 0"),
+                                          (["--case", "zz"], "case 'zz' not found")])
+def test_cli_bad_arguments_are_one_line_errors(args, message, capsys) -> None:
+    assert main(["run", "perturbation", "--quiet", *args]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and message in err
+
+
 def test_cli_mjcf_writes_a_loadable_world(tmp_path: Path) -> None:
     import mujoco
 
