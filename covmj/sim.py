@@ -182,7 +182,11 @@ class Simulation:
         made = []
         for team, agents, b in out:
             if b is None:
-                b = CrossingBehaviour(team.name, agents, s.crossing, by_name[s.crossing.roadmap_team][2])
+                roadmap_agents = by_name[s.crossing.roadmap_team][1]
+                # Plan paths that clear the roadmap team by one of their bodies plus the robot's own.
+                clearance = w.radii[agents] + w.radii[roadmap_agents].max()
+                b = CrossingBehaviour(team.name, agents, s.crossing, by_name[s.crossing.roadmap_team][2], clearance,
+                                      w.radii[agents])
             made.append(b)
         return made
 

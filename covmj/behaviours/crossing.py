@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from covmj import roadmap
+from covmj import coverage, roadmap
 from covmj.behaviours.base import PathFollower, Tick
 from covmj.behaviours.coverage import CoverageBehaviour
 from covmj.scenario import Crossing
@@ -18,8 +18,12 @@ from covmj.scenario import Crossing
 class CrossingBehaviour:
     kind = "crossing"
 
-    def __init__(self, name: str, agents: np.ndarray, crossing: Crossing, roadmap_team: CoverageBehaviour) -> None:
+    def __init__(self, name: str, agents: np.ndarray, crossing: Crossing, roadmap_team: CoverageBehaviour,
+                 clearance: np.ndarray, radii: np.ndarray) -> None:
         self.name = name
+        self.clearance = np.asarray(clearance, dtype=float)  # wanted path clearance from the generators, per robot
+        self.radii = np.asarray(radii, dtype=float)
+        self.path_clearance: list[float] = []
         self.agents = np.asarray(agents, dtype=int)
         self.cr = crossing
         self.roadmap_team = roadmap_team
@@ -51,7 +55,9 @@ class CrossingBehaviour:
                 return v
             generators = self.roadmap_team.generator_positions(tick.estimates)
             graph = roadmap.voronoi_graph(generators, tick.region)
-            self.paths = [roadmap.shortest_path(graph, estimates[k], self.goals[k]) for k in range(len(self.agents))]
+            self.paths = [self._inside(self._plan(graph, estimates[k], self.goals[k], self.clearance[k]),
+                                       tick.region, self.radii[k]) for k in range(len(self.agents))]
+            self.path_clearance = [round(roadmap.polyline_clearance(p, generators), 4) for p in self.paths]
             self.followers = [PathFollower(p, self.cr.speed, self.cr.waypoint_tolerance, dt=tick.dt)
                               for p in self.paths]
             self.started_at = tick.t
@@ -61,6 +67,25 @@ class CrossingBehaviour:
             v[k] = 0.0 if self.reached[k] else follower.velocity(estimates[k])
         return v
 
+    @staticmethod
+    def _inside(path: np.ndarray, region, radius: float) -> np.ndarray:
+        """Move waypoints on or near the border (the roadmap includes border edges) to where the robot fits."""
+        inner = region.polygon.buffer(-radius)
+        if inner.is_empty:
+            return path
+        inner_region = coverage.as_region(inner)
+        return inner_region.clamp(path)
+
+    @staticmethod
+    def _plan(graph: roadmap.Graph, start: np.ndarray, goal: np.ndarray, clearance: float) -> np.ndarray:
+        """The shortest roadmap path keeping ``clearance`` from the generators, relaxed (halved) while none exists."""
+        while clearance > 1e-3:
+            try:
+                return roadmap.shortest_path(graph, start, goal, min_clearance=clearance)
+            except ValueError:
+                clearance /= 2
+        return roadmap.shortest_path(graph, start, goal)
+
     def metrics(self) -> dict:
         return {"reached_goal": self.reached.tolist(), "reached_at": self.reached_at,
-                "crossing_started_at": self.started_at}
+                "crossing_started_at": self.started_at, "path_clearance_m": self.path_clearance}
