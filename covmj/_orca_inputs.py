@@ -108,8 +108,8 @@ def convex_ccw(name: str, polygon: Any) -> np.ndarray:
         raise ValueError(f"{name}: contains NaN or infinite values")
     scale = max(float(np.max(np.abs(pts))) if pts.size else 0.0, 1e-300)
     # Drop consecutive duplicates (including the closing vertex).
-    keep = [p for k, p in enumerate(pts) if np.linalg.norm(p - pts[k - 1]) > _GEOM_TOL * scale]
-    pts = np.array(keep).reshape(-1, 2)
+    step = np.hypot(*(pts - np.roll(pts, 1, axis=0)).T) if len(pts) else np.zeros(0)
+    pts = pts[step > _GEOM_TOL * scale].reshape(-1, 2)
     if len(pts) < 3:
         raise ValueError(f"{name}: expected a polygon with at least 3 distinct vertices")
     area2 = float(np.sum(pts[:, 0] * np.roll(pts[:, 1], -1) - np.roll(pts[:, 0], -1) * pts[:, 1]))
