@@ -84,6 +84,11 @@ def _shrink(vertices: tuple, r: float) -> Polygon:
     return poly if not poly.is_empty else Polygon(vertices)
 
 
+def _team_speed(team: Team) -> float:
+    """Speed limit (m/s) of the team's agents: its own ``max_speed`` or its model's."""
+    return team.max_speed if team.max_speed is not None else SPECS[team.model].max_speed
+
+
 def _config(team: Team, m: int, x: float, y: float, yaw: float, parked: bool = False) -> AgentConfig:
     return AgentConfig(model=team.model, x=float(x), y=float(y), yaw=float(yaw), name=f"{team.name}_{m}",
                        team=team.name, radius=team.radius, parked=parked)
@@ -161,8 +166,7 @@ class Simulation:
         for team in s.teams:
             agents = np.arange(start, start + team.count)
             start += team.count
-            speed = team.max_speed if team.max_speed is not None else SPECS[team.model].max_speed
-            speeds = np.full(team.count, speed)
+            speeds = np.full(team.count, _team_speed(team))
             radii = w.radii[agents]
             if team.behaviour == "coverage":
                 b = CoverageBehaviour(team.name, agents, speeds, s.coverage)
@@ -193,10 +197,7 @@ class Simulation:
     def _avoider_params(self) -> _Avoiders:
         s, w = self.scenario, self.world
         av = s.avoidance
-        speeds = np.empty(w.n)
-        for b in self.behaviours:
-            team = s.team(b.name)
-            speeds[b.agents] = team.max_speed if team.max_speed is not None else SPECS[team.model].max_speed
+        speeds = np.concatenate([np.full(t.count, _team_speed(t)) for t in s.teams])
         nh = (~w.holonomic) & av.nonholonomic
         epsilon = np.where(nh, av.tracking_error, 0.0)
         radii = w.radii + av.safety_margin + epsilon + (s.sensing.noise if av.inflate_by_noise else 0.0)
@@ -264,22 +265,15 @@ class Simulation:
         self.v_pref = v_pref
         self.v_safe = self._avoid(w.poses(), v_pref, views) if self.avoidance else v_pref.copy()
         self.tracker.plan(self.v_safe, w.poses())
-        self.wall_time += time.perf_counter() - started
-        self._physics()
-        started = time.perf_counter()
+        for _ in range(w.n_substeps):
+            w.step(self.tracker.torques())
+            self.counter.update()
         self._check_border()
         self.tick_count += 1
         self.recorder.record()
-        self.wall_time += time.perf_counter() - started
+        self.wall_time += time.perf_counter() - started  # listeners (e.g. video) are not the loop's time
         for listener in self.listeners:
             listener(self)
-
-    def _physics(self) -> None:
-        started = time.perf_counter()
-        for _ in range(self.world.n_substeps):
-            self.world.step(self.tracker.torques())
-            self.counter.update()
-        self.wall_time += time.perf_counter() - started
 
     def _avoid(self, poses: np.ndarray, v_pref: np.ndarray, views: np.ndarray | None) -> np.ndarray:
         s, w, a = self.scenario, self.world, self.avoiders
@@ -306,16 +300,15 @@ class Simulation:
         return v
 
     def _check_border(self) -> None:
-        """Count onsets of an agent's centre leaving the mission space; track the footprint's excursion."""
-        xy = self.world.poses()[:, :2]
+        """Count onsets of an agent's centre leaving the mission space; track the footprint's excursion.
+
+        Checked once per control period (obstacles, which enter and leave on purpose, are exempt).
+        """
         inside = ~self.parked & ~self.is_obstacle
         if not inside.any():
             return
-        v = self.world.vertices
-        edges = np.roll(v, -1, axis=0) - v
-        normals = np.stack([edges[:, 1], -edges[:, 0]], axis=1) / np.linalg.norm(edges, axis=1)[:, None]
-        # signed distance outside each edge line (CCW vertices: outward normal is (dy, -dx))
-        outside_by = ((xy[:, None, :] - v[None, :, :]) * normals[None, :, :]).sum(axis=2).max(axis=1)
+        # Distance beyond the farthest-crossed edge line (negative: how far inside the nearest edge).
+        outside_by = -self.cells_region.signed_distances(self.world.positions()).min(axis=1)
         outside = (outside_by > 0) & inside
         self.boundary_violations += int(np.count_nonzero(outside & ~self._outside))
         self._outside = outside
