@@ -448,6 +448,10 @@ def _check_team(team: Team, k: int, s: Scenario, region: Polygon, where: str) ->
     _require(team.count >= 1, where, f"{key}.count", f"expected an integer >= 1, got {team.count}")
     if team.max_speed is not None:
         _positive(team.max_speed, where, f"{key}.max_speed")
+        if team.model in SPECS:  # the tracking layer cannot go faster than the model (no silent clamping)
+            top = SPECS[team.model].max_speed
+            _require(team.max_speed <= top * (1 + 1e-9), where, f"{key}.max_speed",
+                     f"expected at most the {team.model}'s top speed {top:.4g} m/s, got {team.max_speed:g}")
     if team.radius is not None:
         _require(team.model == "obstacle", where, f"{key}.radius", "only obstacle teams take a radius")
         _positive(team.radius, where, f"{key}.radius")

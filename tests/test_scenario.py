@@ -63,6 +63,8 @@ BAD = [
     ("start outside", ("[0.7, 0.7, 0.0]", "[0.98, 0.7, 0.0]"), r"teams\[0\]\.start_poses\[1\]: .*not inside"),
     ("overlapping starts", ("[0.7, 0.7, 0.0]", "[0.25, 0.2, 0.0]"), r"teams\[0\]\.start_poses\[1\]: .*overlaps"),
     ("negative speed", ("count = 2", "count = 2\nmax_speed = -0.1"), r"teams\[0\]\.max_speed: expected a number > 0"),
+    ("speed above the model's", ("count = 2", "count = 2\nmax_speed = 0.5"),
+     r"teams\[0\]\.max_speed: expected at most the khepera3's top speed 0\.298 m/s"),
     ("non-convex", ("[[0, 0], [1, 0], [1, 1], [0, 1]]", "[[0, 0], [1, 0], [0.5, 0.2], [1, 1], [0, 1]]"),
      r"mission_space\.polygon: expected a convex polygon"),
     ("self-intersecting", ("[[0, 0], [1, 0], [1, 1], [0, 1]]", "[[0, 0], [1, 1], [1, 0], [0, 1]]"),
