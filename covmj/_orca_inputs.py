@@ -132,6 +132,24 @@ def convex_ccw(name: str, polygon: Any) -> np.ndarray:
     return np.ascontiguousarray(pts)
 
 
+class ConvexPolygon:
+    """A convex polygon validated once (CCW vertices, no repeats); ``rotated`` keeps it valid.
+
+    Pass it in ``velocity_constraints`` to skip re-validating a polygon that only turns with its robot
+    (the S_AHV polygon at each heading) every control tick.
+    """
+
+    __slots__ = ("vertices",)
+
+    def __init__(self, polygon: Any, name: str = "polygon", *, _trusted: np.ndarray | None = None) -> None:
+        self.vertices = _trusted if _trusted is not None else convex_ccw(name, polygon)
+
+    def rotated(self, angle: float) -> "ConvexPolygon":
+        """The polygon turned by ``angle`` (rad) about the origin (a rotation keeps it convex and CCW)."""
+        c, s = np.cos(angle), np.sin(angle)
+        return ConvexPolygon(None, _trusted=np.ascontiguousarray(self.vertices @ np.array([[c, s], [-s, c]])))
+
+
 def polygon_lines(vertices: np.ndarray) -> np.ndarray:
     """Return the edges of a CCW polygon as lines ``[px, py, dx, dy]`` (inside = left of d)."""
     nxt = np.roll(vertices, -1, axis=0)
@@ -152,7 +170,7 @@ def _velocity_constraints(value: Any, n: int) -> tuple[np.ndarray, np.ndarray]:
             start[i + 1] = start[i]
             continue
         name = f"velocity_constraints[{i}]"
-        verts = convex_ccw(name, poly)
+        verts = poly.vertices if isinstance(poly, ConvexPolygon) else convex_ccw(name, poly)
         lines = polygon_lines(verts)
         # 0 must be admissible (standing still is always possible), so LP3 has a feasible hard set.
         inside = lines[:, 2] * (0.0 - lines[:, 1]) - lines[:, 3] * (0.0 - lines[:, 0])

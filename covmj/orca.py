@@ -49,6 +49,7 @@ responsibility         -         None (0.5), scalar or (n, n) α_ij in [0, 1]
 time_horizon_obst      s         τ_obst for the border, default τ
 mission_space          m         convex shapely Polygon or (m, 2) vertices, any orientation
 velocity_constraints   m/s       None or a length-n sequence of None / convex (k, 2) polygons
+                                 (or ``ConvexPolygon``: validated once, e.g. rotated S_AHV polygons)
 border_radii           m         (n,) or scalar, >= 0: radius kept from the border (default radii)
 border_hard            -         True: LP3 keeps border lines hard (walls, as RVO2's obstacles);
                                  False: a virtual border, softened with the agent lines in LP3
@@ -63,10 +64,11 @@ from typing import Any
 import numpy as np
 
 from covmj import _orca_kernels as _k
-from covmj._orca_inputs import Prepared, prepare
+from covmj._orca_inputs import ConvexPolygon, Prepared, prepare
 from covmj._orca_reference import solve_qp_reference
 
 __all__ = [
+    "ConvexPolygon",
     "OrcaInfo",
     "linear_program1",
     "linear_program2",

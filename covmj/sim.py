@@ -102,7 +102,7 @@ class _Avoiders:
     border_radii: np.ndarray  # kept from the mission-space border: the footprint, not the enlarged radius
     max_speeds: np.ndarray
     epsilon: np.ndarray
-    body_polygons: dict[int, np.ndarray]  # S_AHV in the body frame, per differential drive (nonholonomic mode)
+    body_polygons: dict[int, orca.ConvexPolygon]  # S_AHV in the body frame, per differential drive (nonholonomic mode)
 
 
 class Simulation:
@@ -204,9 +204,9 @@ class Simulation:
         polygons = {}
         for i in np.flatnonzero(nh):
             spec = w.specs[i]
-            polygons[int(i)] = nonholonomic.body_frame_polygon(
+            polygons[int(i)] = orca.ConvexPolygon(nonholonomic.body_frame_polygon(
                 av.tracking_error, av.time_to_heading, spec.wheel_radius * spec.max_wheel_speed, spec.axle_track,
-                bidirectional=self.tracker.bidirectional)
+                bidirectional=self.tracker.bidirectional), f"S_AHV of agent {i}")
         # The border is virtual: keep the footprint (not the ε- and noise-enlarged radius) inside it.
         border_radii = np.maximum(w.radii + av.border_margin, 0.0)
         return _Avoiders(radii=radii, border_radii=border_radii, max_speeds=speeds, epsilon=epsilon, body_polygons=polygons)
@@ -281,10 +281,9 @@ class Simulation:
         velocities = w.velocities()[:, :2]
         alpha = taxonomy.responsibility(self.cooperates, av.alpha_cooperative, av.alpha_noncooperative)
         alpha[:, self.parked] = 0.0  # parked obstacles are out of the game
-        polygons: list[np.ndarray | None] = [None] * w.n
+        polygons: list[orca.ConvexPolygon | None] = [None] * w.n
         for i, body in a.body_polygons.items():  # S_AHV turns with the robot's heading
-            c, sn = math.cos(poses[i, 2]), math.sin(poses[i, 2])
-            polygons[i] = body @ np.array([[c, sn], [-sn, c]])
+            polygons[i] = body.rotated(poses[i, 2])
         kwargs = dict(time_horizon=av.time_horizon, time_step=w.ctrl_dt, neighbor_dist=av.neighbor_dist,
                       max_neighbors=av.max_neighbors, responsibility=alpha, time_horizon_obst=av.time_horizon_obst,
                       mission_space=w.vertices, velocity_constraints=polygons, border_radii=a.border_radii,

@@ -294,6 +294,22 @@ def test_virtual_border_gives_way_to_a_non_cooperative_agent():
         orca.solve(pos, vel, np.zeros((2, 2)), 0.5, 0.5, border_hard="yes", **kw)
 
 
+def test_prevalidated_polygons_give_the_same_result():
+    rng = np.random.default_rng(5)
+    pos = rng.uniform(-2, 2, (6, 2))
+    vel = rng.uniform(-0.5, 0.5, (6, 2))
+    pref = rng.uniform(-1, 1, (6, 2))
+    body = np.array([[0.5, 0.0], [0.3, 0.2], [-0.5, 0.05], [-0.5, -0.05], [0.3, -0.2]])
+    angles = rng.uniform(-np.pi, np.pi, 6)
+    kw = dict(time_horizon=2.0, time_step=0.1, neighbor_dist=3.0, max_neighbors=10)
+    plain = [body @ np.array([[np.cos(a), np.sin(a)], [-np.sin(a), np.cos(a)]]) for a in angles]
+    checked = [orca.ConvexPolygon(body).rotated(a) for a in angles]
+    np.testing.assert_allclose(orca.solve(pos, vel, pref, 0.2, 1.0, velocity_constraints=checked, **kw),
+                               orca.solve(pos, vel, pref, 0.2, 1.0, velocity_constraints=plain, **kw), atol=1e-12)
+    with pytest.raises(ValueError, match="not convex"):
+        orca.ConvexPolygon([[0, 0], [1, 0], [0.2, 0.2], [0, 1]])
+
+
 def test_velocity_polygon_is_hard_even_when_infeasible():
     rng, pos, r = _crowd(3, 40, 3.0)
     n = len(pos)
