@@ -18,9 +18,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from shapely.geometry import LineString, Point
-from shapely.ops import unary_union
 
+from covmj import sweep
 from covmj.behaviours import ObstacleStream, PairSweepingBehaviour
 from covmj.collisions import CollisionEvent
 
@@ -159,13 +158,11 @@ def _use_case_metrics(sim: "Simulation", series: dict[str, np.ndarray]) -> dict[
             fractions = {}
             for pattern in dict.fromkeys(b.patterns):
                 members = [b.agents[k] for k in range(len(b.agents)) if b.patterns[k] == pattern]
-                swept = []
-                for i in members:
-                    xy = poses[after, i, :2].astype(float)
-                    r = float(sim.world.radii[i])
-                    swept.append(LineString(xy).buffer(r) if len(xy) > 1 else Point(xy[0]).buffer(r))
-                area = unary_union(swept).intersection(sim.region).area
-                fractions[pattern] = round(area / sim.region.area, 6)
+                paths = [poses[after, i, :2].astype(float) for i in members]
+                # A set's members are of one model; 0.5 mm simplification keeps this fast on long runs.
+                fraction = sweep.swept_fraction(paths, float(sim.world.radii[members[0]]), sim.region,
+                                                tolerance=5e-4)
+                fractions[pattern] = round(fraction, 6)
             out["swept_fraction"] = fractions
         if isinstance(b, ObstacleStream) and sim.primary is not None:
             stop = b.ob.stop_time

@@ -246,23 +246,31 @@ def path_length(path: np.ndarray) -> float:
     return float(np.sum(np.linalg.norm(np.diff(p, axis=0), axis=1))) if len(p) > 1 else 0.0
 
 
-def swept_area(path: np.ndarray, radius: float, *, quad_segs: int = 16):
-    """The set swept by a disc of ``radius`` (m) whose centre follows ``path`` (m, 2): a shapely geometry."""
+def swept_area(path: np.ndarray, radius: float, *, quad_segs: int = 16, tolerance: float = 0.0):
+    """The set swept by a disc of ``radius`` (m) whose centre follows ``path`` (m, 2): a shapely geometry.
+
+    ``tolerance`` (m) > 0 first simplifies the path (Douglas-Peucker) so that long recorded trajectories
+    buffer fast; the swept set's border then moves by at most ``tolerance``.
+    """
     p = np.asarray(path, dtype=float)
     if p.ndim != 2 or p.shape[1] != 2 or len(p) < 1 or not np.all(np.isfinite(p)):
         raise ValueError(f"path: expected a finite (m, 2) array with m >= 1, got shape {p.shape}")
     if not np.isfinite(radius) or radius <= 0:
         raise ValueError(f"radius: expected a number > 0, got {radius!r}")
+    if not np.isfinite(tolerance) or tolerance < 0:
+        raise ValueError(f"tolerance: expected a number >= 0, got {tolerance!r}")
     p = _dedupe(p)
     geom = Point(p[0]) if len(p) == 1 else LineString(p)
+    if tolerance > 0:
+        geom = geom.simplify(tolerance, preserve_topology=False)
     return geom.buffer(radius, quad_segs=quad_segs)
 
 
-def swept_fraction(paths: Iterable[np.ndarray], radius: float, region: Polygon) -> float:
-    """area(union of the paths' swept sets ∩ region) / area(region)."""
+def swept_fraction(paths: Iterable[np.ndarray], radius: float, region: Polygon, *, tolerance: float = 0.0) -> float:
+    """area(union of the paths' swept sets ∩ region) / area(region); ``tolerance`` as in ``swept_area``."""
     if not isinstance(region, Polygon) or region.is_empty or region.area <= 0:
         raise ValueError("region: expected a non-empty shapely Polygon")
-    swept = [swept_area(p, radius) for p in paths]
+    swept = [swept_area(p, radius, tolerance=tolerance) for p in paths]
     if not swept:
         return 0.0
     return float(shapely.union_all(swept).intersection(region).area / region.area)

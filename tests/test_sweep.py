@@ -131,3 +131,16 @@ def test_validation():
         sw.swept_area(np.zeros((2, 2)), -0.1)
     with pytest.raises(ValueError, match="^region:"):
         sw.swept_fraction([np.zeros((2, 2))], 0.1, Polygon())
+
+
+def test_simplified_swept_area_stays_within_the_tolerance_band() -> None:
+    # A long, finely sampled wiggly trajectory, as the recorder produces at 20 Hz.
+    t = np.linspace(0, 20, 4000)
+    path = np.stack([0.05 * t, 0.3 + 0.1 * np.sin(3 * t)], axis=1)
+    exact = sw.swept_area(path, 0.05)
+    quick = sw.swept_area(path, 0.05, tolerance=5e-4)
+    # The simplified path is within 0.5 mm of the original, so the sets differ only in a thin band.
+    assert abs(quick.area - exact.area) <= 5e-4 * exact.length
+    assert exact.buffer(5e-4 + 1e-9).contains(quick) and quick.buffer(5e-4 + 1e-9).contains(exact)
+    with pytest.raises(ValueError, match="tolerance"):
+        sw.swept_area(path, 0.05, tolerance=-1.0)
