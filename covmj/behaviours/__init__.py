@@ -1,17 +1,17 @@
 """Behaviours: each team's preferred velocities, one object per team.
 
-Every behaviour has ``name``, ``agents`` (global indices), ``kind``, ``converged_at``, and the methods
+Every behaviour derives from ``Behaviour``: ``name``, ``agents`` (global indices), ``kind``, ``converged_at``, and
 ``preferred(tick) -> (k, 2)``, ``groups() -> list[str]`` (the group of each member now: on-off members
 change group), ``cooperation(cooperates, groups)`` (edit the (n, n) cooperation matrix in place) and
 ``metrics() -> dict``.
 """
 
-from covmj.behaviours.base import PathFollower, Tick
+from covmj.behaviours.base import Behaviour, PathFollower, Tick
 from covmj.behaviours.coverage import CoverageBehaviour
 from covmj.behaviours.crossing import CrossingBehaviour
 from covmj.behaviours.obstacles import IdleBehaviour, ObstacleStream
 from covmj.behaviours.recharging import RechargingBehaviour
 from covmj.behaviours.sweeping import PairSweepingBehaviour
 
-__all__ = ["CoverageBehaviour", "CrossingBehaviour", "IdleBehaviour", "ObstacleStream", "PairSweepingBehaviour",
+__all__ = ["Behaviour", "CoverageBehaviour", "CrossingBehaviour", "IdleBehaviour", "ObstacleStream", "PairSweepingBehaviour",
            "PathFollower", "RechargingBehaviour", "Tick"]

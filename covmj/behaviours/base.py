@@ -37,6 +37,36 @@ class Tick:
         return self.estimates if self.views is None else self.views[observer]
 
 
+class Behaviour:
+    """What every team's behaviour provides; the defaults suit a team that always cooperates.
+
+    Subclasses set ``kind`` and implement ``preferred``; they override ``groups`` for on-off members
+    and ``cooperation`` for agents that ignore others.
+    """
+
+    kind = "behaviour"
+    converged_at: float | None = None  # coverage teams: when they first converged (phase 1 -> 2)
+
+    def __init__(self, name: str, agents: np.ndarray) -> None:
+        self.name = name
+        self.agents = np.asarray(agents, dtype=int)
+
+    def preferred(self, tick: Tick) -> np.ndarray:
+        """Preferred velocities (k, 2) of the team's agents at this tick."""
+        raise NotImplementedError
+
+    def groups(self) -> list[str]:
+        """The group of each member now (the taxonomy's intra/intergroup)."""
+        return [self.name] * len(self.agents)
+
+    def cooperation(self, cooperates: np.ndarray, groups: list[str]) -> None:
+        """Edit the (n, n) matrix ``cooperates[i, j]`` (i takes part in avoiding j); default: all cooperate."""
+
+    def metrics(self) -> dict:
+        """Use-case metrics for the summary."""
+        return {}
+
+
 def saturate(v: np.ndarray, max_speed: np.ndarray | float) -> np.ndarray:
     """Clip the norm of each row of ``v`` at ``max_speed``."""
     speed = np.linalg.norm(v, axis=-1)

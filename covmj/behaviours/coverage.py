@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from covmj import coverage
-from covmj.behaviours.base import Tick
+from covmj.behaviours.base import Behaviour, Tick
 from covmj.scenario import Coverage
 
 
@@ -28,14 +28,13 @@ class ConvergenceClock:
             self.since = None
 
 
-class CoverageBehaviour:
-    """A coverage team. Subclasses choose who the generators are (``generator_members``)."""
+class CoverageBehaviour(Behaviour):
+    """A coverage team. Subclasses choose who the generators are (``covering``, ``generator_positions``)."""
 
     kind = "coverage"
 
     def __init__(self, name: str, agents: np.ndarray, max_speeds: np.ndarray, params: Coverage) -> None:
-        self.name = name
-        self.agents = np.asarray(agents, dtype=int)
+        super().__init__(name, agents)
         self.max_speeds = np.asarray(max_speeds, dtype=float)
         self.params = params
         self.clock = ConvergenceClock(params.converged_distance, params.converged_hold)
@@ -49,12 +48,6 @@ class CoverageBehaviour:
     def covering(self) -> np.ndarray:
         """Mask over ``agents`` of the members that are generators now (all, for plain coverage)."""
         return np.ones(len(self.agents), dtype=bool)
-
-    def groups(self) -> list[str]:
-        return [self.name] * len(self.agents)
-
-    def cooperation(self, cooperates: np.ndarray, groups: list[str]) -> None:
-        """Plain coverage teams cooperate with everybody; nothing to change."""
 
     def generator_positions(self, positions: np.ndarray) -> np.ndarray:
         """Generators of the team's tessellation from all agents' positions (n, 2)."""
@@ -86,6 +79,3 @@ class CoverageBehaviour:
 
     def preferred(self, tick: Tick) -> np.ndarray:
         return self.coverage_velocities(tick)
-
-    def metrics(self) -> dict:
-        return {}

@@ -10,21 +10,22 @@ from __future__ import annotations
 import numpy as np
 
 from covmj import coverage, roadmap
-from covmj.behaviours.base import PathFollower, Tick
+from covmj.behaviours.base import Behaviour, PathFollower, Tick
 from covmj.behaviours.coverage import CoverageBehaviour
 from covmj.scenario import Crossing
 
 
-class CrossingBehaviour:
+class CrossingBehaviour(Behaviour):
+    """Crossing robots cooperate with everybody (α = 0.5 for all, paper §4.2)."""
+
     kind = "crossing"
 
     def __init__(self, name: str, agents: np.ndarray, crossing: Crossing, roadmap_team: CoverageBehaviour,
                  clearance: np.ndarray, radii: np.ndarray) -> None:
-        self.name = name
+        super().__init__(name, agents)
         self.clearance = np.asarray(clearance, dtype=float)  # wanted path clearance from the generators, per robot
         self.radii = np.asarray(radii, dtype=float)
         self.path_clearance: list[float] = []
-        self.agents = np.asarray(agents, dtype=int)
         self.cr = crossing
         self.roadmap_team = roadmap_team
         self.goals = np.array(crossing.goals, dtype=float)
@@ -33,14 +34,6 @@ class CrossingBehaviour:
         self.paths: list[np.ndarray] = []
         self.reached = np.zeros(len(self.agents), dtype=bool)
         self.reached_at: list[float | None] = [None] * len(self.agents)
-
-    converged_at = None
-
-    def groups(self) -> list[str]:
-        return [self.name] * len(self.agents)
-
-    def cooperation(self, cooperates: np.ndarray, groups: list[str]) -> None:
-        """Crossing robots cooperate with everybody (α = 0.5 for all, paper §4.2)."""
 
     def _ready(self, t: float) -> bool:
         if self.cr.start_time is not None:

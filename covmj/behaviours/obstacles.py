@@ -13,18 +13,16 @@ import math
 import numpy as np
 from shapely.geometry import Polygon
 
-from covmj.behaviours.base import Tick
+from covmj.behaviours.base import Behaviour, Tick
 from covmj.scenario import Obstacles
 
 
-class ObstacleStream:
+class ObstacleStream(Behaviour):
     kind = "obstacles"
-    converged_at = None
 
     def __init__(self, name: str, agents: np.ndarray, radius: float, params: Obstacles, region: Polygon,
                  parking: np.ndarray) -> None:
-        self.name = name
-        self.agents = np.asarray(agents, dtype=int)
+        super().__init__(name, agents)
         self.radius = radius
         self.ob = params
         self.parking = np.asarray(parking, dtype=float)
@@ -84,24 +82,10 @@ class ObstacleStream:
         return {"obstacles_injected": self.injected}
 
 
-class IdleBehaviour:
-    """Agents that stand still (and still avoid others when they cooperate)."""
+class IdleBehaviour(Behaviour):
+    """Agents that stand still (and still avoid others: they cooperate)."""
 
     kind = "idle"
-    converged_at = None
-
-    def __init__(self, name: str, agents: np.ndarray) -> None:
-        self.name = name
-        self.agents = np.asarray(agents, dtype=int)
-
-    def groups(self) -> list[str]:
-        return [self.name] * len(self.agents)
-
-    def cooperation(self, cooperates: np.ndarray, groups: list[str]) -> None:
-        """Idle agents cooperate with everybody."""
 
     def preferred(self, tick: Tick) -> np.ndarray:
         return np.zeros((len(self.agents), 2))
-
-    def metrics(self) -> dict:
-        return {}
