@@ -138,10 +138,12 @@ class Sweeping:
 class Crossing:
     roadmap_team: str = ""  # team whose Voronoi graph is the roadmap
     start_time: float | None = None  # s; None = when roadmap_team's coverage converges
+    latest_start: float | None = None  # s; with start_time None: start then even if not converged
     goals: tuple[Vec2, ...] = ()  # one per crossing robot (m)
     speed: float = 0.5  # m/s along the roadmap
     goal_tolerance: float = 0.15  # m
     waypoint_tolerance: float = 0.15  # m
+    replan_period: float = 1.0  # s between replanning on the current Voronoi graph
 
 
 @dataclass(frozen=True)
@@ -539,10 +541,12 @@ def _check_use_cases(s: Scenario, region: Polygon, where: str) -> None:
         for m, (x, y) in enumerate(cr.goals):
             _require(region.contains(Point(x, y)), where, f"crossing.goals[{m}]",
                      f"goal ({x:g}, {y:g}) is not inside the mission space")
-        for name in ("speed", "goal_tolerance", "waypoint_tolerance"):
+        for name in ("speed", "goal_tolerance", "waypoint_tolerance", "replan_period"):
             _positive(getattr(cr, name), where, f"crossing.{name}")
         if cr.start_time is not None:
             _non_negative(cr.start_time, where, "crossing.start_time")
+        if cr.latest_start is not None:
+            _non_negative(cr.latest_start, where, "crossing.latest_start")
     if s.obstacles is not None and "obstacles" in behaviours:
         ob = s.obstacles
         _non_negative(ob.rate, where, "obstacles.rate")

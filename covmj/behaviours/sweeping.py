@@ -51,6 +51,15 @@ class PairSweepingBehaviour(CoverageBehaviour):
             self.followers.append(PathFollower(path, self.sw.speed, self.sw.waypoint_tolerance, dt=tick.dt))
         self.sweep_started_at = tick.t
 
+    def cooperation(self, cooperates: np.ndarray, groups: list[str]) -> None:
+        # A robot that finished its path gives way: robots still sweeping ignore it (it takes α = 1),
+        # so a finished robot parked on its partner's remaining path cannot block it.
+        if self.followers is None:
+            return
+        done = np.array([f.done for f in self.followers])
+        if done.any() and not done.all():
+            cooperates[np.ix_(self.agents[~done], self.agents[done])] = False
+
     @property
     def sweep_done(self) -> bool:
         return self.followers is not None and all(f.done for f in self.followers)
