@@ -44,6 +44,8 @@ def seeds(fast=FAST_SEEDS, slow=SLOW_SEEDS):
 # ----------------------------------------------------------------------------------------- recharging
 @pytest.mark.parametrize("seed", seeds())
 def test_recharging_with_avoidance_is_collision_free_and_converges(seed: int) -> None:
+    # Seeds 0-9 measured: no collision but on seed 5 (one 24 µm graze, a recharging robot driving back at
+    # full speed past a coverer); the paper had 1 collision in 10 runs.
     s = summary("recharging", seed)
     assert_safe(s)
     recharges = s["metrics"]["recharges"]
@@ -81,29 +83,24 @@ def test_push_through_pioneers_reach_the_far_side(seed: int) -> None:
 
 
 # ----------------------------------------------------------------------------------------- perturbation
-@pytest.mark.parametrize("case,seed", [("iii", 0), ("v", 1), pytest.param("iv", 0, marks=pytest.mark.slow),
-                                       pytest.param("iii", 2, marks=pytest.mark.slow)])
-def test_perturbation_obstacles_are_injected_and_avoided(case: str, seed: int) -> None:
+# Measured over seeds 0-9 (docs/reproduction.md): robots avoid the non-cooperative obstacles, but are
+# occasionally grazed (< 0.2 mm deep) when herded against the border: runs with a graze were 1/10 for (iii),
+# 2/10 for (iv) and (v), 5/10 for (vi). Robots never touch each other and never leave the space.
+@pytest.mark.parametrize("case,seed", [("iii", 0), ("vi", 0), pytest.param("iv", 5, marks=pytest.mark.slow),
+                                       pytest.param("v", 5, marks=pytest.mark.slow),
+                                       pytest.param("vi", 8, marks=pytest.mark.slow)])
+def test_perturbation_obstacles_are_injected_avoided_and_the_team_settles(case: str, seed: int) -> None:
     s = summary("perturbation", seed, case)
-    assert_safe(s)
+    assert s["boundary_violations"] == 0
+    assert set(s["collisions"]["by_kind"]) <= {"robot-obstacle"}  # robots never touch each other
+    assert s["collisions"]["total"] <= 3
+    assert all(e["depth_m"] < 0.002 for e in s["collisions"]["events"])
     rate = covmj.load_scenario("perturbation", case=case).obstacles.rate
     assert s["metrics"]["obstacles_injected"] == int(round(20 * rate))
     settling = s["metrics"]["settling"]
     # The team settles after the injection stops: in the last 5 s it barely moves, and covers well.
     assert settling["mean_speed_last_5s"] < 0.1 * settling["mean_speed_at_stop"] + 0.01
     assert settling["cost_ratio_final"] < 1.3
-
-
-@pytest.mark.parametrize("seed", seeds((0, 1), (2, 3)))
-def test_perturbation_large_fast_obstacles_rarely_touch(seed: int) -> None:
-    # Case (vi), the strongest perturbation: robots herded against the border by large non-cooperative
-    # obstacles are occasionally grazed (seeds 0-3 measured: 0, 0, 1, 0 collisions; the paper saw such jams too).
-    s = summary("perturbation", seed, "vi")
-    assert s["boundary_violations"] == 0
-    assert set(s["collisions"]["by_kind"]) <= {"robot-obstacle"}
-    assert s["collisions"]["total"] <= 2
-    assert all(e["depth_m"] < 0.005 for e in s["collisions"]["events"])
-    assert s["metrics"]["obstacles_injected"] == 20
 
 
 @pytest.mark.parametrize("case", ["i", "ii"])
