@@ -18,15 +18,14 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
-import shapely
-from shapely.geometry import Polygon
+
+from covmj import coverage
 
 # Walls: thick enough that a fast agent cannot tunnel through in one step, taller than every body
 # collision geom (the human's is 1.7 m tall, but a 0.5 m wall already meets every body near the floor).
 WALL_THICKNESS = 0.05  # m
 WALL_HEIGHT = 0.5  # m
 BORDER_WIDTH = 0.01  # m, width of the line drawn on the floor
-_CONVEX_RTOL = 1e-9  # relative area tolerance of the convexity test
 
 
 def mission_vertices(mission_space: object) -> np.ndarray:
@@ -36,42 +35,10 @@ def mission_vertices(mission_space: object) -> np.ndarray:
         mission_space: an ``(m, 2)`` array-like of vertices (closed or not) or a shapely ``Polygon``.
 
     Raises:
-        ValueError: fewer than 3 vertices, NaN/inf, self-intersecting, zero area, holes or non-convex.
+        ValueError: naming ``mission_space``: fewer than 3 vertices, NaN/inf, self-intersecting, zero area,
+            holes or non-convex (one validator for the whole package: ``coverage.as_region``).
     """
-    if isinstance(mission_space, Polygon):
-        if len(mission_space.interiors) > 0:
-            raise ValueError("mission_space: expected a polygon without holes")
-        if mission_space.is_empty:
-            raise ValueError("mission_space: empty polygon")
-        pts = np.asarray(mission_space.exterior.coords, dtype=float)
-    else:
-        try:
-            pts = np.asarray(mission_space, dtype=float)
-        except (TypeError, ValueError):
-            raise ValueError("mission_space: expected an (m, 2) array of vertices or a shapely Polygon") from None
-    if pts.ndim != 2 or pts.shape[1] != 2:
-        raise ValueError(f"mission_space: expected an (m, 2) array of vertices, got shape {pts.shape}")
-    if not np.all(np.isfinite(pts)):
-        raise ValueError("mission_space: vertices must be finite (found NaN or inf)")
-    if len(pts) > 1 and np.array_equal(pts[0], pts[-1]):
-        pts = pts[:-1]  # drop the closing vertex
-    if len(pts) < 3:
-        raise ValueError(f"mission_space: expected at least 3 vertices, got {len(pts)}")
-    polygon = Polygon(pts)
-    if not polygon.is_valid:
-        raise ValueError(f"mission_space: invalid polygon ({shapely.is_valid_reason(polygon)})")
-    if polygon.area <= 0.0:
-        raise ValueError("mission_space: polygon has zero area")
-    if polygon.convex_hull.area - polygon.area > _CONVEX_RTOL * polygon.area:
-        raise ValueError("mission_space: polygon must be convex")
-    polygon = shapely.geometry.polygon.orient(polygon, sign=1.0)
-    pts = np.asarray(polygon.exterior.coords, dtype=float)[:-1]
-    # Drop repeated and collinear vertices: each would add a zero-length or straight-through wall joint.
-    prev, nxt = np.roll(pts, 1, axis=0), np.roll(pts, -1, axis=0)
-    e1, e2 = pts - prev, nxt - pts
-    cross = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
-    scale = np.hypot(*e1.T) * np.hypot(*e2.T)
-    return pts[cross > _CONVEX_RTOL * scale]
+    return coverage.as_region(mission_space, "mission_space").vertices.copy()
 
 
 @dataclass(frozen=True)
