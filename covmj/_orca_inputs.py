@@ -33,6 +33,8 @@ class Prepared:
     border_hard: bool
     vc_lines: np.ndarray
     vc_start: np.ndarray
+    evade: bool
+    evasion_horizon: np.ndarray
 
 
 def _vectors(name: str, value: Any, n: int | None) -> np.ndarray:
@@ -186,7 +188,8 @@ def _velocity_constraints(value: Any, n: int) -> tuple[np.ndarray, np.ndarray]:
 def prepare(positions: Any, velocities: Any, pref_velocities: Any, radii: Any, max_speeds: Any, *,
             time_horizon: Any, time_step: Any, neighbor_dist: Any, max_neighbors: Any,
             responsibility: Any = None, time_horizon_obst: Any = None, mission_space: Any = None,
-            velocity_constraints: Any = None, border_radii: Any = None, border_hard: Any = True) -> Prepared:
+            velocity_constraints: Any = None, border_radii: Any = None, border_hard: Any = True,
+            evasion_horizon: Any = None) -> Prepared:
     """Validate every argument of :func:`covmj.orca.solve` (ValueError naming the argument)."""
     pos = _vectors("positions", positions, None)
     n = pos.shape[0]
@@ -209,6 +212,8 @@ def prepare(positions: Any, velocities: Any, pref_velocities: Any, radii: Any, m
     if not isinstance(border_hard, (bool, np.bool_)):
         raise ValueError(f"border_hard: expected a bool, got {border_hard!r}")
     vc, start = _velocity_constraints(velocity_constraints, n)
+    evade = evasion_horizon is not None
+    horizon = tau if not evade else _per_agent("evasion_horizon", evasion_horizon, n, positive=True)
     return Prepared(pos, vel, pref, r, vmax, np.ascontiguousarray(1.0 / tau),
                     np.ascontiguousarray(tau_obst), nd, maxn, float(1.0 / dt), mode, scalar, mat,
-                    border, rb, bool(border_hard), vc, start)
+                    border, rb, bool(border_hard), vc, start, evade, horizon)

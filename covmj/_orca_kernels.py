@@ -15,6 +15,8 @@ import math
 import numpy as np
 from numba import njit
 
+from covmj._evasion_kernels import evasion_target
+
 #: RVO2's ``RVO_EPSILON`` (parallel-line threshold of LP1 and LP3).
 EPS = 1e-5
 #: RVO2's ``RVO_MAX_LEAF_SIZE`` of the agent kd-tree.
@@ -374,13 +376,15 @@ def query_neighbors(i, pos, order, node_int, node_box, range_sq, max_neighbors,
 @njit(cache=True)
 def solve_all(pos, vel, pref, radii, vmax, inv_tau, tau_obst, neighbor_dist, max_neighbors,
               inv_dt, resp_mode, resp_scalar, resp_mat, border, border_radii, border_hard, vc_lines, vc_start,
-              record,
+              evade, evasion_horizon, record,
               out_vel, out_lines, out_counts, out_nbrs, out_lp3, out_pen):
     """Compute every agent's new velocity from the old state (RVO2 ``doStep``'s first loop).
 
     ``border``: (m, 4) mission-space edges ``[ax, ay, dx, dy]`` of a CCW convex polygon (m may be 0);
     ``vc_lines``: stacked velocity-constraint lines, agent i owning rows ``vc_start[i]:vc_start[i+1]``.
-    With ``record`` the lines, counts ``(n_strict, n_hard, n_lines)``, neighbours, LP3 flags and the
+    With ``evade`` (matrix α only), an agent with neighbours that ignore it (α_ji = 0 < α_ij) aims
+    for :func:`covmj._evasion_kernels.evasion_target` (horizon ``evasion_horizon[i]``) instead of
+    its preferred velocity. With ``record`` the lines, counts ``(n_strict, n_hard, n_lines)``, neighbours, LP3 flags and the
     largest penetration ``max(0, max_k det(d_k, p_k - v))`` are written to the ``out_*`` arrays.
     """
     n = pos.shape[0]
@@ -403,6 +407,10 @@ def solve_all(pos, vel, pref, radii, vmax, inv_tau, tau_obst, neighbor_dist, max
     border_k = np.zeros(m + 1, dtype=np.int64)
     stack_node = np.zeros(2 * n + 2, dtype=np.int64)
     stack_d2 = np.zeros(2 * n + 2)
+    inset = np.zeros((m, 4))
+    nc_pos = np.zeros((k_max + 1, 2))
+    nc_vel = np.zeros((k_max + 1, 2))
+    nc_rad = np.zeros(k_max + 1)
     for i in range(n):
         px = pos[i, 0]
         py = pos[i, 1]
@@ -460,8 +468,28 @@ def solve_all(pos, vel, pref, radii, vmax, inv_tau, tau_obst, neighbor_dist, max
             lines[nl, 2] = dx
             lines[nl, 3] = dy
             nl += 1
-        x, y, used = solve_lines(lines, nl, n_strict, n_hard, vmax[i], pref[i, 0], pref[i, 1], proj,
-                                 border_hard)
+        opt_x = pref[i, 0]
+        opt_y = pref[i, 1]
+        if evade and resp_mode == 1:
+            n_nc = 0
+            for s in range(count):
+                j = nb_idx[s]
+                if resp_mat[j, i] == 0.0 and resp_mat[i, j] > 0.0:
+                    nc_pos[n_nc, 0] = pos[j, 0]
+                    nc_pos[n_nc, 1] = pos[j, 1]
+                    nc_vel[n_nc, 0] = vel[j, 0]
+                    nc_vel[n_nc, 1] = vel[j, 1]
+                    nc_rad[n_nc] = r + radii[j]
+                    n_nc += 1
+            if n_nc > 0:
+                for e in range(m):  # the border's edges moved inward by the border radius
+                    inset[e, 0] = border[e, 0] - border[e, 3] * rb
+                    inset[e, 1] = border[e, 1] + border[e, 2] * rb
+                    inset[e, 2] = border[e, 2]
+                    inset[e, 3] = border[e, 3]
+                opt_x, opt_y = evasion_target(px, py, opt_x, opt_y, vmax[i], nc_pos, nc_vel, nc_rad, n_nc,
+                                              inset, evasion_horizon[i])
+        x, y, used = solve_lines(lines, nl, n_strict, n_hard, vmax[i], opt_x, opt_y, proj, border_hard)
         out_vel[i, 0] = x
         out_vel[i, 1] = y
         if record:

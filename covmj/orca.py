@@ -22,6 +22,12 @@ Extensions (none changes the RVO2 result when unused):
 * ``velocity_constraints[i]``: a convex polygon (any orientation, containing 0) of admissible
   velocities, e.g. the S_AHV polygon of :mod:`covmj.nonholonomic`; its edges become hard lines.
 
+* ``evasion_horizon``: agents with non-cooperative neighbours (j ignores i: α_ji = 0 < α_ij, matrix
+  α only) optimise toward the velocity of :func:`covmj._evasion_kernels.evasion_target` instead of
+  their preferred one when the preferred one runs into such a neighbour within the horizon; the
+  half-planes are unchanged. ORCA alone tends to make an agent run ahead of a non-cooperative agent
+  coming from behind, into the border, where it is pinned (docs/architecture.md).
+
 Hard-line order is: velocity-constraint lines, then border lines nearest first (RVO2's obstacle
 slot). LP3 keeps all hard lines hard; if the hard lines themselves conflict (a border push that the
 velocity polygon forbids), LP3 keeps only the velocity-constraint lines hard and minimises the
@@ -53,6 +59,8 @@ velocity_constraints   m/s       None or a length-n sequence of None / convex (k
 border_radii           m         (n,) or scalar, >= 0: radius kept from the border (default radii)
 border_hard            -         True: LP3 keeps border lines hard (walls, as RVO2's obstacles);
                                  False: a virtual border, softened with the agent lines in LP3
+evasion_horizon        s         None (ORCA alone), scalar or (n,), > 0: look-ahead of the evasion
+                                 planner toward non-cooperative neighbours
 =====================  ========  =================================================================
 """
 
@@ -120,7 +128,8 @@ def _run(p: Prepared, record: bool) -> tuple[np.ndarray, tuple[np.ndarray, ...]]
                np.zeros(1, dtype=np.bool_), np.zeros(1))
     _k.solve_all(p.pos, p.vel, p.pref, p.radii, p.vmax, p.inv_tau, p.tau_obst, p.neighbor_dist,
                  p.max_neighbors, p.inv_dt, p.resp_mode, p.resp_scalar, p.resp_mat, p.border,
-                 p.border_radii, p.border_hard, p.vc_lines, p.vc_start, record, out_vel, *out)
+                 p.border_radii, p.border_hard, p.vc_lines, p.vc_start, p.evade, p.evasion_horizon, record,
+                 out_vel, *out)
     return out_vel, out
 
 
@@ -128,7 +137,7 @@ def solve(positions: Any, velocities: Any, pref_velocities: Any, radii: Any, max
           time_horizon: Any, time_step: float, neighbor_dist: Any, max_neighbors: Any,
           responsibility: Any = None, time_horizon_obst: Any = None, mission_space: Any = None,
           obstacles: Any = None, velocity_constraints: Any = None, border_radii: Any = None,
-          border_hard: bool = True) -> np.ndarray:
+          border_hard: bool = True, evasion_horizon: Any = None) -> np.ndarray:
     """Return the new velocities (n, 2) of all agents, RVO2's ``computeNewVelocity`` for each.
 
     See the module docstring for the parameter table. ``obstacles`` (static polygons) is not
@@ -151,7 +160,7 @@ def solve_with_info(positions: Any, velocities: Any, pref_velocities: Any, radii
                     max_neighbors: Any, responsibility: Any = None, time_horizon_obst: Any = None,
                     mission_space: Any = None, obstacles: Any = None,
                     velocity_constraints: Any = None, border_radii: Any = None,
-                    border_hard: bool = True) -> OrcaInfo:
+                    border_hard: bool = True, evasion_horizon: Any = None) -> OrcaInfo:
     """Like :func:`solve` but return an :class:`OrcaInfo` with the lines, neighbours and LP3 flags."""
     p = _prepare(**locals())
     vel, (lines, counts, nbrs, lp3, pen) = _run(p, record=True)

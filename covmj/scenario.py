@@ -88,6 +88,8 @@ class Avoidance:
     inflate_by_noise: bool = True  # add the sensing noise amplitude to every radius
     border_margin: float = 0.0  # m kept between a footprint and the mission-space border (< 0: may overhang)
     soft_border: bool = False  # true: when avoidance is infeasible, overstep the (virtual) border, not hit agents
+    evade_noncooperative: bool = True  # plan ahead against agents that ignore the avoider (false: ORCA alone)
+    evasion_horizon: float = 12.0  # s, how far ahead the evasion planner looks (long: dead ends show late)
 
 
 @dataclass(frozen=True)
@@ -122,6 +124,7 @@ class Recharging:
     charge_rate: float = 0.05  # units per s at the charging area
     initial_levels: tuple[float, ...] = ()  # per robot of the recharging team
     return_tolerance: float = 0.03  # m; back at the leaving point within it -> rejoin
+    travel_fraction: float = 1.0  # away robots drive at this fraction of their top speed, in (0, 1]
 
 
 @dataclass(frozen=True)
@@ -417,7 +420,8 @@ def _check(s: Scenario, where: str) -> None:
              f"expected an integer multiple of physics.sim_dt = {ph.sim_dt:g}, got {ph.ctrl_dt:g}")
     region = convex_polygon(s.mission_space.polygon, where, "mission_space.polygon")
     _non_negative(se.noise, where, "sensing.noise")
-    for name in ("time_horizon", "time_horizon_obst", "neighbor_dist", "time_to_heading"):
+    for name in ("time_horizon", "time_horizon_obst", "evasion_horizon", "neighbor_dist",
+                 "time_to_heading"):
         _positive(getattr(av, name), where, f"avoidance.{name}")
     for name in ("tracking_error", "safety_margin"):
         _non_negative(getattr(av, name), where, f"avoidance.{name}")
@@ -510,6 +514,8 @@ def _check_use_cases(s: Scenario, region: Polygon, where: str) -> None:
             _positive(getattr(rc, name), where, f"recharging.{name}")
         for name in ("drain_per_meter", "drain_per_second", "return_tolerance"):
             _non_negative(getattr(rc, name), where, f"recharging.{name}")
+        _require(0 < rc.travel_fraction <= 1, where, "recharging.travel_fraction",
+                 f"expected a fraction in (0, 1], got {rc.travel_fraction:g}")
         _require(0 <= rc.critical_level < rc.capacity, where, "recharging.critical_level",
                  f"expected a level in [0, capacity = {rc.capacity:g}), got {rc.critical_level:g}")
         count = sum(t.count for t in s.teams if t.behaviour == "recharging")

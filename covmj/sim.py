@@ -287,7 +287,8 @@ class Simulation:
         kwargs = dict(time_horizon=av.time_horizon, time_step=w.ctrl_dt, neighbor_dist=av.neighbor_dist,
                       max_neighbors=av.max_neighbors, responsibility=alpha, time_horizon_obst=av.time_horizon_obst,
                       mission_space=w.vertices, velocity_constraints=polygons, border_radii=a.border_radii,
-                      border_hard=s.physics.walls or not av.soft_border)  # never overstep a wall
+                      border_hard=s.physics.walls or not av.soft_border,  # never overstep a wall
+                      evasion_horizon=av.evasion_horizon if av.evade_noncooperative else None)
         if views is None:
             v = orca.solve(self.estimates, velocities, v_pref, a.radii, a.max_speeds, **kwargs)
         else:

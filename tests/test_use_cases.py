@@ -44,8 +44,7 @@ def seeds(fast=FAST_SEEDS, slow=SLOW_SEEDS):
 # ----------------------------------------------------------------------------------------- recharging
 @pytest.mark.parametrize("seed", seeds())
 def test_recharging_with_avoidance_is_collision_free_and_converges(seed: int) -> None:
-    # Seeds 0-9 measured: no collision but on seed 5 (one 24 µm graze, a recharging robot driving back at
-    # full speed past a coverer); the paper had 1 collision in 10 runs.
+    # Seeds 0-19 measured: no collision, no robot leaving the space; the paper had 1 collision in 10 runs.
     s = summary("recharging", seed)
     assert_safe(s)
     recharges = s["metrics"]["recharges"]
@@ -83,18 +82,14 @@ def test_push_through_pioneers_reach_the_far_side(seed: int) -> None:
 
 
 # ----------------------------------------------------------------------------------------- perturbation
-# Measured over seeds 0-9 (docs/reproduction.md): robots avoid the non-cooperative obstacles, but are
-# occasionally grazed (< 0.2 mm deep) when herded against the border: runs with a graze were 1/10 for (iii),
-# 2/10 for (iv) and (v), 5/10 for (vi). Robots never touch each other and never leave the space.
-@pytest.mark.parametrize("case,seed", [("iii", 0), ("vi", 0), pytest.param("iv", 5, marks=pytest.mark.slow),
-                                       pytest.param("v", 5, marks=pytest.mark.slow),
-                                       pytest.param("vi", 8, marks=pytest.mark.slow)])
+# Measured over seeds 0-19 for each of (iii)-(vi) (docs/reproduction.md): no collision, no robot leaving
+# the space. Before the evasion planner, 1-5 runs in 10 had a robot-obstacle graze (seed 2 of (vi) was one).
+@pytest.mark.parametrize("case,seed", [("iii", 0), ("iv", 1), ("v", 2), ("vi", 0), ("vi", 2),
+                                       *(pytest.param(c, k, marks=pytest.mark.slow)
+                                         for c, k in [("iii", 5), ("iv", 5), ("v", 5), ("vi", 8), ("vi", 9)])])
 def test_perturbation_obstacles_are_injected_avoided_and_the_team_settles(case: str, seed: int) -> None:
     s = summary("perturbation", seed, case)
-    assert s["boundary_violations"] == 0
-    assert set(s["collisions"]["by_kind"]) <= {"robot-obstacle"}  # robots never touch each other
-    assert s["collisions"]["total"] <= 3
-    assert all(e["depth_m"] < 0.002 for e in s["collisions"]["events"])
+    assert_safe(s)
     rate = covmj.load_scenario("perturbation", case=case).obstacles.rate
     assert s["metrics"]["obstacles_injected"] == int(round(20 * rate))
     settling = s["metrics"]["settling"]

@@ -83,13 +83,14 @@ class RechargingBehaviour(CoverageBehaviour):
                 self.mode[k] = COVERING
 
         v = self.coverage_velocities(tick)
+        travel = self.rc.travel_fraction * self.max_speeds
         for k in range(len(self.agents)):
             if self.mode[k] == TO_CHARGER:
-                v[k] = go_to(estimates[k], self.dock[k], self.max_speeds[k])
+                v[k] = go_to(estimates[k], self.dock[k], travel[k])
             elif self.mode[k] == CHARGING:
                 v[k] = 0.0
             elif self.mode[k] == RETURNING:
-                v[k] = go_to(estimates[k], self.left_at[k], self.max_speeds[k])
+                v[k] = go_to(estimates[k], self.left_at[k], travel[k])
         return v
 
     def metrics(self) -> dict:
