@@ -1,0 +1,73 @@
+"""What the evasion planner costs: ORCA per control tick with and without it, on recorded inputs.
+
+    python benchmarks/bench_evasion.py [--case vi] [--seed 0]
+
+Runs the perturbation scenario once, records the arguments of every ORCA call, then times
+``orca.solve`` on all of them with the planner (the scenario's evasion horizon) and without it
+(``evasion_horizon=None``), interleaved, best of 3. Also reports how often the planner changed the
+optimisation target, and the whole loop's time per tick for scale.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+import covmj
+from covmj import orca
+from covmj import sim as sim_module
+
+
+def record_calls(case: str, seed: int) -> tuple[list, float, int]:
+    calls = []
+    real = orca.solve
+
+    def recording(*args, **kwargs):
+        calls.append((args, dict(kwargs)))
+        return real(*args, **kwargs)
+
+    sim_module.orca.solve = recording
+    try:
+        sim = sim_module.Simulation(covmj.load_scenario("perturbation", case=case), seed=seed)
+        sim.run()
+    finally:
+        sim_module.orca.solve = real
+    return calls, sim.wall_time, sim.tick_count
+
+
+def time_calls(calls: list, with_planner: bool) -> float:
+    started = time.perf_counter()
+    for args, kwargs in calls:
+        kw = dict(kwargs)
+        if not with_planner:
+            kw["evasion_horizon"] = None
+        orca.solve(*args, **kw)
+    return time.perf_counter() - started
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--case", default="vi")
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+    calls, loop_wall, ticks = record_calls(args.case, args.seed)
+    time_calls(calls[:20], True)  # compile / warm up both paths
+    time_calls(calls[:20], False)
+    best = {True: np.inf, False: np.inf}
+    for _ in range(3):
+        for planner in (True, False):
+            best[planner] = min(best[planner], time_calls(calls, planner))
+    changed = sum(not np.array_equal(orca.solve(*a, **k), orca.solve(*a, **{**k, "evasion_horizon": None}))
+                  for a, k in calls)
+    n = len(calls)
+    print(f"perturbation ({args.case}), seed {args.seed}: {n} ORCA calls")
+    print(f"  ORCA alone      {1e3 * best[False] / n:.3f} ms per tick")
+    print(f"  ORCA + planner  {1e3 * best[True] / n:.3f} ms per tick  (ratio {best[True] / best[False]:.2f})")
+    print(f"  ticks where the planner changed a velocity: {changed} of {n}")
+    print(f"  whole loop (physics, tracking, coverage, ...): {1e3 * loop_wall / ticks:.2f} ms per tick")
+
+
+if __name__ == "__main__":
+    main()
