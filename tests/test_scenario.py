@@ -83,6 +83,10 @@ BAD = [
      r"recharging: missing table"),
     ("radius on a robot", ("count = 2", "count = 2\nradius = 0.1"), r"teams\[0\]\.radius: only obstacle teams"),
     ("not TOML", ("[scenario]", "[scenario"), r"not valid TOML"),
+    ("evasion horizon", ("[scenario]", "[avoidance]\nevasion_horizon = 0\n[scenario]"),
+     r"avoidance\.evasion_horizon: expected a number > 0"),
+    ("evasion switch", ("[scenario]", "[avoidance]\nevade_noncooperative = 1\n[scenario]"),
+     r"avoidance\.evade_noncooperative: expected true or false"),
 ]
 
 
@@ -102,6 +106,12 @@ def test_bad_file_gives_one_line_error_naming_file_and_key(tmp_path: Path, what:
 def test_missing_file_lists_bundled_scenarios() -> None:
     with pytest.raises(ScenarioError, match=r"no such scenario file .*recharging"):
         load_scenario("no_such_scenario")
+
+
+@pytest.mark.parametrize("fraction", [0.0, 1.5])
+def test_recharging_travel_fraction_must_be_a_fraction(fraction: float) -> None:
+    with pytest.raises(ScenarioError, match=r"recharging\.toml: recharging\.travel_fraction: expected a fraction in \(0, 1\]"):
+        load_scenario("recharging", recharging={"travel_fraction": fraction})
 
 
 def test_obstacle_pool_too_small_is_an_error() -> None:

@@ -98,6 +98,15 @@ def test_perturbation_obstacles_are_injected_avoided_and_the_team_settles(case: 
     assert settling["cost_ratio_final"] < 1.3
 
 
+def test_the_evasion_planner_is_what_keeps_robots_clear_of_obstacles() -> None:
+    # Seed 2 of (vi) with ORCA alone: a robot runs ahead of an obstacle into the top-left corner and is
+    # grazed there (docs/reproduction.md); with the planner (the default) the same run has no contact.
+    scenario = covmj.load_scenario("perturbation", case="vi", avoidance={"evade_noncooperative": False})
+    alone = covmj.run(scenario, seed=2).summary
+    assert alone["collisions"]["by_kind"].get("robot-obstacle", 0) > 0, alone["collisions"]
+    assert summary("perturbation", 2, "vi")["collisions"]["total"] == 0
+
+
 @pytest.mark.parametrize("case", ["i", "ii"])
 def test_perturbation_by_noise_alone(case: str) -> None:
     s = summary("perturbation", 0, case)
