@@ -384,8 +384,9 @@ def solve_all(pos, vel, pref, radii, vmax, inv_tau, tau_obst, neighbor_dist, max
     ``vc_lines``: stacked velocity-constraint lines, agent i owning rows ``vc_start[i]:vc_start[i+1]``.
     With ``evade`` (matrix α only), an agent with neighbours that ignore it (α_ji = 0 < α_ij) aims
     for :func:`covmj._evasion_kernels.evasion_target` (horizon ``evasion_horizon[i]``) instead of
-    its preferred velocity. With ``record`` the lines, counts ``(n_strict, n_hard, n_lines)``, neighbours, LP3 flags and the
-    largest penetration ``max(0, max_k det(d_k, p_k - v))`` are written to the ``out_*`` arrays.
+    its preferred velocity; without ``evade`` that array is not read. With ``record`` the lines,
+    counts ``(n_strict, n_hard, n_lines)``, neighbours, LP3 flags and the largest penetration
+    ``max(0, max_k det(d_k, p_k - v))`` are written to the ``out_*`` arrays.
     """
     n = pos.shape[0]
     if n == 0:
@@ -468,6 +469,7 @@ def solve_all(pos, vel, pref, radii, vmax, inv_tau, tau_obst, neighbor_dist, max
             lines[nl, 2] = dx
             lines[nl, 3] = dy
             nl += 1
+        # 4. Against neighbours that ignore i, aim where the evasion planner says (ORCA's lines still hold).
         opt_x = pref[i, 0]
         opt_y = pref[i, 1]
         if evade and resp_mode == 1:

@@ -92,7 +92,7 @@ def solve_qp_reference(positions: Any, velocities: Any, pref_velocities: Any, ra
     The speed disc is replaced by the inscribed regular polygon with ``speed_polygon_sides`` sides
     (its inradius is ``v_max cos(π/k)``, 9.5e-6·v_max short for k = 720). Rows whose QP is
     infeasible (where :func:`covmj.orca.solve` falls back to LP3) are NaN. Same parameters as
-    :func:`covmj.orca.solve`.
+    :func:`covmj.orca.solve`, less ``evasion_horizon`` (the reference is ORCA alone).
     """
     from qpsolvers import solve_qp
     from scipy import sparse
