@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from covmj import _evasion_kernels as ev
@@ -67,8 +67,7 @@ def test_plan_contact_time_matches_dense_sampling(px, py, ux, uy, others) -> Non
     vel = np.array([[o[2], o[3]] for o in others])
     radii = np.full(len(others), 0.1)
     inset = inset_lines(SQUARE, 0.05)
-    if np.any(np.linalg.norm(pos - p, axis=1) < 0.1):
-        return  # contact at t = 0 is covered by the closed-form test
+    assume(np.all(np.linalg.norm(pos - p, axis=1) >= 0.1))  # contact at t = 0: the closed-form test
     got = ev.plan_contact_time(px, py, ux, uy, pos, vel, radii, len(others), inset, 4.0)
     want = sampled_contact(p, u, pos, vel, radii, inset, 4.0)
     assert got == pytest.approx(want, abs=2e-3)
