@@ -16,7 +16,7 @@ import time
 import numpy as np
 
 import covmj
-from covmj import orca
+from covmj.control import orca
 from covmj import sim as sim_module
 
 

@@ -1,4 +1,4 @@
-"""Time per ORCA step: covmj.orca.solve against RVO2 itself (pyrvo's ``do_step``), same inputs.
+"""Time per ORCA step: covmj.control.orca.solve against RVO2 itself (pyrvo's ``do_step``), same inputs.
 
 Run ``python benchmarks/bench_orca.py`` (``--quick`` for fewer steps). What each side includes:
 
@@ -22,7 +22,7 @@ import time
 
 import numpy as np
 
-from covmj import orca
+from covmj.control import orca
 
 ND, MAXN, TAU, TAU_OBST, RADIUS, VMAX, DT = 15.0, 10, 10.0, 10.0, 1.5, 2.0, 0.25
 

@@ -1,4 +1,4 @@
-"""Real-time factor of covmj.world + covmj.collisions against a bare ``mj_step`` loop, same model, one run.
+"""Real-time factor of covmj.physics.world + covmj.physics.collisions against a bare ``mj_step`` loop, same model, one run.
 
 Run ``python benchmarks/bench_world.py`` (``--quick`` for shorter runs). Scenes: 12 and 100 Khepera III
 on a square grid (0.3 m spacing) inside walls; each robot holds a random constant wheel-speed pair
@@ -21,9 +21,9 @@ import time
 import mujoco
 import numpy as np
 
-from covmj.collisions import CollisionCounter
+from covmj.physics.collisions import CollisionCounter
 from covmj.specs import spec
-from covmj.world import AgentConfig, World
+from covmj.physics.world import AgentConfig, World
 
 SPACING = 0.3  # m between grid neighbours
 

@@ -9,7 +9,7 @@ Main entry points::
 Importing covmj has no side effects: it never sets ``MUJOCO_GL``. For headless video set
 ``MUJOCO_GL=egl`` (or ``osmesa``) in your environment before mujoco is first imported. The physics
 half (``run``, ``Simulation``, ``World``) is imported lazily, so the controller layer
-(``covmj.coverage``, ``covmj.orca``, ...) can be used without loading MuJoCo.
+(``covmj.control.coverage``, ``covmj.control.orca``, ...) can be used without loading MuJoCo.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from covmj.specs import SPECS, ModelSpec, spec
 __all__ = ["SPECS", "ModelSpec", "Scenario", "ScenarioError", "Simulation", "World", "load_scenario", "run", "spec"]
 __version__ = "0.1.0"
 
-_LAZY = {"run": "covmj.sim", "Simulation": "covmj.sim", "World": "covmj.world", "Result": "covmj.recorder"}
+_LAZY = {"run": "covmj.sim", "Simulation": "covmj.sim", "World": "covmj.physics.world", "Result": "covmj.recorder"}
 
 
 def __getattr__(name: str) -> Any:

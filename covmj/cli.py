@@ -81,7 +81,7 @@ def _run(scenario, args) -> int:
     out = args.out if args.out is not None else Path("runs") / label
     video = None
     if args.video:
-        from covmj.render import VideoRecorder
+        from covmj.physics.render import VideoRecorder
 
         video = VideoRecorder(out / "video.mp4", every=args.video_every)
         listeners.append(video)

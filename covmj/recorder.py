@@ -19,9 +19,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from covmj import sweep
-from covmj.behaviours import ObstacleStream, PairSweepingBehaviour
-from covmj.collisions import CollisionEvent
+from covmj.control import sweep
+from covmj.control.behaviours import ObstacleStream, PairSweepingBehaviour
+from covmj.physics.collisions import CollisionEvent
 
 if TYPE_CHECKING:  # pragma: no cover
     from covmj.sim import Simulation

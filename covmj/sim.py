@@ -17,15 +17,15 @@ from typing import Callable, Iterable
 import numpy as np
 from shapely.geometry import Point, Polygon
 
-from covmj import coverage, nonholonomic, orca, sensing, taxonomy
-from covmj.behaviours import (CoverageBehaviour, CrossingBehaviour, IdleBehaviour, ObstacleStream,
+from covmj.control import coverage, nonholonomic, orca, sensing, taxonomy
+from covmj.control.behaviours import (CoverageBehaviour, CrossingBehaviour, IdleBehaviour, ObstacleStream,
                               PairSweepingBehaviour, RechargingBehaviour, Tick)
-from covmj.collisions import CollisionCounter, CollisionEvent
+from covmj.physics.collisions import CollisionCounter, CollisionEvent
 from covmj.recorder import LabelledEvent, Recorder, Result
 from covmj.scenario import Scenario, Team, agent_radius
 from covmj.specs import SPECS
-from covmj.tracking import Tracker
-from covmj.world import WALL, AgentConfig, World
+from covmj.physics.actuation import Tracker
+from covmj.physics.world import WALL, AgentConfig, World
 
 Listener = Callable[["Simulation"], None]
 

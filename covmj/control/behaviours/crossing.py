@@ -1,0 +1,97 @@
+"""Pushing through a crowd (paper §4.2): robots cross the space along the Voronoi graph of a team.
+
+The crossing robots wait until ``crossing.start_time`` (or until the roadmap team's coverage has
+converged), then plan once on the Voronoi graph of that team's cells — a maximum-clearance roadmap —
+from where they stand to their goal, and follow it, running ORCA like everybody else.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from covmj.control import coverage, roadmap
+from covmj.control.behaviours.base import Behaviour, PathFollower, Tick
+from covmj.control.behaviours.coverage import CoverageBehaviour
+from covmj.scenario import Crossing
+
+
+class CrossingBehaviour(Behaviour):
+    """Crossing robots cooperate with everybody (α = 0.5 for all, paper §4.2)."""
+
+    kind = "crossing"
+
+    def __init__(self, name: str, agents: np.ndarray, crossing: Crossing, roadmap_team: CoverageBehaviour,
+                 clearance: np.ndarray, radii: np.ndarray) -> None:
+        super().__init__(name, agents)
+        self.clearance = np.asarray(clearance, dtype=float)  # wanted path clearance from the generators, per robot
+        self.radii = np.asarray(radii, dtype=float)
+        self.path_clearance: list[float] = []
+        self.cr = crossing
+        self.roadmap_team = roadmap_team
+        self.goals = np.array(crossing.goals, dtype=float)
+        self.followers: list[PathFollower] | None = None
+        self.started_at: float | None = None
+        self._next_plan = 0.0
+        self.paths: list[np.ndarray] = []
+        self.reached = np.zeros(len(self.agents), dtype=bool)
+        self.reached_at: list[float | None] = [None] * len(self.agents)
+
+    def _ready(self, t: float) -> bool:
+        if self.cr.start_time is not None:
+            return t >= self.cr.start_time - 1e-9
+        if self.cr.latest_start is not None and t >= self.cr.latest_start - 1e-9:
+            return True  # a crowd kept from converging by the robots themselves must not stall the crossing
+        return self.roadmap_team.converged_at is not None
+
+    def preferred(self, tick: Tick) -> np.ndarray:
+        estimates = tick.estimates[self.agents]
+        v = np.zeros((len(self.agents), 2))
+        if self.followers is None and not self._ready(tick.t):
+            return v
+        if self.followers is None or tick.t >= self._next_plan - 1e-9:
+            self._replan(tick, estimates)
+        for k, follower in enumerate(self.followers):
+            if not self.reached[k] and np.hypot(*(self.goals[k] - estimates[k])) < self.cr.goal_tolerance:
+                self.reached[k], self.reached_at[k] = True, tick.t
+            v[k] = 0.0 if self.reached[k] else follower.velocity(estimates[k])
+        return v
+
+    def _replan(self, tick: Tick, estimates: np.ndarray) -> None:
+        """Plan every robot's path from where it is on the roadmap team's current Voronoi graph.
+
+        The crowd gives way and closes up again, so the graph moves: replanning every
+        ``crossing.replan_period`` keeps the robots on the current maximum-clearance roadmap (keeping
+        an old path, even with hysteresis, made them wait longer behind people who had moved into it).
+        """
+        generators = self.roadmap_team.generator_positions(tick.estimates)
+        graph = roadmap.voronoi_graph(generators, tick.region)
+        self.paths = [self._inside(self._plan(graph, estimates[k], self.goals[k], self.clearance[k]),
+                                   tick.region, self.radii[k]) for k in range(len(self.agents))]
+        if self.followers is None:
+            self.started_at = tick.t
+            self.path_clearance = [round(roadmap.polyline_clearance(p, generators), 4) for p in self.paths]
+        self.followers = [PathFollower(p, self.cr.speed, self.cr.waypoint_tolerance, dt=tick.dt) for p in self.paths]
+        self._next_plan = tick.t + self.cr.replan_period
+
+    @staticmethod
+    def _inside(path: np.ndarray, region, radius: float) -> np.ndarray:
+        """Move waypoints on or near the border (the roadmap includes border edges) to where the robot fits."""
+        inner = region.polygon.buffer(-radius)
+        if inner.is_empty:
+            return path
+        inner_region = coverage.as_region(inner)
+        return inner_region.clamp(path)
+
+    @staticmethod
+    def _plan(graph: roadmap.Graph, start: np.ndarray, goal: np.ndarray, clearance: float) -> np.ndarray:
+        """The shortest roadmap path keeping ``clearance`` from the generators, relaxed (halved) while none exists."""
+        while clearance > 1e-3:
+            try:
+                return roadmap.shortest_path(graph, start, goal, min_clearance=clearance)
+            except ValueError:
+                clearance /= 2
+        return roadmap.shortest_path(graph, start, goal)
+
+    def metrics(self) -> dict:
+        return {"reached_goal": self.reached.tolist(), "reached_at": self.reached_at,
+                "crossing_started_at": self.started_at, "path_clearance_m": self.path_clearance}

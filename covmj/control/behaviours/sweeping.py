@@ -1,0 +1,88 @@
+"""Hybrid coverage by pairs (paper §4.3): pairs deploy as one entity, then sweep their fixed cell.
+
+Phase 1: each pair is one generator (the midpoint of its members); the members drive toward their
+cell's centroid side by side (offset ± ``pair_offset`` / 2 along x), avoiding each other and the
+other pairs. Phase 2 (at convergence): the CVT is fixed and, in each cell, the first member follows
+an inward spiral and the second back-and-forth passes (``sweeping.patterns``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from covmj.control import coverage, sweep
+from covmj.control.behaviours.base import PathFollower, Tick, go_to
+from covmj.control.behaviours.coverage import CoverageBehaviour
+from covmj.scenario import Coverage, Sweeping
+
+_PATTERNS = {"spiral": sweep.spiral_path, "boustrophedon": sweep.boustrophedon_path}
+
+
+class PairSweepingBehaviour(CoverageBehaviour):
+    kind = "pair_sweeping"
+
+    def __init__(self, name: str, agents: np.ndarray, max_speeds: np.ndarray, radii: np.ndarray,
+                 params: Coverage, sweeping: Sweeping) -> None:
+        super().__init__(name, agents, max_speeds, params)
+        self.sw = sweeping
+        self.size = len(sweeping.patterns)
+        self.pairs = np.arange(len(self.agents)).reshape(-1, self.size)  # member k of pair j: pairs[j, k]
+        self.radii = np.asarray(radii, dtype=float)
+        offsets = (np.arange(self.size) - (self.size - 1) / 2) * sweeping.pair_offset
+        self.offsets = np.stack([offsets, np.zeros(self.size)], axis=1)
+        self.followers: list[PathFollower] | None = None
+        self.cells: list | None = None
+        self.sweep_started_at: float | None = None
+        self.patterns = [sweeping.patterns[k % self.size] for k in range(len(self.agents))]
+
+    def groups(self) -> list[str]:
+        return [f"{self.name}/pair{j}" for j in range(len(self.pairs)) for _ in range(self.size)]
+
+    def generator_positions(self, positions: np.ndarray) -> np.ndarray:
+        return positions[self.agents][self.pairs].mean(axis=1)
+
+    def _start_sweeping(self, tick: Tick, generators: np.ndarray) -> None:
+        self.cells = coverage.voronoi_cells(generators, tick.region)
+        self.followers = []
+        for k in range(len(self.agents)):
+            cell = self.cells[k // self.size]
+            r = float(self.radii[k])
+            path = _PATTERNS[self.patterns[k]](cell, r, self.sw.pass_spacing, offset=max(r - self.sw.overhang, 0.0))
+            self.followers.append(PathFollower(path, self.sw.speed, self.sw.waypoint_tolerance, dt=tick.dt))
+        self.sweep_started_at = tick.t
+
+    def cooperation(self, cooperates: np.ndarray, groups: list[str]) -> None:
+        # A robot that finished its path gives way: robots still sweeping ignore it (it takes α = 1),
+        # so a finished robot parked on its partner's remaining path cannot block it.
+        if self.followers is None:
+            return
+        done = np.array([f.done for f in self.followers])
+        if done.any() and not done.all():
+            cooperates[np.ix_(self.agents[~done], self.agents[done])] = False
+
+    @property
+    def sweep_done(self) -> bool:
+        return self.followers is not None and all(f.done for f in self.followers)
+
+    def preferred(self, tick: Tick) -> np.ndarray:
+        estimates = tick.estimates[self.agents]
+        generators = estimates[self.pairs].mean(axis=1)
+        v = np.zeros((len(self.agents), 2))
+        if self.followers is None:
+            state = coverage.coverage_state(generators, tick.region)
+            self.last_state = state
+            self.clock.update(tick.t, np.linalg.norm(state.centroids - state.points, axis=1))
+            for j, members in enumerate(self.pairs):
+                for k, m in enumerate(members):
+                    target = state.centroids[j] + self.offsets[k]
+                    v[m] = go_to(estimates[m], target, self.max_speeds[m], self.params.gain)
+            if self.converged_at is not None:
+                self._start_sweeping(tick, state.points)
+            return v
+        for k, follower in enumerate(self.followers):
+            v[k] = follower.velocity(estimates[k])
+        return v
+
+    def metrics(self) -> dict:
+        return {"sweep_started_at": self.sweep_started_at, "sweep_done": self.sweep_done,
+                "patterns": self.patterns}

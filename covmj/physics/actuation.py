@@ -1,0 +1,359 @@
+"""Actuation: safe holonomic velocities -> wheel-speed references -> motor torques (and forces).
+
+Two rates (``docs/architecture.md``):
+
+- **control rate** (``ctrl_dt``), ``Tracker.plan``: a differential drive turns its holonomic velocity
+  v_H into a unicycle command (v, ω) with the non-holonomic ORCA tracking law of
+  ``covmj.control.nonholonomic`` (arc with ω = θ/T, optimal linear speed v*, wheel limits, reverse driving),
+  then into left/right wheel-speed references. A holonomic agent keeps v_H as its velocity reference.
+- **physics rate** (``sim_dt``), ``Tracker.torques``: a PI loop per wheel on the measured wheel speed,
+  saturated at the motor torque with anti-windup; holonomic bases get a force F = m (v_ref − v)/τ_v
+  (plus the slides' viscous loss as feed-forward) and a PD torque that holds the yaw.
+
+The law is memoryless: every control tick recomputes θ from the current heading and applies (v, ω)
+for the period. Within each period the robot is on the first part of the arc the law commits to,
+so it stays within ``tracking_error_bound`` of the holonomic path *started at that tick*, which is
+the path ORCA plans with (the avoidance layer enlarges radii by it: r' = r + ε). Replanning each tick
+turns the heading error down geometrically (factor 1 − ctrl_dt/T per tick), so the path measured from
+the first tick strays further than one arc's ε (about 1.9 ε for a constant command at 90°; the
+continuous-replanning limit has a closed form, see ``tests/test_tracking.py``).
+
+Gains are derived from the model, not tuned per robot. For a wheel, the inertia it drives is the
+diagonal of Aᵀ M A, with M MuJoCo's mass matrix (armature included) and A the rolling map from the
+two wheel speeds to the generalised velocities: it holds the wheel, the armature and the robot's mass
+and yaw inertia reflected through the wheel radius. The PI places both closed-loop poles at
+−ω_c (critically damped): kp = 2 ω_c J, ki = ω_c² J, with the bandwidth ω_c = ``bandwidth_steps`` / sim_dt
+(default 0.1 / 2 ms = 50 rad/s, a 20 ms time constant: well inside the 50 ms control period and far
+from the discrete-time stability limit). Holonomic bases use τ_v = 1/ω_c and a PD with the same poles
+on the yaw inertia.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from covmj.control import nonholonomic as nh
+
+if TYPE_CHECKING:  # covmj.physics.world imports mujoco; the kinematic half of this module does not need it
+    from covmj.physics.world import World
+
+__all__ = [
+    "HolonomicVelocityController",
+    "Tracker",
+    "WheelSpeedPI",
+    "holonomic_to_unicycle",
+    "pi_gains",
+    "unicycle_to_wheel_speeds",
+]
+
+from covmj.control.tracking import DEFAULT_STOP_SPEED, _finite, _positive, holonomic_to_unicycle, unicycle_to_wheel_speeds
+
+
+# ----------------------------------------------------------------------------- loops (no MuJoCo)
+def pi_gains(inertia: np.ndarray | float, bandwidth: float,
+             damping_ratio: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """Return (kp, ki) for J ω̇ = τ putting the closed-loop poles at ω_c (ζ = ``damping_ratio``).
+
+    s² + (kp/J) s + ki/J = s² + 2ζω_c s + ω_c²: kp = 2ζω_c J (N m s/rad), ki = ω_c² J (N m/rad).
+    """
+    J = _positive(inertia, "inertia", "kg m^2")
+    wc = float(_positive(bandwidth, "bandwidth", "rad/s"))
+    zeta = float(_positive(damping_ratio, "damping_ratio", ""))
+    return 2 * zeta * wc * J, wc ** 2 * J
+
+
+class WheelSpeedPI:
+    """PI on wheel speed, vectorized over (n, 2) wheels, saturated at the motor torque, anti-windup.
+
+    τ = clip(kp e + ki ∫e, ±max_torque), e = reference − measured. Anti-windup by conditional
+    integration: the integral does not grow while the output is saturated and the error pushes it
+    further into saturation, so it recovers at once when the error changes sign.
+
+    | argument     | unit        | shape               |
+    |--------------|-------------|---------------------|
+    | ``kp``       | N m s/rad   | broadcast to (n, 2) |
+    | ``ki``       | N m/rad     | broadcast to (n, 2) |
+    | ``max_torque`` | N m       | broadcast to (n, 2) |
+    | ``dt``       | s           | physics step        |
+    """
+
+    def __init__(self, kp: np.ndarray, ki: np.ndarray, max_torque: np.ndarray, dt: float) -> None:
+        kp, ki, tmax = (np.asarray(a, dtype=float) for a in (kp, ki, max_torque))
+        shape = np.broadcast_shapes(np.shape(kp), np.shape(ki), np.shape(tmax))
+        if len(shape) == 0 or shape[-1] != 2:
+            # (n,) per-robot values apply to both wheels
+            shape = np.broadcast_shapes(shape + (1,), (1, 2)) if len(shape) else (1, 2)
+            kp, ki, tmax = (a.reshape(np.shape(a) + (1,)) if np.ndim(a) else a for a in (kp, ki, tmax))
+        for name, a in (("kp", kp), ("ki", ki)):
+            if not np.all(np.isfinite(a)) or np.any(a < 0):
+                raise ValueError(f"{name}: expected finite gains >= 0, got {a!r}")
+        if not np.all(np.isfinite(tmax)) or np.any(tmax <= 0):
+            raise ValueError(f"max_torque: expected finite values > 0 N m, got {tmax!r}")
+        self.kp = np.broadcast_to(kp, shape).copy()
+        self.ki = np.broadcast_to(ki, shape).copy()
+        self.max_torque = np.broadcast_to(tmax, shape).copy()
+        self.dt = float(_positive(dt, "dt", "s"))
+        self.integral = np.zeros(shape)
+
+    def reset(self) -> None:
+        """Zero the integrators."""
+        self.integral[:] = 0.0
+
+    def __call__(self, reference: np.ndarray, measured: np.ndarray) -> np.ndarray:
+        """Advance one step; return the motor torques (n, 2) (N m)."""
+        err = np.asarray(reference, dtype=float) - np.asarray(measured, dtype=float)
+        if err.shape != self.integral.shape:
+            raise ValueError(f"reference: expected shape {self.integral.shape}, got {err.shape}")
+        trial = self.integral + err * self.dt
+        raw = self.kp * err + self.ki * trial
+        winding = (np.abs(raw) > self.max_torque) & (raw * err > 0)
+        self.integral = np.where(winding, self.integral, trial)
+        return np.clip(self.kp * err + self.ki * self.integral, -self.max_torque, self.max_torque)
+
+
+class HolonomicVelocityController:
+    """World-frame force F = m (v_ref − v)/τ_v + b v_ref (norm ≤ max_force) and a yaw-holding PD torque.
+
+    b v_ref cancels the slides' viscous damping, so a constant reference is tracked without offset.
+    Yaw: τ = I (ω_y² (yaw_ref − yaw) − 2 ω_y ω), clipped at ±max_yaw_torque (critically damped).
+
+    | argument          | unit    | shape |
+    |-------------------|---------|-------|
+    | ``mass``          | kg      | (n,)  |
+    | ``yaw_inertia``   | kg m²   | (n,)  |
+    | ``max_force``     | N       | (n,)  |
+    | ``max_yaw_torque``| N m     | (n,)  |
+    | ``damping``       | N s/m   | (n,)  slide damping (feed-forward) |
+    | ``time_constant`` | s       | scalar τ_v |
+    | ``yaw_bandwidth`` | rad/s   | scalar ω_y |
+    """
+
+    def __init__(self, mass: np.ndarray, yaw_inertia: np.ndarray, max_force: np.ndarray,
+                 max_yaw_torque: np.ndarray, *, damping: np.ndarray | float = 0.0,
+                 time_constant: float = 0.02, yaw_bandwidth: float = 50.0) -> None:
+        self.mass = np.atleast_1d(_positive(mass, "mass", "kg"))
+        self.yaw_inertia = np.broadcast_to(_positive(yaw_inertia, "yaw_inertia", "kg m^2"), self.mass.shape)
+        self.max_force = np.broadcast_to(_positive(max_force, "max_force", "N"), self.mass.shape)
+        self.max_yaw_torque = np.broadcast_to(_positive(max_yaw_torque, "max_yaw_torque", "N m"),
+                                              self.mass.shape)
+        b = _finite(damping, "damping", "N s/m")
+        if np.any(b < 0):
+            raise ValueError(f"damping: expected values >= 0 N s/m, got {damping!r}")
+        self.damping = np.broadcast_to(b, self.mass.shape)
+        self.time_constant = float(_positive(time_constant, "time_constant", "s"))
+        self.yaw_bandwidth = float(_positive(yaw_bandwidth, "yaw_bandwidth", "rad/s"))
+
+    def __call__(self, v_ref: np.ndarray, yaw_ref: np.ndarray, velocities: np.ndarray,
+                 yaw: np.ndarray) -> np.ndarray:
+        """Return (n, 3) [force_x (N), force_y (N), torque_yaw (N m)] for velocities (n, 3) [vx, vy, ω]."""
+        v_ref = np.asarray(v_ref, dtype=float).reshape(-1, 2)
+        vel = np.asarray(velocities, dtype=float).reshape(-1, 3)
+        force = (self.mass[:, None] * (v_ref - vel[:, :2]) / self.time_constant
+                 + self.damping[:, None] * v_ref)
+        norm = np.hypot(force[:, 0], force[:, 1])
+        force *= np.minimum(1.0, self.max_force / np.maximum(norm, 1e-300))[:, None]
+        err = np.asarray(yaw_ref, dtype=float) - np.asarray(yaw, dtype=float)
+        err = np.pi - np.mod(np.pi - err, 2 * np.pi)  # shortest way round
+        wy = self.yaw_bandwidth
+        torque = self.yaw_inertia * (wy ** 2 * err - 2 * wy * vel[:, 2])
+        torque = np.clip(torque, -self.max_yaw_torque, self.max_yaw_torque)
+        return np.concatenate([force, torque[:, None]], axis=1)
+
+
+# ----------------------------------------------------------------------------- Tracker (MuJoCo)
+def _wheel_space_inertia(world: World) -> np.ndarray:
+    """Return (n_dd, 2) the diagonal of Aᵀ M A for every diff drive (kg m²), see the module docstring."""
+    import mujoco  # the torque half needs MuJoCo; importing here keeps the kinematic half light
+
+    m, d = world.model, world.data
+    mujoco.mj_forward(m, d)
+    dd = world.diff_drive_index
+    out = np.zeros((len(dd), 2))
+    if len(dd) == 0:
+        return out
+    wheel_bodies = m.dof_bodyid[world.wheel_dofs]
+    left, right = d.xpos[wheel_bodies[:, 0]], d.xpos[wheel_bodies[:, 1]]
+    owner = _dof_owner(world)
+    mid = 0.5 * (left + right)
+    track = np.hypot(*(left - right)[:, :2].T)
+    radius = np.array([world.specs[k].wheel_radius for k in dd])
+    base = d.xpos[world.base_bodies[dd]]
+    yaw = world.poses()[dd, 2]
+    heading = np.stack([np.cos(yaw), np.sin(yaw)], axis=1)
+    arm = (base - mid)[:, :2]  # base origin relative to the axle midpoint
+    for side, sign in ((0, -1.0), (1, 1.0)):
+        v = radius / 2  # forward speed per unit wheel speed of this wheel, the other held
+        w = sign * radius / track  # yaw rate per unit wheel speed
+        qvel = np.zeros(m.nv)
+        lin = v[:, None] * heading + w[:, None] * np.stack([-arm[:, 1], arm[:, 0]], axis=1)
+        qvel[world.root_qvel] = lin[:, 0]
+        qvel[world.root_qvel + 1] = lin[:, 1]
+        qvel[world.root_qvel + 5] = w  # free-joint angular velocity is in the (upright) body frame
+        qvel[world.wheel_dofs[:, side]] = 1.0
+        mq = np.zeros(m.nv)
+        mujoco.mj_mulM(m, d, mq, qvel)
+        # Aᵀ M A for this column: sum over the robot's dofs (robots are separate trees: no cross terms)
+        per_dof = qvel * mq
+        ok = owner >= 0
+        out[:, side] = np.bincount(owner[ok], weights=per_dof[ok], minlength=world.n)[dd]
+    return out
+
+
+def _dof_owner(world: World) -> np.ndarray:
+    """Return (nv,) the agent owning each dof (-1 for none), through the dof's body root."""
+    m = world.model
+    owner_of_body = np.full(m.nbody, -1, dtype=int)
+    owner_of_body[world.base_bodies] = np.arange(world.n)
+    return owner_of_body[m.body_rootid[m.dof_bodyid]]
+
+
+class Tracker:
+    """Holonomic velocities -> ctrl for every agent of a ``covmj.physics.world.World``.
+
+    ``plan(v_holonomic, poses)`` at the control rate; ``torques()`` at every physics step returns the
+    full ctrl vector (``world.nu``). Gains come from the model (module docstring).
+
+    | argument           | unit | meaning                                                          |
+    |--------------------|------|------------------------------------------------------------------|
+    | ``time_to_heading``| s    | T of the tracking law                                             |
+    | ``bidirectional``  | -    | diff drives may reverse (must match the S_AHV polygons used)      |
+    | ``bandwidth_steps``| -    | loop bandwidth ω_c × sim_dt (poles at −ω_c)                       |
+    | ``stop_speed``     | m/s  | slower holonomic commands stop a diff drive                       |
+
+    Attributes: ``wheel_inertia`` (n_dd, 2) kg m², ``kp``/``ki`` (n_dd, 2), ``bandwidth`` rad/s,
+    ``wheel_reference`` (n_dd, 2) rad/s, ``unicycle`` (n_dd, 2) [v, ω] of the last plan,
+    ``velocity_reference`` (n_h, 2) m/s, ``yaw_reference`` (n_h,) rad.
+    """
+
+    def __init__(self, world: World, time_to_heading: float = 0.4, *, bidirectional: bool = True,
+                 bandwidth_steps: float = 0.1, stop_speed: float = DEFAULT_STOP_SPEED) -> None:
+        import mujoco
+
+        self.world = world
+        self.time_to_heading = float(_positive(time_to_heading, "time_to_heading", "s"))
+        if not isinstance(bidirectional, bool):
+            raise ValueError(f"bidirectional: expected a bool, got {bidirectional!r}")
+        self.bidirectional = bidirectional
+        bandwidth_steps = float(_positive(bandwidth_steps, "bandwidth_steps", ""))
+        if bandwidth_steps > 0.5:
+            raise ValueError(f"bandwidth_steps: expected a value in (0, 0.5] (ω_c sim_dt), got {bandwidth_steps}")
+        if not (math.isfinite(stop_speed) and stop_speed >= 0):
+            raise ValueError(f"stop_speed: expected a finite value >= 0 m/s, got {stop_speed!r}")
+        self.stop_speed = float(stop_speed)
+        self.bandwidth = bandwidth_steps / world.sim_dt
+        m = world.model
+        dd, ho = world.diff_drive_index, world.holonomic_index
+        specs = world.specs
+
+        self._r = np.array([specs[k].wheel_radius for k in dd])
+        self._l = np.array([specs[k].axle_track for k in dd])
+        self._wmax = np.array([specs[k].max_wheel_speed for k in dd])
+        self.wheel_inertia = _wheel_space_inertia(world)
+        self.kp, self.ki = pi_gains(self.wheel_inertia, self.bandwidth) if len(dd) else (np.zeros((0, 2)),) * 2
+        wheel_limit = m.actuator_ctrlrange[world.wheel_actuators, 1] if len(dd) else np.zeros((0, 2))
+        self._pi = WheelSpeedPI(self.kp, self.ki, wheel_limit if len(dd) else np.ones((0, 2)), world.sim_dt)
+        self.wheel_reference = np.zeros((len(dd), 2))
+        self.unicycle = np.zeros((len(dd), 2))
+
+        mujoco.mj_forward(m, world.data)
+        self._holo = None
+        if len(ho):
+            mass = np.zeros(m.nv)
+            mujoco.mj_mulM(m, world.data, mass, _unit(m.nv, world.base_qvel[:, 0]))
+            yaw_i = np.zeros(m.nv)
+            mujoco.mj_mulM(m, world.data, yaw_i, _unit(m.nv, world.base_qvel[:, 2]))
+            self._holo = HolonomicVelocityController(
+                mass[world.base_qvel[:, 0]], yaw_i[world.base_qvel[:, 2]],
+                m.actuator_ctrlrange[world.base_actuators[:, 0], 1],
+                m.actuator_ctrlrange[world.base_actuators[:, 2], 1],
+                damping=m.dof_damping[world.base_qvel[:, 0]],
+                time_constant=1.0 / self.bandwidth, yaw_bandwidth=self.bandwidth)
+        self._holo_max_speed = np.array([specs[k].max_speed for k in ho])
+        self.velocity_reference = np.zeros((len(ho), 2))
+        self.yaw_reference = world.poses()[ho, 2].copy()
+        self._ctrl = np.zeros(m.nu)
+
+    def reset(self) -> None:
+        """Zero references and integrators; hold the current yaw of holonomic agents."""
+        self._pi.reset()
+        self.wheel_reference[:] = 0.0
+        self.unicycle[:] = 0.0
+        self.velocity_reference[:] = 0.0
+        self.yaw_reference = self.world.poses()[self.world.holonomic_index, 2].copy()
+
+    def _check_v(self, v_holonomic: np.ndarray) -> np.ndarray:
+        v = _finite(v_holonomic, "v_holonomic", "m/s")
+        if v.shape != (self.world.n, 2):
+            raise ValueError(f"v_holonomic: expected shape ({self.world.n}, 2), got {v.shape}")
+        return v
+
+    def plan(self, v_holonomic: np.ndarray, poses: np.ndarray) -> None:
+        """Set the references for the coming control period from holonomic velocities (n, 2) m/s."""
+        v = self._check_v(v_holonomic)
+        p = _finite(poses, "poses", "m, m, rad")
+        if p.shape != (self.world.n, 3):
+            raise ValueError(f"poses: expected shape ({self.world.n}, 3), got {p.shape}")
+        dd, ho = self.world.diff_drive_index, self.world.holonomic_index
+        if len(dd):
+            lin, omega = holonomic_to_unicycle(v[dd], p[dd, 2], self.time_to_heading, self._r, self._l,
+                                               self._wmax, bidirectional=self.bidirectional,
+                                               stop_speed=self.stop_speed)
+            self.unicycle = np.stack([lin, omega], axis=1)
+            self.wheel_reference = unicycle_to_wheel_speeds(lin, omega, self._r, self._l, self._wmax)
+        if len(ho):
+            vh = v[ho]
+            speed = np.hypot(vh[:, 0], vh[:, 1])
+            scale = np.minimum(1.0, self._holo_max_speed / np.maximum(speed, 1e-300))
+            self.velocity_reference = vh * scale[:, None]
+
+    def torques(self) -> np.ndarray:
+        """Return the ctrl vector (nu,) for the current physics step (N m for wheels, N / N m for bases)."""
+        w = self.world
+        ctrl = self._ctrl
+        if len(w.diff_drive_index):
+            ctrl[w.wheel_actuators] = self._pi(self.wheel_reference, w.wheel_speeds())
+        if self._holo is not None:
+            vel = w.data.qvel[w.base_qvel]
+            yaw = w.poses()[w.holonomic_index, 2]
+            ctrl[w.base_actuators] = self._holo(self.velocity_reference, self.yaw_reference, vel, yaw)
+        return ctrl.copy()
+
+    def tracking_error_bound(self, v_h: np.ndarray, poses: np.ndarray | None = None) -> np.ndarray:
+        """Return ε (n,) (m): the tracking-error bound of each agent for holonomic velocities (n, 2).
+
+        Diff drives: ``nonholonomic.epsilon_for`` at the current heading (or ``poses``); holonomic: 0.
+        Enlarge radii by it: r' = r + ε.
+        """
+        v = self._check_v(v_h)
+        yaw = (self.world.poses() if poses is None else _finite(poses, "poses", "m, m, rad"))[:, 2]
+        out = np.zeros(self.world.n)
+        dd = self.world.diff_drive_index
+        if len(dd):
+            out[dd] = nh.epsilon_for(v[dd], yaw[dd], self.time_to_heading, self._r * self._wmax, self._l,
+                                     self.bidirectional)
+        return out
+
+    def allowed_velocity_polygons(self, eps: np.ndarray | float, poses: np.ndarray | None = None,
+                                  n_vertices: int = 16) -> list[np.ndarray | None]:
+        """Return per agent the S_AHV polygon for allowed error ``eps`` (m), None for holonomic agents.
+
+        Built with this tracker's T and ``bidirectional`` so the avoidance layer and the law agree.
+        """
+        n = self.world.n
+        e = np.broadcast_to(_positive(eps, "eps", "m"), (n,))
+        yaw = (self.world.poses() if poses is None else _finite(poses, "poses", "m, m, rad"))[:, 2]
+        out: list[np.ndarray | None] = [None] * n
+        for j, k in enumerate(self.world.diff_drive_index):
+            out[k] = nh.allowed_velocity_polygon(yaw[k], float(e[k]), self.time_to_heading,
+                                                 float(self._r[j] * self._wmax[j]), float(self._l[j]),
+                                                 bidirectional=self.bidirectional, n_vertices=n_vertices)
+        return out
+
+
+def _unit(nv: int, index: np.ndarray) -> np.ndarray:
+    vec = np.zeros(nv)
+    vec[index] = 1.0
+    return vec

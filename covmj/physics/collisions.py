@@ -1,0 +1,230 @@
+"""Honest collision counting on MuJoCo's contact arrays: onsets per unordered agent pair, debounced.
+
+A **collision** is the onset of geometric contact (``dist <= 0``) between geoms of two different agents,
+or of an agent and a wall (all walls are one entity, ``WALL``). It lasts while the pair keeps touching
+and ends once the pair has been apart for ``debounce`` seconds: a new contact within ``debounce`` of the
+pair's last contact is the same collision (bouncing, flicker). Wheel-floor contacts and contacts among
+one agent's own geoms never count.
+
+Each ``CollisionEvent`` holds the world time of the update that saw the onset, the pair, their names,
+the kind (``robot-robot``, ``robot-human``, ``robot-obstacle``, ``human-human``, ``human-obstacle``,
+``obstacle-obstacle``, ``agent-wall``), ``depth`` = penetration at onset and ``max_depth`` = the largest
+penetration over the collision's duration (kept up to date while the collision lasts).
+
+**Clearance** (``min_clearance``): the smallest distance between two agents' bodies over the run
+(negative while they penetrate). ``covmj.physics.world`` gives body geoms a gap so MuJoCo reports pairs closer
+than ``world.clearance_margin`` as force-free contacts with their exact ``dist``; while no pair has ever
+come that close the counter falls back on ``max(margin, centre distance - r_i - r_j)``, a lower bound
+with ``r = world.body_radii`` (exact for discs centred on the pose point, conservative otherwise);
+``min_clearance_exact`` says which one holds.
+
+Call ``update()`` after every physics step (``world.step``): contacts are those of the last step.
+After ``world.reset()`` call ``counter.reset()`` too (``update`` refuses a clock that went back).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from covmj.physics.world import CATEGORIES, WALL, World
+
+KINDS: tuple[str, ...] = tuple(
+    f"{a}-{b}" for i, a in enumerate(CATEGORIES) for b in CATEGORIES[i:]
+) + ("agent-wall",)
+
+_SKIN = 0.2  # m, Verlet-list skin of the clearance lower bound (rebuilt after any agent moves SKIN / 2)
+
+__all__ = ["KINDS", "WALL", "CollisionCounter", "CollisionEvent"]
+
+
+@dataclass
+class CollisionEvent:
+    """One collision.
+
+    | field     | unit | meaning                                                          |
+    |-----------|------|------------------------------------------------------------------|
+    | t         | s    | world time of the update that saw the onset                      |
+    | agents    | -    | ``(i, j)`` with ``i < j``, or ``(i, WALL)``                       |
+    | names     | -    | the agents' names (``"wall"`` for the wall)                       |
+    | kind      | -    | one of ``KINDS``                                                  |
+    | depth     | m    | penetration at onset (>= 0)                                       |
+    | max_depth | m    | largest penetration while the collision lasted (so far, if open)  |
+    """
+
+    t: float
+    agents: tuple[int, int]
+    names: tuple[str, str]
+    kind: str
+    depth: float
+    max_depth: float
+
+
+class CollisionCounter:
+    """Count collisions of a ``World``; see the module docstring.
+
+    Args:
+        world: the world whose ``data.contact`` is read.
+        debounce: time (s) a pair must have been apart before a new contact counts again.
+    """
+
+    def __init__(self, world: World, debounce: float = 0.1) -> None:
+        try:
+            debounce = float(debounce)
+        except (TypeError, ValueError):
+            raise ValueError(f"debounce: expected a number of seconds, got {debounce!r}") from None
+        if not math.isfinite(debounce) or debounce < 0.0:
+            raise ValueError(f"debounce: expected a finite value >= 0 s, got {debounce!r}")
+        self.world = world
+        self.debounce = debounce
+        n = world.n
+        self._e = n + 1  # entities: agents 0..n-1, the wall n
+        # Contact geoms -> entity; the floor and other static geoms stay -1.
+        self._entity_of_geom = np.where(world.agent_of_geom == WALL, n, world.agent_of_geom)
+        # Kind of every entity pair from a (categories + wall)^2 table.
+        nc = len(CATEGORIES)
+        table = np.full((nc + 1, nc + 1), KINDS.index("agent-wall"), dtype=int)
+        for a in range(nc):
+            for b in range(nc):
+                table[a, b] = KINDS.index(f"{CATEGORIES[min(a, b)]}-{CATEGORIES[max(a, b)]}")
+        cat = np.array([CATEGORIES.index(c) for c in world.categories] + [nc], dtype=int)
+        kind = table[cat[:, None], cat[None, :]]
+        self._kind_of_key = kind.reshape(-1)
+        self._names = list(world.names) + ["wall"]
+        radii = np.asarray(world.body_radii, dtype=float)
+        self._pair_i, self._pair_j = np.triu_indices(n, 1)
+        self._radius_sum = radii[self._pair_i] + radii[self._pair_j]
+        self._margin = float(world.clearance_margin)
+        self._subscribers: list[Callable[[CollisionEvent], None]] = []
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget all events, open collisions and the clearance (subscribers stay)."""
+        size = self._e * self._e
+        self._last_touch = np.full(size, -np.inf)
+        self._episode_depth = np.zeros(size)
+        self._open: dict[int, CollisionEvent] = {}
+        self._events: list[CollisionEvent] = []
+        self._counts = np.zeros(len(KINDS), dtype=int)
+        self._min_contact = math.inf  # min dist over reported agent-agent contacts (exact)
+        self._min_estimate = math.inf  # min centre-distance lower bound (before any near contact)
+        self._prev_t = math.inf  # time of the previous update (inf: none yet)
+        self._list_xy: np.ndarray | None = None  # positions when the Verlet list was built
+        self._list: tuple[np.ndarray, np.ndarray, np.ndarray] = (np.zeros(0, int), np.zeros(0, int), np.zeros(0))
+
+    def subscribe(self, callback: Callable[[CollisionEvent], None]) -> Callable[[], None]:
+        """Call ``callback(event)`` at each new collision; return a function that unsubscribes it."""
+        self._subscribers.append(callback)
+        return lambda: self._subscribers.remove(callback)
+
+    def update(self) -> None:
+        """Read the contacts of the last physics step; record onsets, depths and clearance."""
+        data = self.world.data
+        if data.time < self._prev_t < math.inf:
+            raise ValueError(f"world time went back from {self._prev_t} s to {data.time} s; call "
+                             "counter.reset() after world.reset()")
+        ncon = data.ncon
+        if ncon:
+            contact = data.contact
+            ent = self._entity_of_geom[contact.geom[:ncon]]
+            a, b = ent[:, 0], ent[:, 1]
+            # Floor (-1) and an agent's own parts (a == b) drop out; wall-wall cannot occur (one body).
+            # (size checks rather than .any(): this runs every physics step.)
+            idx = np.flatnonzero((a >= 0) & (b >= 0) & (a != b))
+            if idx.size:
+                lo, hi = np.minimum(a[idx], b[idx]), np.maximum(a[idx], b[idx])
+                dist = contact.dist[idx]
+                agent_dist = dist[hi < self._e - 1]
+                if agent_dist.size:
+                    self._min_contact = min(self._min_contact, float(agent_dist.min()))
+                touching = np.flatnonzero(dist <= 0.0)
+                if touching.size:
+                    self._touch(lo[touching] * self._e + hi[touching], -dist[touching])
+        if self._min_contact == math.inf and self.world.n > 1:
+            self._update_estimate()
+        self._prev_t = float(data.time)
+
+    def _update_estimate(self) -> None:
+        """Lower the centre-distance bound; only pairs on a Verlet list can lower it before a rebuild.
+
+        No pair has ever been within the margin, so every distance exceeds it: the bound is clipped there.
+        A pair's bound changes by at most twice the largest displacement since the list was built; pairs
+        left off had a bound >= running minimum + SKIN, so until some agent has moved SKIN / 2 none of them
+        can go below the running minimum.
+        """
+        xy = self.world.positions()
+        # Rebuild once some coordinate moved SKIN / (2 sqrt 2): then no agent has moved more than SKIN / 2.
+        if self._list_xy is None or np.abs(xy - self._list_xy).max() > _SKIN / (2 * math.sqrt(2)):
+            bound = self._pair_bounds(xy, self._pair_i, self._pair_j, self._radius_sum)
+            self._min_estimate = min(self._min_estimate, max(float(bound.min()), self._margin))
+            near = bound < self._min_estimate + _SKIN
+            self._list = (self._pair_i[near], self._pair_j[near], self._radius_sum[near])
+            self._list_xy = xy
+        elif len(self._list[0]):
+            bound = self._pair_bounds(xy, *self._list)
+            self._min_estimate = min(self._min_estimate, max(float(bound.min()), self._margin))
+
+    @staticmethod
+    def _pair_bounds(xy: np.ndarray, i: np.ndarray, j: np.ndarray, radius_sum: np.ndarray) -> np.ndarray:
+        d = xy[i] - xy[j]
+        return np.hypot(d[:, 0], d[:, 1]) - radius_sum
+
+    def _touch(self, keys: np.ndarray, depth: np.ndarray) -> None:
+        """Record touching contacts: ``keys`` (pair ids, repeats allowed) with penetration ``depth``."""
+        t = float(self.world.data.time)
+        last = self._last_touch[keys]
+        # A pair touching at the previous update continues; otherwise it is new once it has been apart
+        # for `debounce` (1e-9 s slack so that debounce = k * sim_dt does not hinge on float rounding).
+        new = np.flatnonzero(~(last >= self._prev_t) & (t - last >= self.debounce - 1e-9))
+        onsets = np.unique(keys[new]).tolist() if new.size else []
+        for key in onsets:  # close the previous collision of the pair, start a new episode
+            old = self._open.get(key)
+            if old is not None:
+                old.max_depth = float(self._episode_depth[key])
+            self._episode_depth[key] = 0.0
+        np.maximum.at(self._episode_depth, keys, depth)
+        self._last_touch[keys] = t
+        for key in onsets:
+            self._onset(key, float(self._episode_depth[key]), t)
+
+    def _onset(self, key: int, depth: float, t: float) -> None:
+        i, j = divmod(key, self._e)
+        kind = int(self._kind_of_key[key])
+        agents = (i, WALL) if j == self._e - 1 else (i, j)
+        event = CollisionEvent(t=t, agents=agents, names=(self._names[i], self._names[j]), kind=KINDS[kind],
+                               depth=depth, max_depth=depth)
+        self._open[key] = event
+        self._events.append(event)
+        self._counts[kind] += 1
+        for callback in list(self._subscribers):
+            callback(event)
+
+    # ------------------------------------------------------------------ results
+    @property
+    def events(self) -> list[CollisionEvent]:
+        """All collisions so far, oldest first (``max_depth`` brought up to date)."""
+        for key, event in self._open.items():
+            event.max_depth = float(self._episode_depth[key])
+        return list(self._events)
+
+    @property
+    def total(self) -> int:
+        """Number of collisions so far."""
+        return len(self._events)
+
+    def by_kind(self) -> dict[str, int]:
+        """Collision counts for every kind in ``KINDS`` (zeros included)."""
+        return {k: int(c) for k, c in zip(KINDS, self._counts)}
+
+    @property
+    def min_clearance(self) -> float:
+        """Smallest body-to-body distance between two agents so far (m; ``inf`` with < 2 agents)."""
+        return min(self._min_contact, self._min_estimate)
+
+    @property
+    def min_clearance_exact(self) -> bool:
+        """True when ``min_clearance`` comes from MuJoCo's contact distances, False for the lower bound."""
+        return self._min_contact <= self._min_estimate

@@ -1,0 +1,503 @@
+"""The MuJoCo world: a mission-space arena plus agents attached from ``assets/<model>/`` with name prefixes.
+
+Every id the control loop needs is looked up once after compile into numpy arrays; ``poses()``,
+``velocities()`` and ``wheel_speeds()`` are vectorised reads of ``qpos``/``qvel`` (valid right after
+``mj_step`` or ``set_pose``, no ``mj_forward`` needed).
+
+World parameters:
+
+| parameter          | unit | meaning                                                                     |
+|--------------------|------|-----------------------------------------------------------------------------|
+| ``mission_space``  | m    | convex polygon, ``(m, 2)`` vertices or shapely ``Polygon``                   |
+| ``agents``         | -    | list of ``AgentConfig``                                                      |
+| ``sim_dt``         | s    | physics step (``opt.timestep``)                                              |
+| ``ctrl_dt``        | s    | control period, an integer multiple ``n_substeps`` of ``sim_dt``             |
+| ``walls``          | -    | add physical walls along the edges (agent-wall collisions)                  |
+| ``seed``           | -    | seed of ``world.rng`` (for consumers: sensing noise etc.); physics is deterministic |
+| ``clearance_margin`` | m  | near-contact range: body geoms and walls get ``gap = clearance_margin / 2`` (MuJoCo sums both geoms' gaps), so pairs closer than this appear in ``data.contact`` with ``dist > 0`` and no force; ``CollisionCounter`` reads the clearance from them |
+
+Agent naming: agent ``k`` gets ``AgentConfig.name`` or ``f"{model}_{i}"`` (i counts agents of that model);
+its MJCF elements are prefixed ``f"{name}/"`` (e.g. ``khepera3_0/left_motor``).
+
+Coordinates: diff drives carry a free joint ``root`` (pose from its position and quaternion); holonomic
+agents sit on world-aligned slides ``slide_x``/``slide_y`` and a hinge ``yaw``; their frame is attached at
+the start position without rotation (so slides stay world-aligned) and the start yaw is put in ``qpos``
+(keyframe ``start`` in ``to_xml()``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import mujoco
+import numpy as np
+from shapely.geometry import Point, Polygon
+
+from covmj.physics.arena import add_arena, mission_vertices
+from covmj.paths import model_xml
+from covmj.specs import SPECS, ModelSpec
+
+WALL = -2  # agent_of_geom value of wall geoms
+NOT_AGENT = -1  # agent_of_geom value of floor, border and other static geoms
+
+# Category of each model for collision kinds; every model not listed is a robot.
+_CATEGORY = {"human": "human", "obstacle": "obstacle"}
+CATEGORIES = ("robot", "human", "obstacle")
+
+_DT_RTOL = 1e-6  # tolerance of "ctrl_dt is an integer multiple of sim_dt"
+
+
+def category(model: str) -> str:
+    """Return ``"robot"``, ``"human"`` or ``"obstacle"`` for a model name."""
+    return _CATEGORY.get(model, "robot")
+
+
+@dataclass(frozen=True)
+class AgentConfig:
+    """One agent to place in the world.
+
+    | field    | unit | meaning                                                               |
+    |----------|------|-----------------------------------------------------------------------|
+    | model    | -    | a key of ``covmj.specs.SPECS`` (folder in ``assets/``)                 |
+    | x, y     | m    | start position                                                        |
+    | yaw      | rad  | start heading                                                         |
+    | name     | -    | unique name (MJCF prefix ``name/``); default ``f"{model}_{i}"``       |
+    | team     | -    | team label (taxonomy)                                                 |
+    | radius   | m    | obstacle only: disc radius (default: the spec's)                      |
+    | parked   | -    | may start outside the mission space (obstacle pools injected later)   |
+    """
+
+    model: str
+    x: float
+    y: float
+    yaw: float = 0.0
+    name: str | None = None
+    team: str = "team"
+    radius: float | None = None
+    parked: bool = False
+
+
+def _positive_finite(value: object, field: str) -> float:
+    try:
+        v = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise ValueError(f"{field}: expected a number, got {value!r}") from None
+    if not math.isfinite(v) or v <= 0.0:
+        raise ValueError(f"{field}: expected a finite value > 0, got {value!r}")
+    return v
+
+
+def n_substeps(sim_dt: float, ctrl_dt: float) -> int:
+    """Return ``ctrl_dt / sim_dt`` as an int, or raise ``ValueError`` if it is not an integer >= 1."""
+    sim_dt = _positive_finite(sim_dt, "sim_dt")
+    ctrl_dt = _positive_finite(ctrl_dt, "ctrl_dt")
+    k = round(ctrl_dt / sim_dt)
+    if k < 1 or abs(k * sim_dt - ctrl_dt) > _DT_RTOL * ctrl_dt:
+        raise ValueError(f"ctrl_dt: {ctrl_dt} s is not an integer multiple of sim_dt = {sim_dt} s")
+    return int(k)
+
+
+def _check_agents(agents: Sequence[AgentConfig]) -> tuple[list[str], np.ndarray]:
+    """Validate the agents' fields; return the resolved names and avoidance radii."""
+    names: list[str] = []
+    radii = np.zeros(len(agents))
+    per_model: dict[str, int] = {}
+    seen: dict[str, int] = {}
+    for k, a in enumerate(agents):
+        if not isinstance(a, AgentConfig):
+            raise ValueError(f"agents[{k}]: expected an AgentConfig, got {type(a).__name__}")
+        if a.model not in SPECS:
+            raise ValueError(f"agents[{k}].model: unknown model {a.model!r}; expected one of {sorted(SPECS)}")
+        for field in ("x", "y", "yaw"):
+            value = getattr(a, field)
+            if not isinstance(value, (int, float, np.floating, np.integer)) or not math.isfinite(value):
+                raise ValueError(f"agents[{k}].{field}: expected a finite number, got {value!r}")
+        if a.radius is not None:
+            if a.model != "obstacle":
+                raise ValueError(f"agents[{k}].radius: only obstacles take a radius (model is {a.model!r})")
+            radii[k] = _positive_finite(a.radius, f"agents[{k}].radius")
+        else:
+            radii[k] = SPECS[a.model].radius
+        if not isinstance(a.team, str) or not a.team:
+            raise ValueError(f"agents[{k}].team: expected a non-empty string, got {a.team!r}")
+        if a.name is None:
+            name = f"{a.model}_{per_model.get(a.model, 0)}"
+        elif not isinstance(a.name, str) or not a.name or "/" in a.name:
+            raise ValueError(f"agents[{k}].name: expected a non-empty string without '/', got {a.name!r}")
+        else:
+            name = a.name
+        per_model[a.model] = per_model.get(a.model, 0) + 1
+        if name in seen:
+            raise ValueError(f"agents[{k}].name: {name!r} is already the name of agents[{seen[name]}]")
+        seen[name] = k
+        names.append(name)
+
+    return names, radii
+
+
+def _check_placement(agents: Sequence[AgentConfig], polygon: Polygon, radii: np.ndarray) -> None:
+    """Raise if a footprint circle (``radii``) leaves the mission space or overlaps another at start."""
+    for k, a in enumerate(agents):
+        if a.parked:
+            continue
+        p = Point(a.x, a.y)
+        # 1e-9 m slack: an agent exactly touching the border is inside.
+        if not polygon.covers(p) or polygon.exterior.distance(p) < radii[k] - 1e-9:
+            raise ValueError(f"agents[{k}]: footprint (x={a.x}, y={a.y}, radius={radii[k]:.4g}) is not inside "
+                             "mission_space")
+    if len(agents) > 1:
+        xy = np.array([[a.x, a.y] for a in agents], dtype=float)
+        d = np.hypot(*(xy[:, None, :] - xy[None, :, :]).transpose(2, 0, 1))
+        overlap = d < (radii[:, None] + radii[None, :]) - 1e-9
+        np.fill_diagonal(overlap, False)
+        if overlap.any():
+            i, j = (int(v) for v in np.argwhere(overlap)[0])
+            raise ValueError(f"agents[{j}]: footprint overlaps agents[{i}] at start "
+                             f"(distance {d[i, j]:.4g} m < {radii[i] + radii[j]:.4g} m)")
+
+
+def _body_radii(model: mujoco.MjModel, data: mujoco.MjData, base_bodies: np.ndarray,
+                agent_of_geom: np.ndarray) -> np.ndarray:
+    """Radius of the circle about each agent's pose point enclosing its ``body*`` collision geoms (m).
+
+    Needs ``mj_kinematics``. Boxes use their corners, upright cylinders/capsules their radius, anything
+    else its bounding sphere (conservative).
+    """
+    out = np.zeros(len(base_bodies))
+    for g in range(model.ngeom):
+        k = agent_of_geom[g]
+        if k < 0 or not model.geom(g).name.split("/", 1)[-1].startswith("body"):
+            continue
+        centre = data.geom_xpos[g, :2] - data.xpos[base_bodies[k], :2]
+        rot = data.geom_xmat[g].reshape(3, 3)
+        size, kind = model.geom_size[g], int(model.geom_type[g])
+        upright = abs(rot[2, 2]) > 1 - 1e-9
+        if kind == int(mujoco.mjtGeom.mjGEOM_BOX):
+            corners = np.array([[sx * size[0], sy * size[1], sz * size[2]]
+                                for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) @ rot.T
+            r = float(np.hypot(*(centre + corners[:, :2]).T).max())
+        elif kind in (int(mujoco.mjtGeom.mjGEOM_CYLINDER), int(mujoco.mjtGeom.mjGEOM_CAPSULE)) and upright:
+            r = float(np.hypot(*centre)) + size[0]
+        else:
+            r = float(np.hypot(*centre)) + model.geom_rbound[g]
+        out[k] = max(out[k], r)
+    return out
+
+
+def _load_agent(model: str, radius: float, margin: float, field: str) -> mujoco.MjSpec:
+    """Load one model's spec, give its body geoms the clearance margin, scale an obstacle to ``radius``."""
+    path = model_xml(model)
+    if not path.is_file():
+        raise ValueError(f"{field}: model file {path} is missing")
+    child = mujoco.MjSpec.from_file(str(path))
+    scale = radius / SPECS[model].radius
+    n_body = 0
+    for geom in child.geoms:
+        if model == "obstacle" and scale != 1.0:
+            # A disc of another radius: scale radial sizes and horizontal offsets, keep heights.
+            geom.size[0] *= scale
+            if geom.type == mujoco.mjtGeom.mjGEOM_BOX:
+                geom.size[1] *= scale
+            geom.pos[0] *= scale
+            geom.pos[1] *= scale
+        if geom.name.startswith("body"):
+            # MuJoCo >= 4 sums the two geoms' gaps and reports contacts with margin < dist <= margin + gap as
+            # inactive (no force, efc_address = -1): half the clearance margin each gives near-contacts up to it.
+            geom.gap = margin / 2
+            n_body += 1
+    if n_body == 0:
+        raise ValueError(f"{field}: model {model!r} has no collision geom named 'body*'")
+    return child
+
+
+def _yaw_quat(yaw: float) -> list[float]:
+    return [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
+
+
+class World:
+    """A compiled MuJoCo world of agents in a convex mission space; see the module docstring.
+
+    Attributes (all fixed after construction):
+        model, data: the compiled ``MjModel`` / ``MjData``.
+        n, names, models, teams, categories, specs: per-agent facts (lists of length n).
+        radii (n,): avoidance radii (spec, or the obstacle's); body_radii (n,): circle about the pose
+            point enclosing the body collision geoms (start checks, clearance bound).
+        max_speeds (n,), holonomic (n,) bool.
+        diff_drive_index (n_dd,), holonomic_index (n_h,): agent indices of each kind.
+        wheel_actuators (n_dd, 2) [left, right]; base_actuators (n_h, 3) [force_x, force_y, torque_yaw].
+        wheel_dofs (n_dd, 2): qvel addresses of the wheel joints.
+        agent_of_geom (ngeom,): agent index, ``NOT_AGENT`` (-1) or ``WALL`` (-2).
+        vertices (m, 2): counter-clockwise mission-space vertices; polygon: the same as shapely.
+        n_substeps: control period / physics step.
+        spec: the composed ``mujoco.MjSpec`` (keyframe ``start`` holds the start state).
+    """
+
+    def __init__(self, mission_space: object, agents: Sequence[AgentConfig], *, sim_dt: float = 0.002,
+                 ctrl_dt: float = 0.05, walls: bool = False, seed: int = 0,
+                 clearance_margin: float = 0.05) -> None:
+        self.vertices = mission_vertices(mission_space)
+        self.polygon = Polygon(self.vertices)
+        self.n_substeps = n_substeps(sim_dt, ctrl_dt)
+        self.sim_dt = float(sim_dt)
+        self.ctrl_dt = float(ctrl_dt)
+        if clearance_margin != 0.0:
+            clearance_margin = _positive_finite(clearance_margin, "clearance_margin")
+        self.clearance_margin = float(clearance_margin)
+        if not isinstance(walls, bool):
+            raise ValueError(f"walls: expected a bool, got {walls!r}")
+        if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool):
+            raise ValueError(f"seed: expected an int, got {seed!r}")
+        agents = list(agents)
+        self.names, self.radii = _check_agents(agents)
+        self.n = len(agents)
+        self.agents = tuple(agents)
+        self.models = [a.model for a in agents]
+        self.teams = [a.team for a in agents]
+        self.categories = [category(a.model) for a in agents]
+        self.specs: list[ModelSpec] = [SPECS[a.model] for a in agents]
+        self.holonomic = np.array([s.holonomic for s in self.specs], dtype=bool)
+        self.max_speeds = np.array([s.max_speed for s in self.specs], dtype=float)
+        self.diff_drive_index = np.flatnonzero(~self.holonomic)
+        self.holonomic_index = np.flatnonzero(self.holonomic)
+        self.walls = walls
+
+        self.spec = self._compose(agents)
+        self.model = self.spec.compile()
+        self.data = mujoco.MjData(self.model)
+        self._resolve_ids()
+        self._set_start_state()
+        # The avoidance radius of a model need not enclose its body about the pose point (the Pioneer's
+        # footprint is centred behind its axle): start checks and the clearance bound use the enclosing one.
+        self.body_radii = _body_radii(self.model, self.data, self.base_bodies, self.agent_of_geom)
+        _check_placement(agents, self.polygon, self.body_radii)
+        self.seed = int(seed)
+        self.rng = np.random.default_rng(self.seed)
+
+    # ------------------------------------------------------------------ building
+    def _compose(self, agents: Sequence[AgentConfig]) -> mujoco.MjSpec:
+        spec = mujoco.MjSpec()
+        spec.modelname = "covmj_world"
+        opt = spec.option
+        # Options recommended by the model READMEs (assets/*/scene.xml): elliptic cones and a high
+        # impratio stop wheeled robots from crabbing sideways on soft contacts (MuJoCo issue #57).
+        opt.timestep = self.sim_dt
+        opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+        opt.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+        opt.impratio = 10.0
+        opt.gravity = [0.0, 0.0, -9.81]
+        spec.visual.global_.offwidth = 1280
+        spec.visual.global_.offheight = 720
+        spec.visual.headlight.ambient = [0.3, 0.3, 0.3]
+        spec.visual.headlight.diffuse = [0.5, 0.5, 0.5]
+        spec.stat.extent = float(max(np.ptp(self.vertices, axis=0).max(), 0.5))
+        self.arena = add_arena(spec, self.vertices, walls=self.walls, margin=self.clearance_margin)
+
+        for k, a in enumerate(agents):
+            child = _load_agent(a.model, float(self.radii[k]), self.clearance_margin, f"agents[{k}].model")
+            if self.holonomic[k]:
+                # No rotation: the slides must stay world-aligned; the start yaw goes into qpos.
+                frame = spec.worldbody.add_frame(pos=[a.x, a.y, 0.0])
+            else:
+                frame = spec.worldbody.add_frame(pos=[a.x, a.y, 0.0], quat=_yaw_quat(a.yaw))
+            spec.attach(child, prefix=f"{self.names[k]}/", frame=frame)
+        return spec
+
+    def _id(self, obj: mujoco.mjtObj, name: str, k: int) -> int:
+        i = mujoco.mj_name2id(self.model, obj, name)
+        if i < 0:
+            raise ValueError(f"agents[{k}].model: model {self.models[k]!r} lacks {obj.name[6:].lower()} "
+                             f"{name.split('/', 1)[1]!r} (see docs/architecture.md)")
+        return i
+
+    def _resolve_ids(self) -> None:
+        m = self.model
+        J, A, B = mujoco.mjtObj.mjOBJ_JOINT, mujoco.mjtObj.mjOBJ_ACTUATOR, mujoco.mjtObj.mjOBJ_BODY
+        self.base_bodies = np.array([self._id(B, f"{nm}/base", k) for k, nm in enumerate(self.names)], dtype=int)
+        dd, ho = self.diff_drive_index, self.holonomic_index
+        root = [self._id(J, f"{self.names[k]}/root", k) for k in dd]
+        self.root_qpos = np.array(m.jnt_qposadr[root], dtype=int).reshape(-1)
+        self.root_qvel = np.array(m.jnt_dofadr[root], dtype=int).reshape(-1)
+        wheels = [[self._id(J, f"{self.names[k]}/{side}_wheel", k) for side in ("left", "right")] for k in dd]
+        self.wheel_dofs = np.array(m.jnt_dofadr[np.array(wheels, dtype=int)], dtype=int).reshape(-1, 2)
+        self.wheel_actuators = np.array(
+            [[self._id(A, f"{self.names[k]}/{side}_motor", k) for side in ("left", "right")] for k in dd],
+            dtype=int).reshape(-1, 2)
+        base = [[self._id(J, f"{self.names[k]}/{j}", k) for j in ("slide_x", "slide_y", "yaw")] for k in ho]
+        base = np.array(base, dtype=int).reshape(-1, 3)
+        self._base_joints = base
+        self.base_qpos = np.array(m.jnt_qposadr[base], dtype=int).reshape(-1, 3)
+        self.base_qvel = np.array(m.jnt_dofadr[base], dtype=int).reshape(-1, 3)
+        self.base_actuators = np.array(
+            [[self._id(A, f"{self.names[k]}/{a}", k) for a in ("force_x", "force_y", "torque_yaw")] for k in ho],
+            dtype=int).reshape(-1, 3)
+
+        # geom -> agent through the root body of the geom's body (agents hang directly off the world).
+        agent_of_body = np.full(m.nbody, NOT_AGENT, dtype=int)
+        agent_of_body[self.base_bodies] = np.arange(self.n)
+        self.agent_of_geom = agent_of_body[m.body_rootid[m.geom_bodyid]]
+        self.wall_geoms = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, g)
+                                    for g in self.arena.wall_geoms], dtype=int)
+        self.agent_of_geom[self.wall_geoms] = WALL
+        self.camera_top = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_CAMERA, "top")
+
+    def _set_start_state(self) -> None:
+        """Compute the start qpos, the holonomic slide offsets, and check the holonomic joint axes."""
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        mujoco.mj_kinematics(m, d)
+        ho = self.holonomic_index
+        # Pose of a holonomic agent = base position at zero slides + slide values; yaw = yaw0 + hinge.
+        self._base_offset = d.xpos[self.base_bodies[ho], :2].copy()
+        q = d.xquat[self.base_bodies[ho]]
+        self._yaw_offset = np.arctan2(2 * (q[:, 0] * q[:, 3] + q[:, 1] * q[:, 2]),
+                                      1 - 2 * (q[:, 2] ** 2 + q[:, 3] ** 2))
+        self._root_z = d.qpos[self.root_qpos + 2].copy()
+        qpos = m.qpos0.copy()
+        for j, k in enumerate(ho):
+            qpos[self.base_qpos[j, 2]] = self.agents[k].yaw - self._yaw_offset[j]
+        # Slides must stay world-aligned whatever the yaw (slides before the hinge in the body).
+        d.qpos[:] = qpos
+        d.qpos[self.base_qpos[:, 2]] += 1.0
+        mujoco.mj_kinematics(m, d)
+        for j, k in enumerate(ho):
+            jx, jy, jz = d.xaxis[self._base_joints[j]]
+            if not (np.allclose(jx, [1, 0, 0], atol=1e-9) and np.allclose(jy, [0, 1, 0], atol=1e-9)
+                    and np.allclose(jz, [0, 0, 1], atol=1e-9)):
+                raise ValueError(f"agents[{k}].model: {self.models[k]!r} slide_x/slide_y/yaw are not world "
+                                 "x/y/z axes (slides must precede the yaw hinge)")
+        self._qpos_start = qpos
+        # Index arrays of the planar state, so poses()/positions()/velocities() are a few fancy reads.
+        self._xy_qpos = np.zeros((self.n, 2), dtype=int)
+        self._xy_qpos[self.diff_drive_index] = self.root_qpos[:, None] + np.arange(2)
+        self._xy_qpos[ho] = self.base_qpos[:, :2]
+        self._xy_offset = np.zeros((self.n, 2))
+        self._xy_offset[ho] = self._base_offset
+        self._root_quat_qpos = self.root_qpos[:, None] + np.arange(3, 7)
+        self._root_qvel6 = self.root_qvel[:, None] + np.arange(6)
+        # Recompile with the start keyframe so that model, to_xml() and the viewer all know it (same ids).
+        self.spec.add_key(name="start", qpos=qpos)
+        self.model = self.spec.compile()
+        self.data = mujoco.MjData(self.model)
+        self._start_key = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_KEY, "start")
+        self.reset()
+
+    # ------------------------------------------------------------------ state
+    def reset(self, seed: int | None = None) -> None:
+        """Restore the start state (time 0); with ``seed``, also reseed ``world.rng``."""
+        if seed is not None:
+            if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool):
+                raise ValueError(f"seed: expected an int, got {seed!r}")
+            self.seed = int(seed)
+            self.rng = np.random.default_rng(self.seed)
+        mujoco.mj_resetDataKeyframe(self.model, self.data, self._start_key)
+        mujoco.mj_forward(self.model, self.data)
+
+    @property
+    def time(self) -> float:
+        """Simulation time (s)."""
+        return float(self.data.time)
+
+    @property
+    def nu(self) -> int:
+        """Number of actuators (length of ``ctrl``)."""
+        return int(self.model.nu)
+
+    def step(self, ctrl: np.ndarray | None = None) -> None:
+        """Advance one physics step (``sim_dt``) with ``data.ctrl[:] = ctrl`` (``None``: keep the last)."""
+        if ctrl is not None:
+            self.data.ctrl[:] = ctrl
+        mujoco.mj_step(self.model, self.data)
+
+    def positions(self) -> np.ndarray:
+        """Return the planar positions ``(n, 2)`` (m); cheaper than ``poses()[:, :2]``."""
+        return self.data.qpos[self._xy_qpos] + self._xy_offset
+
+    def poses(self) -> np.ndarray:
+        """Return the planar poses ``(n, 3)``: x (m), y (m), yaw (rad, in (-pi, pi])."""
+        qpos = self.data.qpos
+        out = np.empty((self.n, 3))
+        out[:, :2] = qpos[self._xy_qpos] + self._xy_offset
+        if len(self.root_qpos):
+            w, x, y, z = qpos[self._root_quat_qpos].T
+            out[self.diff_drive_index, 2] = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+        if len(self.base_qpos):
+            yaw = qpos[self.base_qpos[:, 2]] + self._yaw_offset
+            out[self.holonomic_index, 2] = np.arctan2(np.sin(yaw), np.cos(yaw))
+        return out
+
+    def velocities(self) -> np.ndarray:
+        """Return world-frame planar velocities ``(n, 3)``: vx (m/s), vy (m/s), yaw rate ω (rad/s)."""
+        out = np.empty((self.n, 3))
+        if len(self.root_qpos):
+            v = self.data.qvel[self._root_qvel6]
+            w, x, y, z = self.data.qpos[self._root_quat_qpos].T
+            # Free joint: linear velocity in world frame, angular in body frame; world ω_z = (R ω)_z.
+            r20, r21, r22 = 2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)
+            out[self.diff_drive_index, 0:2] = v[:, 0:2]
+            out[self.diff_drive_index, 2] = r20 * v[:, 3] + r21 * v[:, 4] + r22 * v[:, 5]
+        if len(self.base_qvel):
+            out[self.holonomic_index] = self.data.qvel[self.base_qvel]
+        return out
+
+    def wheel_speeds(self) -> np.ndarray:
+        """Return wheel joint speeds ``(n_dd, 2)`` [left, right] (rad/s; positive drives forward)."""
+        return self.data.qvel[self.wheel_dofs]
+
+    def _agent(self, i: int) -> int:
+        if not isinstance(i, (int, np.integer)) or not 0 <= i < self.n:
+            raise ValueError(f"i: expected an agent index in [0, {self.n}), got {i!r}")
+        return int(i)
+
+    def set_pose(self, i: int, x: float, y: float, yaw: float = 0.0) -> None:
+        """Teleport agent ``i`` to ``(x, y, yaw)`` (m, m, rad), anywhere (also outside the mission space).
+
+        Velocities are kept; ``mj_forward`` is run so positions, contacts and rendering are current.
+        """
+        i = self._agent(i)
+        for field, value in (("x", x), ("y", y), ("yaw", yaw)):
+            if not math.isfinite(value):
+                raise ValueError(f"{field}: expected a finite number, got {value!r}")
+        qpos = self.data.qpos
+        if self.holonomic[i]:
+            j = int(np.searchsorted(self.holonomic_index, i))
+            adr = self.base_qpos[j]
+            qpos[adr[0]] = x - self._base_offset[j, 0]
+            qpos[adr[1]] = y - self._base_offset[j, 1]
+            qpos[adr[2]] = yaw - self._yaw_offset[j]
+        else:
+            j = int(np.searchsorted(self.diff_drive_index, i))
+            adr = self.root_qpos[j]
+            qpos[adr:adr + 3] = [x, y, self._root_z[j]]
+            qpos[adr + 3:adr + 7] = _yaw_quat(yaw)
+        mujoco.mj_forward(self.model, self.data)
+
+    def set_velocity(self, i: int, vx: float, vy: float, omega: float = 0.0) -> None:
+        """Set agent ``i``'s world-frame velocity (m/s, m/s, rad/s).
+
+        Diff drives also get the rolling wheel speeds of the forward component (the sideways component
+        is left to friction). ``mj_forward`` is run.
+        """
+        i = self._agent(i)
+        for field, value in (("vx", vx), ("vy", vy), ("omega", omega)):
+            if not math.isfinite(value):
+                raise ValueError(f"{field}: expected a finite number, got {value!r}")
+        qvel = self.data.qvel
+        if self.holonomic[i]:
+            j = int(np.searchsorted(self.holonomic_index, i))
+            qvel[self.base_qvel[j]] = [vx, vy, omega]
+        else:
+            j = int(np.searchsorted(self.diff_drive_index, i))
+            adr = self.root_qvel[j]
+            yaw = self.poses()[i, 2]
+            qvel[adr:adr + 6] = [vx, vy, 0.0, 0.0, 0.0, omega]  # ω about body z (upright robot)
+            s = self.specs[i]
+            forward = vx * math.cos(yaw) + vy * math.sin(yaw)
+            half = omega * s.axle_track / 2
+            qvel[self.wheel_dofs[j]] = [(forward - half) / s.wheel_radius, (forward + half) / s.wheel_radius]
+        mujoco.mj_forward(self.model, self.data)
+
+    def to_xml(self) -> str:
+        """Return the composed world as MJCF text (``python -m mujoco.viewer`` loads it; keyframe ``start``)."""
+        return self.spec.to_xml()
