@@ -8,7 +8,8 @@ Each kernel computes *exactly* the arithmetic of the numpy reference it replaces
 operation, so results do not change (tests compare them bit for bit):
 
 - ``wheel_pi`` is ``covmj.physics.actuation.WheelSpeedPI.__call__`` (PI with conditional-integration
-  anti-windup, saturated at the motor torque);
+  anti-windup, saturated at the motor torque); ``planar_drive`` is the same PI for the planar
+  diff-drive variant, its torques turned into base forces (no numpy reference: the variant is new);
 - ``holonomic_control`` is ``covmj.physics.actuation.HolonomicVelocityController.__call__`` (force law
   with feed-forward and norm limit, yaw PD). Its yaw input stays a numpy computation: numpy's SIMD
   ``sin``/``cos`` round differently from the C library's that numba calls, so the wrapped yaw is handed in;
@@ -27,7 +28,23 @@ import numpy as np
 from numba import njit, types
 from numba.typed import Dict
 
-__all__ = ["contact_onsets", "holonomic_control", "new_pair_table", "wheel_pi"]
+__all__ = ["contact_onsets", "holonomic_control", "new_pair_table", "planar_drive", "wheel_pi"]
+
+
+@njit(cache=True)
+def _pi_step(err, kp, ki, tmax, dt, integral, j, s):
+    """One wheel's PI step on speed error ``err``: update ``integral[j, s]``, return the torque (N m)."""
+    trial = integral[j, s] + err * dt
+    raw = kp * err + ki * trial
+    # conditional integration: freeze the integral while saturated and pushed further in
+    if not (abs(raw) > tmax and raw * err > 0):
+        integral[j, s] = trial
+    out = kp * err + ki * integral[j, s]
+    if out < -tmax:
+        return -tmax
+    if out > tmax:
+        return tmax
+    return out
 
 
 @njit(cache=True)
@@ -41,18 +58,46 @@ def wheel_pi(reference, qvel, wheel_dofs, kp, ki, max_torque, dt, integral, ctrl
     for j in range(reference.shape[0]):
         for s in range(2):
             err = reference[j, s] - qvel[wheel_dofs[j, s]]
-            tmax = max_torque[j, s]
-            trial = integral[j, s] + err * dt
-            raw = kp[j, s] * err + ki[j, s] * trial
-            # conditional integration: freeze the integral while saturated and pushed further in
-            if not (abs(raw) > tmax and raw * err > 0):
-                integral[j, s] = trial
-            out = kp[j, s] * err + ki[j, s] * integral[j, s]
-            if out < -tmax:
-                out = -tmax
-            elif out > tmax:
-                out = tmax
-            ctrl[wheel_actuators[j, s]] = out
+            ctrl[wheel_actuators[j, s]] = _pi_step(err, kp[j, s], ki[j, s], max_torque[j, s], dt, integral, j, s)
+
+
+@njit(cache=True)
+def planar_drive(reference, qpos, qvel, base_qpos, base_qvel, yaw_offset, radius, half_track, kp, ki,
+                 max_torque, dt, integral, lateral_mass, lateral_grip, ctrl, base_actuators):
+    """Wheel-speed PI of planar diff drives, its torques as base forces, plus the tyres' lateral grip.
+
+    A planar diff drive (``assets/khepera3/khepera3_planar.xml``) has no wheel bodies: its wheel speeds
+    are those of rolling without slip, ω = (v_forward ∓ ω_yaw L/2) / r, from the base velocity
+    ``qvel[base_qvel[j]]`` = [vx, vy, ω_yaw]; the PI (as ``wheel_pi``) gives the torques τl, τr, applied
+    as a forward force (τl + τr) / r and a yaw torque (τr − τl) (L/2) / r. The lateral force
+    −m_lat v_lateral / dt cancels the sideways velocity within the step (the implicit integrator damps
+    the slides, so it adds no energy) and is bounded by ``lateral_grip`` = μ m g: a robot pushed harder
+    sideways slides, as a tyre does. ``radius``, ``half_track``, ``lateral_mass``, ``lateral_grip`` (n,);
+    ``reference``, ``kp``, ``ki``, ``max_torque``, ``integral`` (n, 2).
+    """
+    for j in range(reference.shape[0]):
+        yaw = qpos[base_qpos[j, 2]] + yaw_offset[j]
+        c = math.cos(yaw)
+        s = math.sin(yaw)
+        vx = qvel[base_qvel[j, 0]]
+        vy = qvel[base_qvel[j, 1]]
+        w = qvel[base_qvel[j, 2]]
+        forward = c * vx + s * vy
+        lateral = c * vy - s * vx
+        r, half = radius[j], half_track[j]
+        left = _pi_step(reference[j, 0] - (forward - w * half) / r, kp[j, 0], ki[j, 0], max_torque[j, 0], dt,
+                        integral, j, 0)
+        right = _pi_step(reference[j, 1] - (forward + w * half) / r, kp[j, 1], ki[j, 1], max_torque[j, 1], dt,
+                         integral, j, 1)
+        drive = (left + right) / r
+        grip = -lateral_mass[j] * lateral / dt
+        if grip > lateral_grip[j]:
+            grip = lateral_grip[j]
+        elif grip < -lateral_grip[j]:
+            grip = -lateral_grip[j]
+        ctrl[base_actuators[j, 0]] = c * drive - s * grip
+        ctrl[base_actuators[j, 1]] = s * drive + c * grip
+        ctrl[base_actuators[j, 2]] = (right - left) * half / r
 
 
 @njit(cache=True)
