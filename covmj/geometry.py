@@ -146,7 +146,7 @@ def convex_polygon(value: Any, name: str = "polygon") -> ConvexPolygon:
         raise ValueError(f"{name}: degenerate polygon (fewer than 3 distinct vertices)")
     area2 = signed_area2(verts)
     if abs(area2) <= 1e-12 * scale ** 2:
-        raise ValueError(f"{name}: degenerate polygon (zero area)")
+        raise ValueError(f"{name}: expected a simple polygon with positive area, got zero area")
     if area2 < 0:
         verts = verts[::-1].copy()
     edges = np.roll(verts, -1, axis=0) - verts
@@ -158,7 +158,7 @@ def convex_polygon(value: Any, name: str = "polygon") -> ConvexPolygon:
         raise ValueError(f"{name}: expected a convex polygon (covmj's mission spaces are convex, paper Assumption 2)")
     turning = np.arctan2(cross, np.sum(edges * nxt, axis=1))
     if abs(np.sum(turning) - 2 * np.pi) > 1e-6:
-        raise ValueError(f"{name}: expected a simple convex polygon (its boundary winds more than once)")
+        raise ValueError(f"{name}: expected a simple polygon (its boundary winds more than once)")
     # Collinear vertex k + 1 sits between edges k and k + 1: dropped, so no edge line appears twice
     # (the Voronoi mirror trick would reflect across it twice).
     verts = verts[~np.roll(np.abs(sin_turn) <= _TOL, 1)]

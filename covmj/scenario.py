@@ -399,14 +399,12 @@ def _non_negative(value: float, where: str, key: str) -> None:
 
 def convex_polygon(vertices: tuple[Vec2, ...], where: str, key: str) -> Polygon:
     """Return the polygon of ``vertices`` or raise naming ``key`` if it is not a valid convex polygon."""
-    _require(len(vertices) >= 3, where, key, f"expected at least 3 vertices, got {len(vertices)}")
-    poly = Polygon(vertices)
-    _require(poly.is_valid and poly.area > 1e-12, where, key,
-             "expected a simple polygon with positive area (vertices in order, no self-intersection)")
-    hull = poly.convex_hull
-    _require(abs(hull.area - poly.area) <= 1e-9 * max(1.0, hull.area), where, key,
-             "expected a convex polygon (covmj's mission spaces are convex, paper Assumption 2)")
-    return poly
+    from covmj import geometry  # the one validator; imported here so this change stays inside the function
+
+    try:
+        return geometry.convex_polygon(vertices, key).polygon
+    except ValueError as exc:
+        raise ScenarioError(f"{where}: {exc}") from None
 
 
 def _check(s: Scenario, where: str) -> None:

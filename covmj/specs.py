@@ -6,6 +6,7 @@ each number's source is in ``assets/<model>/README.md``.
 | field            | unit   | meaning                                                                  |
 |------------------|--------|--------------------------------------------------------------------------|
 | kinematics       | -      | ``"diff_drive"`` (two torque-driven wheels) or ``"holonomic"`` (planar base) |
+| category         | -      | ``"robot"``, ``"human"`` or ``"obstacle"``: the collision kinds it counts in |
 | radius           | m      | footprint radius for avoidance: the circle enclosing the collision geoms  |
 | height           | m      | top of the body collision geoms above the floor (drawing, cameras)        |
 | mass             | kg     | total mass, wheels included                                               |
@@ -24,6 +25,8 @@ from dataclasses import dataclass
 from typing import Literal
 
 Kinematics = Literal["diff_drive", "holonomic"]
+Category = Literal["robot", "human", "obstacle"]
+CATEGORIES: tuple[Category, ...] = ("robot", "human", "obstacle")  # the order collision kinds are named in
 
 
 @dataclass(frozen=True)
@@ -42,6 +45,7 @@ class ModelSpec:
     max_torque: float = 0.0
     max_force: float = 0.0
     max_yaw_torque: float = 0.0
+    category: Category = "robot"
 
     @property
     def holonomic(self) -> bool:
@@ -73,12 +77,12 @@ SPECS: dict[str, ModelSpec] = {
         _diff_drive("epuck", radius=0.037, height=0.0475, mass=0.16, wheel_radius=0.0205,
                     axle_track=0.053, max_wheel_speed=6.28, max_torque=0.01),
         ModelSpec("human", "holonomic", radius=0.3, height=1.7, mass=70.0, max_speed=1.3,
-                  max_force=300.0, max_yaw_torque=50.0),
+                  max_force=300.0, max_yaw_torque=50.0, category="human"),
         ModelSpec("epuck_holonomic", "holonomic", radius=0.037, height=0.0475, mass=0.16,
                   max_speed=0.13, max_force=1.0, max_yaw_torque=0.01),
         # Dynamic obstacle: a disc whose radius is chosen when composed; the row holds the default.
         ModelSpec("obstacle", "holonomic", radius=0.037, height=0.05, mass=0.16, max_speed=0.3,
-                  max_force=2.0, max_yaw_torque=0.01),
+                  max_force=2.0, max_yaw_torque=0.01, category="obstacle"),
     )
 }
 

@@ -3,7 +3,8 @@
 Alonso-Mora, Breitenmoser, Rufli, Beardsley, Siegwart, "Optimal reciprocal collision avoidance for
 multiple non-holonomic robots" (DARS 2010). A differential drive is made to *track* a holonomic
 velocity v_H with a bounded error ε; avoidance then treats it as holonomic with radius r' = r + ε and
-restricts v_H to the set S_AHV of velocities it can track within ε. Formulas: algorithms.md §2.
+restricts v_H to the set S_AHV of velocities it can track within ε. Derivations: docs/algorithms.md
+"Non-holonomic ORCA".
 
 **Tracking law** (what ``covmj.physics.actuation`` executes). θ is the angle of v_H relative to the heading.
 For a time T ("time to heading") the robot drives the arc ω = θ/T at the linear speed
@@ -48,6 +49,8 @@ from functools import lru_cache
 
 import numpy as np
 
+from covmj.geometry import signed_area2, wrap_angle
+
 __all__ = [
     "allowed_velocity_polygon",
     "arc_tracking_error",
@@ -90,11 +93,6 @@ def _finite_array(value: object, name: str, unit: str) -> np.ndarray:
 
 
 # ----------------------------------------------------------------------------- small helpers
-def _wrap(angle: np.ndarray) -> np.ndarray:
-    """Wrap to (−π, π]."""
-    return np.pi - np.mod(np.pi - angle, 2 * np.pi)
-
-
 def _sinc(x: np.ndarray) -> np.ndarray:
     """sin(x)/x with the x → 0 limit (numpy's sinc is sin(πx)/(πx))."""
     return np.sinc(x / np.pi)
@@ -106,11 +104,16 @@ def effective_angle(theta: np.ndarray | float, bidirectional: bool = True) -> tu
     Forward only: θ_eff = wrap(θ), direction +1. Bidirectional: when |θ| > π/2 the robot drives in
     reverse, θ_eff = wrap(θ − π) ∈ (−π/2, π/2), direction −1 (|θ| = π/2 exactly stays forward).
     """
-    th = _wrap(_finite_array(theta, "theta", "rad"))
+    return _effective_angle(_finite_array(theta, "theta", "rad"), bidirectional)
+
+
+def _effective_angle(theta: np.ndarray, bidirectional: bool) -> tuple[np.ndarray, np.ndarray]:
+    """``effective_angle`` for finite float arrays, unchecked: the per-tick path of ``covmj.control.tracking``."""
+    th = wrap_angle(theta)
     if not bidirectional:
         return th, np.ones_like(th)
     back = np.abs(th) > np.pi / 2
-    return np.where(back, _wrap(th - np.pi), th), np.where(back, -1.0, 1.0)
+    return np.where(back, wrap_angle(th - np.pi), th), np.where(back, -1.0, 1.0)
 
 
 def tracking_error(v_h: np.ndarray | float, theta: np.ndarray | float, T: float) -> np.ndarray:
@@ -119,13 +122,8 @@ def tracking_error(v_h: np.ndarray | float, theta: np.ndarray | float, T: float)
     return np.abs(np.asarray(v_h, dtype=float)) * T * np.abs(np.sin(np.asarray(theta, dtype=float) / 2))
 
 
-def optimal_linear_speed(v_h: np.ndarray | float, theta: np.ndarray | float, T: float | None = None) -> np.ndarray:
-    """Return v* = v_H (θ/2) cot(θ/2) (m/s), the arc speed minimising the error; θ → 0 gives v_H.
-
-    ``T`` is accepted for symmetry with ``tracking_error``; v* does not depend on it.
-    """
-    if T is not None:
-        _positive(T, "T", "s")
+def optimal_linear_speed(v_h: np.ndarray | float, theta: np.ndarray | float) -> np.ndarray:
+    """Return v* = v_H (θ/2) cot(θ/2) (m/s), the arc speed minimising the error; θ → 0 gives v_H."""
     half = np.asarray(theta, dtype=float) / 2
     # (θ/2) cot(θ/2) = cos(θ/2) / sinc(θ/2): no 0/0 at θ = 0, and 0 at θ = ±π.
     return np.asarray(v_h, dtype=float) * np.cos(half) / _sinc(half)
@@ -237,14 +235,16 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def _area(p: np.ndarray) -> float:
-    return 0.5 * float(np.sum(_cross(p, np.roll(p, -1, axis=0))))
+    return 0.5 * signed_area2(p)
 
 
 def _clip(poly: np.ndarray, point: np.ndarray, direction: np.ndarray) -> np.ndarray:
     """Keep the part of ``poly`` left of the line ``point + t direction`` (Sutherland–Hodgman, one edge).
 
     Exact for our polygons: they are star-shaped about the origin and the origin is on the kept side,
-    so the result is star-shaped too (one piece, no bridges).
+    so the result is star-shaped too (one piece, no bridges). Not ``geometry.clip_halfplane``: the
+    cut passes through a vertex of ``poly``, and this form gives that vertex a side of exactly 0 (kept),
+    where ``normal @ q - offset`` rounds it either way and convexification can then cycle.
     """
     s = _cross(direction, poly - point)  # > 0: left (kept)
     out: list[np.ndarray] = []
@@ -354,7 +354,7 @@ def _kink_angles(eps: float, T: float, vw: float, l: float, bidirectional: bool)
         m_below = max_holonomic_speed(mid, eps, T, vw, l, bidirectional) < vw
         same = m_below == lo_below
         lo, hi = np.where(same, mid, lo), np.where(same, hi, mid)
-    angles = _wrap(np.concatenate([np.array(base), lo, hi]))
+    angles = wrap_angle(np.concatenate([np.array(base), lo, hi]))
     return np.unique(np.where(angles >= np.pi, angles - 2 * np.pi, angles))
 
 

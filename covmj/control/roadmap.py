@@ -19,7 +19,8 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
 
-from covmj.control.coverage import RegionLike, as_region, coverage_state
+from covmj.control.coverage import coverage_state
+from covmj.geometry import PolygonLike, convex_polygon
 
 __all__ = ["Graph", "voronoi_graph", "delaunay_graph", "shortest_path", "polyline_clearance"]
 
@@ -43,12 +44,6 @@ class Graph:
     faces: list[np.ndarray] = field(default_factory=list)
     sites: np.ndarray | None = None
 
-    def edge_clearance(self) -> np.ndarray:
-        """(e,) smallest distance of each edge to the sites (inf when the graph has no sites)."""
-        if self.sites is None or len(self.edges) == 0:
-            return np.full(len(self.edges), np.inf)
-        return _segment_clearance(self.nodes[self.edges[:, 0]], self.nodes[self.edges[:, 1]], self.sites)
-
     def adjacency(self) -> csr_matrix:
         """Symmetric (k, k) sparse matrix of edge lengths."""
         k = len(self.nodes)
@@ -59,12 +54,12 @@ class Graph:
         )
 
 
-def voronoi_graph(points: np.ndarray, region: RegionLike) -> Graph:
+def voronoi_graph(points: np.ndarray, region: PolygonLike) -> Graph:
     """The Voronoi graph of ``points`` in the convex ``region``: every cell edge, border edges included.
 
     Cell vertices closer than ``1e-9 * diam(region)`` are merged into one node.
     """
-    reg = as_region(region)
+    reg = convex_polygon(region, "region")
     st = coverage_state(points, reg)
     cells = st.cells
     coords, owner = shapely.get_coordinates(cells, return_index=True)
@@ -85,12 +80,12 @@ def voronoi_graph(points: np.ndarray, region: RegionLike) -> Graph:
     return Graph(nodes=nodes, edges=edges, lengths=lengths, faces=faces, sites=st.points.copy())
 
 
-def delaunay_graph(points: np.ndarray, region: RegionLike) -> Graph:
+def delaunay_graph(points: np.ndarray, region: PolygonLike) -> Graph:
     """The Delaunay graph of ``points``: generators joined when their cells share an edge of positive length.
 
     Nodes are the generators after clamping into the region (``coverage_state``'s rule).
     """
-    st = coverage_state(points, as_region(region), with_neighbors=True)
+    st = coverage_state(points, convex_polygon(region, "region"), with_neighbors=True)
     pairs = sorted({(min(i, j), max(i, j)) for i, nb in enumerate(st.neighbors) for j in nb})
     edges = np.array(pairs, dtype=int).reshape(-1, 2)
     lengths = np.linalg.norm(st.points[edges[:, 0]] - st.points[edges[:, 1]], axis=1)

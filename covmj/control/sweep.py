@@ -8,7 +8,7 @@ Both planners keep the path inside ``cell.buffer(-offset)`` with ``offset = r`` 
 then reaches the cell border exactly, so the cells' bands join up, and the disc never leaves its cell
 (only the corners it cannot reach stay unswept, r^2 (cot(a/2) - (pi - a)/2) at a corner of angle a).
 Consecutive rings or passes are at most ``spacing`` apart; ``spacing`` <= 2 r leaves no gaps between
-them and the default 1.7 r leaves 15 % overlap for tracking error (algorithms.md §4).
+them and the default 1.7 r leaves 15 % overlap for tracking error (docs/algorithms.md "Sweep paths").
 
 The cell must be convex (a Voronoi cell is). A cell too small for the footprint (empty inner polygon)
 gives a one-point path at its centroid.
@@ -23,16 +23,17 @@ import shapely
 from shapely.geometry import LineString, Point, Polygon
 from shapely.ops import nearest_points
 
+from covmj.geometry import convex_polygon
+
 __all__ = ["spiral_path", "boustrophedon_path", "swept_area", "swept_fraction", "path_length", "DEFAULT_SPACING"]
 
 DEFAULT_SPACING = 1.7  # pass spacing, in footprint radii
 
 
 def _check(cell: Polygon, footprint_radius: float, spacing: float | None, offset: float | None) -> tuple[float, float]:
-    if not isinstance(cell, Polygon) or cell.is_empty or cell.area <= 0:
-        raise ValueError("cell: expected a non-empty shapely Polygon")
-    if cell.area < cell.convex_hull.area * (1 - 1e-9):
-        raise ValueError("cell: must be convex")
+    if not isinstance(cell, Polygon):
+        raise ValueError(f"cell: expected a shapely Polygon, got {type(cell).__name__}")
+    convex_polygon(cell, "cell")  # refuses empty, degenerate and non-convex cells; the planners keep ``cell``
     r = float(footprint_radius)
     if not np.isfinite(r) or r <= 0:
         raise ValueError(f"footprint_radius: expected a number > 0, got {footprint_radius!r}")

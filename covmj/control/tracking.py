@@ -13,7 +13,8 @@ import numpy as np
 
 from covmj.control import nonholonomic as nh
 
-__all__ = ["DEFAULT_STOP_SPEED", "holonomic_to_unicycle", "unicycle_to_wheel_speeds"]
+__all__ = ["DEFAULT_STOP_SPEED", "holonomic_to_unicycle", "unicycle_command", "unicycle_to_wheel_speeds",
+           "wheel_speeds"]
 
 DEFAULT_STOP_SPEED = 1e-3  # m/s: holonomic commands slower than this stop the robot (no spinning in place)
 
@@ -65,9 +66,18 @@ def holonomic_to_unicycle(v_h: np.ndarray, heading: np.ndarray, T: float, wheel_
     l = _positive(axle_track, "axle_track", "m")
     if not (math.isfinite(stop_speed) and stop_speed >= 0):
         raise ValueError(f"stop_speed: expected a finite value >= 0 m/s, got {stop_speed!r}")
+    return unicycle_command(v, h, T, vw, l, bidirectional, stop_speed)
 
+
+def unicycle_command(v: np.ndarray, heading: np.ndarray, T: float, vw: np.ndarray, l: np.ndarray,
+                     bidirectional: bool, stop_speed: float) -> tuple[np.ndarray, np.ndarray]:
+    """``holonomic_to_unicycle`` for inputs already checked, with the rim speed limit ``vw`` (m/s).
+
+    No validation: the per-tick path (``covmj.physics.actuation.Tracker.plan``), whose arrays come from
+    the simulation and whose parameters its constructor checked.
+    """
     speed = np.hypot(v[:, 0], v[:, 1])
-    theta, direction = nh.effective_angle(np.arctan2(v[:, 1], v[:, 0]) - h, bidirectional)
+    theta, direction = nh._effective_angle(np.arctan2(v[:, 1], v[:, 0]) - heading, bidirectional)
     omega_max = 2 * vw / l
     omega = np.clip(theta / T, -omega_max, omega_max)
     v_lim = np.maximum(vw - 0.5 * l * np.abs(omega), 0.0)
@@ -91,6 +101,12 @@ def unicycle_to_wheel_speeds(v: np.ndarray, omega: np.ndarray, wheel_radius: np.
     r = _positive(wheel_radius, "wheel_radius", "m")
     l = _positive(axle_track, "axle_track", "m")
     w_max = _positive(max_wheel_speed, "max_wheel_speed", "rad/s")
+    return wheel_speeds(v, omega, r, l, w_max)
+
+
+def wheel_speeds(v: np.ndarray, omega: np.ndarray, r: np.ndarray, l: np.ndarray,
+                 w_max: np.ndarray) -> np.ndarray:
+    """``unicycle_to_wheel_speeds`` for (n,) float arrays already checked (the per-tick path)."""
     half = 0.5 * omega * l
     wheels = np.stack([(v - half) / r, (v + half) / r], axis=1)
     peak = np.max(np.abs(wheels), axis=1)

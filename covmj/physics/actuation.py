@@ -49,7 +49,9 @@ __all__ = [
     "unicycle_to_wheel_speeds",
 ]
 
-from covmj.control.tracking import DEFAULT_STOP_SPEED, _finite, _positive, holonomic_to_unicycle, unicycle_to_wheel_speeds
+from covmj.control.tracking import (DEFAULT_STOP_SPEED, _finite, _positive, holonomic_to_unicycle, unicycle_command,
+                                    unicycle_to_wheel_speeds, wheel_speeds)
+from covmj.geometry import saturate, wrap_angle
 
 
 # ----------------------------------------------------------------------------- loops (no MuJoCo)
@@ -103,10 +105,8 @@ class WheelSpeedPI:
         self.integral[:] = 0.0
 
     def __call__(self, reference: np.ndarray, measured: np.ndarray) -> np.ndarray:
-        """Advance one step; return the motor torques (n, 2) (N m)."""
-        err = np.asarray(reference, dtype=float) - np.asarray(measured, dtype=float)
-        if err.shape != self.integral.shape:
-            raise ValueError(f"reference: expected shape {self.integral.shape}, got {err.shape}")
+        """Advance one step; return the motor torques (n, 2) (N m) for (n, 2) float arrays (unchecked: per physics step)."""
+        err = reference - measured
         trial = self.integral + err * self.dt
         raw = self.kp * err + self.ki * trial
         winding = (np.abs(raw) > self.max_torque) & (raw * err > 0)
@@ -148,15 +148,16 @@ class HolonomicVelocityController:
 
     def __call__(self, v_ref: np.ndarray, yaw_ref: np.ndarray, velocities: np.ndarray,
                  yaw: np.ndarray) -> np.ndarray:
-        """Return (n, 3) [force_x (N), force_y (N), torque_yaw (N m)] for velocities (n, 3) [vx, vy, ω]."""
-        v_ref = np.asarray(v_ref, dtype=float).reshape(-1, 2)
-        vel = np.asarray(velocities, dtype=float).reshape(-1, 3)
+        """Return (n, 3) [force_x (N), force_y (N), torque_yaw (N m)].
+
+        ``v_ref`` (n, 2), ``yaw_ref`` (n,), ``velocities`` (n, 3) [vx, vy, ω], ``yaw`` (n,): float arrays,
+        unchecked (this runs every physics step).
+        """
+        vel = velocities
         force = (self.mass[:, None] * (v_ref - vel[:, :2]) / self.time_constant
                  + self.damping[:, None] * v_ref)
-        norm = np.hypot(force[:, 0], force[:, 1])
-        force *= np.minimum(1.0, self.max_force / np.maximum(norm, 1e-300))[:, None]
-        err = np.asarray(yaw_ref, dtype=float) - np.asarray(yaw, dtype=float)
-        err = np.pi - np.mod(np.pi - err, 2 * np.pi)  # shortest way round
+        force = saturate(force, self.max_force)
+        err = wrap_angle(yaw_ref - yaw)  # shortest way round
         wy = self.yaw_bandwidth
         torque = self.yaw_inertia * (wy ** 2 * err - 2 * wy * vel[:, 2])
         torque = np.clip(torque, -self.max_yaw_torque, self.max_yaw_torque)
@@ -251,6 +252,7 @@ class Tracker:
         self._r = np.array([specs[k].wheel_radius for k in dd])
         self._l = np.array([specs[k].axle_track for k in dd])
         self._wmax = np.array([specs[k].max_wheel_speed for k in dd])
+        self._vw = self._r * self._wmax  # rim speed limit (m/s)
         self.wheel_inertia = _wheel_space_inertia(world)
         self.kp, self.ki = pi_gains(self.wheel_inertia, self.bandwidth) if len(dd) else (np.zeros((0, 2)),) * 2
         wheel_limit = m.actuator_ctrlrange[world.wheel_actuators, 1] if len(dd) else np.zeros((0, 2))
@@ -291,23 +293,19 @@ class Tracker:
         return v
 
     def plan(self, v_holonomic: np.ndarray, poses: np.ndarray) -> None:
-        """Set the references for the coming control period from holonomic velocities (n, 2) m/s."""
-        v = self._check_v(v_holonomic)
-        p = _finite(poses, "poses", "m, m, rad")
-        if p.shape != (self.world.n, 3):
-            raise ValueError(f"poses: expected shape ({self.world.n}, 3), got {p.shape}")
+        """Set the references for the coming control period.
+
+        ``v_holonomic`` (n, 2) m/s and ``poses`` (n, 3) are float arrays from the simulation, unchecked:
+        this runs every tick (``holonomic_to_unicycle`` is the checked entry for users).
+        """
         dd, ho = self.world.diff_drive_index, self.world.holonomic_index
         if len(dd):
-            lin, omega = holonomic_to_unicycle(v[dd], p[dd, 2], self.time_to_heading, self._r, self._l,
-                                               self._wmax, bidirectional=self.bidirectional,
-                                               stop_speed=self.stop_speed)
+            lin, omega = unicycle_command(v_holonomic[dd], poses[dd, 2], self.time_to_heading, self._vw, self._l,
+                                          self.bidirectional, self.stop_speed)
             self.unicycle = np.stack([lin, omega], axis=1)
-            self.wheel_reference = unicycle_to_wheel_speeds(lin, omega, self._r, self._l, self._wmax)
+            self.wheel_reference = wheel_speeds(lin, omega, self._r, self._l, self._wmax)
         if len(ho):
-            vh = v[ho]
-            speed = np.hypot(vh[:, 0], vh[:, 1])
-            scale = np.minimum(1.0, self._holo_max_speed / np.maximum(speed, 1e-300))
-            self.velocity_reference = vh * scale[:, None]
+            self.velocity_reference = saturate(v_holonomic[ho], self._holo_max_speed)
 
     def torques(self) -> np.ndarray:
         """Return the ctrl vector (nu,) for the current physics step (N m for wheels, N / N m for bases)."""
@@ -332,7 +330,7 @@ class Tracker:
         out = np.zeros(self.world.n)
         dd = self.world.diff_drive_index
         if len(dd):
-            out[dd] = nh.epsilon_for(v[dd], yaw[dd], self.time_to_heading, self._r * self._wmax, self._l,
+            out[dd] = nh.epsilon_for(v[dd], yaw[dd], self.time_to_heading, self._vw, self._l,
                                      self.bidirectional)
         return out
 

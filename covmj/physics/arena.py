@@ -1,7 +1,7 @@
-"""The mission space as a MuJoCo arena: validated polygon, floor, drawn border, optional walls, camera, light.
+"""The mission space as a MuJoCo arena: floor, drawn border, optional walls, camera, light.
 
-``mission_vertices`` turns user input into a clean counter-clockwise ``(m, 2)`` array or raises a one-line
-``ValueError`` naming ``mission_space``. ``add_arena`` writes the static scene into an ``mujoco.MjSpec``.
+``add_arena`` writes the static scene of an already validated mission space (``geometry.convex_polygon``,
+which ``World`` calls) into a ``mujoco.MjSpec``.
 
 | geom              | contype | conaffinity | group | purpose                                   |
 |-------------------|---------|-------------|-------|-------------------------------------------|
@@ -19,26 +19,13 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from covmj.control import coverage
+from covmj.geometry import yaw_quat
 
 # Walls: thick enough that a fast agent cannot tunnel through in one step, taller than every body
 # collision geom (the human's is 1.7 m tall, but a 0.5 m wall already meets every body near the floor).
 WALL_THICKNESS = 0.05  # m
 WALL_HEIGHT = 0.5  # m
 BORDER_WIDTH = 0.01  # m, width of the line drawn on the floor
-
-
-def mission_vertices(mission_space: object) -> np.ndarray:
-    """Return the mission space as a counter-clockwise ``(m, 2)`` float array of distinct vertices.
-
-    Args:
-        mission_space: an ``(m, 2)`` array-like of vertices (closed or not) or a shapely ``Polygon``.
-
-    Raises:
-        ValueError: naming ``mission_space``: fewer than 3 vertices, NaN/inf, self-intersecting, zero area,
-            holes or non-convex (one validator for the whole package: ``coverage.as_region``).
-    """
-    return coverage.as_region(mission_space, "mission_space").vertices.copy()
 
 
 @dataclass(frozen=True)
@@ -53,11 +40,10 @@ def _edge_box_pose(a: np.ndarray, b: np.ndarray, offset: float) -> tuple[list[fl
     """Centre (x, y), quaternion and half length of a box along edge a->b, shifted ``offset`` to its right."""
     d = b - a
     length = float(np.hypot(*d))
-    angle = math.atan2(d[1], d[0])
     # Right-hand normal of a CCW edge points out of the polygon.
     normal = np.array([d[1], -d[0]]) / length
     centre = (a + b) / 2 + offset * normal
-    quat = [math.cos(angle / 2), 0.0, 0.0, math.sin(angle / 2)]
+    quat = yaw_quat(math.atan2(d[1], d[0]))
     return [float(centre[0]), float(centre[1])], quat, length / 2
 
 

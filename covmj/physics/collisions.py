@@ -30,7 +30,8 @@ from typing import Callable
 
 import numpy as np
 
-from covmj.physics.world import CATEGORIES, WALL, World
+from covmj.physics.world import WALL, World
+from covmj.specs import CATEGORIES
 
 KINDS: tuple[str, ...] = tuple(
     f"{a}-{b}" for i, a in enumerate(CATEGORIES) for b in CATEGORIES[i:]

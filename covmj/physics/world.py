@@ -13,7 +13,6 @@ World parameters:
 | ``sim_dt``         | s    | physics step (``opt.timestep``)                                              |
 | ``ctrl_dt``        | s    | control period, an integer multiple ``n_substeps`` of ``sim_dt``             |
 | ``walls``          | -    | add physical walls along the edges (agent-wall collisions)                  |
-| ``seed``           | -    | seed of ``world.rng`` (for consumers: sensing noise etc.); physics is deterministic |
 | ``clearance_margin`` | m  | near-contact range: body geoms and walls get ``gap = clearance_margin / 2`` (MuJoCo sums both geoms' gaps), so pairs closer than this appear in ``data.contact`` with ``dist > 0`` and no force; ``CollisionCounter`` reads the clearance from them |
 
 Agent naming: agent ``k`` gets ``AgentConfig.name`` or ``f"{model}_{i}"`` (i counts agents of that model);
@@ -35,23 +34,16 @@ import mujoco
 import numpy as np
 from shapely.geometry import Point, Polygon
 
-from covmj.physics.arena import add_arena, mission_vertices
+from covmj.geometry import ConvexPolygon, convex_polygon, yaw_from_quat, yaw_quat
+
+from covmj.physics.arena import add_arena
 from covmj.paths import model_xml
-from covmj.specs import SPECS, ModelSpec
+from covmj.specs import CATEGORIES, SPECS, ModelSpec
 
 WALL = -2  # agent_of_geom value of wall geoms
 NOT_AGENT = -1  # agent_of_geom value of floor, border and other static geoms
 
-# Category of each model for collision kinds; every model not listed is a robot.
-_CATEGORY = {"human": "human", "obstacle": "obstacle"}
-CATEGORIES = ("robot", "human", "obstacle")
-
 _DT_RTOL = 1e-6  # tolerance of "ctrl_dt is an integer multiple of sim_dt"
-
-
-def category(model: str) -> str:
-    """Return ``"robot"``, ``"human"`` or ``"obstacle"`` for a model name."""
-    return _CATEGORY.get(model, "robot")
 
 
 @dataclass(frozen=True)
@@ -212,10 +204,6 @@ def _load_agent(model: str, radius: float, margin: float, field: str) -> mujoco.
     return child
 
 
-def _yaw_quat(yaw: float) -> list[float]:
-    return [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
-
-
 class World:
     """A compiled MuJoCo world of agents in a convex mission space; see the module docstring.
 
@@ -229,16 +217,16 @@ class World:
         wheel_actuators (n_dd, 2) [left, right]; base_actuators (n_h, 3) [force_x, force_y, torque_yaw].
         wheel_dofs (n_dd, 2): qvel addresses of the wheel joints.
         agent_of_geom (ngeom,): agent index, ``NOT_AGENT`` (-1) or ``WALL`` (-2).
-        vertices (m, 2): counter-clockwise mission-space vertices; polygon: the same as shapely.
+        mission_space: the validated ``geometry.ConvexPolygon`` (``vertices`` is a shortcut to its vertices).
         n_substeps: control period / physics step.
         spec: the composed ``mujoco.MjSpec`` (keyframe ``start`` holds the start state).
     """
 
     def __init__(self, mission_space: object, agents: Sequence[AgentConfig], *, sim_dt: float = 0.002,
-                 ctrl_dt: float = 0.05, walls: bool = False, seed: int = 0,
-                 clearance_margin: float = 0.05) -> None:
-        self.vertices = mission_vertices(mission_space)
-        self.polygon = Polygon(self.vertices)
+                 ctrl_dt: float = 0.05, walls: bool = False, clearance_margin: float = 0.05,
+                 seed: object = None) -> None:
+        # ``seed`` is unused (the physics is deterministic): kept only while covmj.sim passes it.
+        self.mission_space: ConvexPolygon = convex_polygon(mission_space, "mission_space")
         self.n_substeps = n_substeps(sim_dt, ctrl_dt)
         self.sim_dt = float(sim_dt)
         self.ctrl_dt = float(ctrl_dt)
@@ -247,15 +235,13 @@ class World:
         self.clearance_margin = float(clearance_margin)
         if not isinstance(walls, bool):
             raise ValueError(f"walls: expected a bool, got {walls!r}")
-        if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool):
-            raise ValueError(f"seed: expected an int, got {seed!r}")
         agents = list(agents)
         self.names, self.radii = _check_agents(agents)
         self.n = len(agents)
         self.agents = tuple(agents)
         self.models = [a.model for a in agents]
         self.teams = [a.team for a in agents]
-        self.categories = [category(a.model) for a in agents]
+        self.categories = [SPECS[a.model].category for a in agents]
         self.specs: list[ModelSpec] = [SPECS[a.model] for a in agents]
         self.holonomic = np.array([s.holonomic for s in self.specs], dtype=bool)
         self.max_speeds = np.array([s.max_speed for s in self.specs], dtype=float)
@@ -271,9 +257,7 @@ class World:
         # The avoidance radius of a model need not enclose its body about the pose point (the Pioneer's
         # footprint is centred behind its axle): start checks and the clearance bound use the enclosing one.
         self.body_radii = _body_radii(self.model, self.data, self.base_bodies, self.agent_of_geom)
-        _check_placement(agents, self.polygon, self.body_radii)
-        self.seed = int(seed)
-        self.rng = np.random.default_rng(self.seed)
+        _check_placement(agents, self.mission_space.polygon, self.body_radii)
 
     # ------------------------------------------------------------------ building
     def _compose(self, agents: Sequence[AgentConfig]) -> mujoco.MjSpec:
@@ -300,7 +284,7 @@ class World:
                 # No rotation: the slides must stay world-aligned; the start yaw goes into qpos.
                 frame = spec.worldbody.add_frame(pos=[a.x, a.y, 0.0])
             else:
-                frame = spec.worldbody.add_frame(pos=[a.x, a.y, 0.0], quat=_yaw_quat(a.yaw))
+                frame = spec.worldbody.add_frame(pos=[a.x, a.y, 0.0], quat=yaw_quat(a.yaw))
             spec.attach(child, prefix=f"{self.names[k]}/", frame=frame)
         return spec
 
@@ -340,7 +324,6 @@ class World:
         self.wall_geoms = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, g)
                                     for g in self.arena.wall_geoms], dtype=int)
         self.agent_of_geom[self.wall_geoms] = WALL
-        self.camera_top = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_CAMERA, "top")
 
     def _set_start_state(self) -> None:
         """Compute the start qpos, the holonomic slide offsets, and check the holonomic joint axes."""
@@ -350,9 +333,7 @@ class World:
         ho = self.holonomic_index
         # Pose of a holonomic agent = base position at zero slides + slide values; yaw = yaw0 + hinge.
         self._base_offset = d.xpos[self.base_bodies[ho], :2].copy()
-        q = d.xquat[self.base_bodies[ho]]
-        self._yaw_offset = np.arctan2(2 * (q[:, 0] * q[:, 3] + q[:, 1] * q[:, 2]),
-                                      1 - 2 * (q[:, 2] ** 2 + q[:, 3] ** 2))
+        self._yaw_offset = yaw_from_quat(d.xquat[self.base_bodies[ho]])
         self._root_z = d.qpos[self.root_qpos + 2].copy()
         qpos = m.qpos0.copy()
         for j, k in enumerate(ho):
@@ -384,15 +365,15 @@ class World:
         self.reset()
 
     # ------------------------------------------------------------------ state
-    def reset(self, seed: int | None = None) -> None:
-        """Restore the start state (time 0); with ``seed``, also reseed ``world.rng``."""
-        if seed is not None:
-            if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool):
-                raise ValueError(f"seed: expected an int, got {seed!r}")
-            self.seed = int(seed)
-            self.rng = np.random.default_rng(self.seed)
+    def reset(self) -> None:
+        """Restore the start state (time 0)."""
         mujoco.mj_resetDataKeyframe(self.model, self.data, self._start_key)
         mujoco.mj_forward(self.model, self.data)
+
+    @property
+    def vertices(self) -> np.ndarray:
+        """(m, 2) counter-clockwise mission-space vertices (``mission_space.vertices``)."""
+        return self.mission_space.vertices
 
     @property
     def time(self) -> float:
@@ -420,8 +401,7 @@ class World:
         out = np.empty((self.n, 3))
         out[:, :2] = qpos[self._xy_qpos] + self._xy_offset
         if len(self.root_qpos):
-            w, x, y, z = qpos[self._root_quat_qpos].T
-            out[self.diff_drive_index, 2] = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+            out[self.diff_drive_index, 2] = yaw_from_quat(qpos[self._root_quat_qpos])
         if len(self.base_qpos):
             yaw = qpos[self.base_qpos[:, 2]] + self._yaw_offset
             out[self.holonomic_index, 2] = np.arctan2(np.sin(yaw), np.cos(yaw))
@@ -470,7 +450,7 @@ class World:
             j = int(np.searchsorted(self.diff_drive_index, i))
             adr = self.root_qpos[j]
             qpos[adr:adr + 3] = [x, y, self._root_z[j]]
-            qpos[adr + 3:adr + 7] = _yaw_quat(yaw)
+            qpos[adr + 3:adr + 7] = yaw_quat(yaw)
         mujoco.mj_forward(self.model, self.data)
 
     def set_velocity(self, i: int, vx: float, vy: float, omega: float = 0.0) -> None:
