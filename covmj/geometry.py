@@ -222,8 +222,8 @@ def wrap_angle(angle: np.ndarray | float) -> np.ndarray:
 
 
 def saturate(v: np.ndarray, max_speed: np.ndarray | float) -> np.ndarray:
-    """Clip the norm of each row of ``v`` at ``max_speed`` (direction kept)."""
-    speed = np.linalg.norm(v, axis=-1)
+    """Clip the norm of each row of ``v`` (..., 2) at ``max_speed`` (direction kept)."""
+    speed = np.hypot(v[..., 0], v[..., 1])  # hypot, not linalg.norm: the torque loops' rounding since the start
     limit = np.broadcast_to(np.asarray(max_speed, dtype=float), speed.shape)
     scale = np.where(speed > limit, limit / np.maximum(speed, 1e-300), 1.0)
     return v * scale[..., None]

@@ -313,12 +313,23 @@ def test_gains_derived_from_model(driven):
         np.testing.assert_allclose(tr.ki[j], tr.bandwidth ** 2 * J)
 
 
-def test_tracker_validates_input(driven):
-    tr = driven["tracker"]
-    n = driven["world"].n
-    with pytest.raises(ValueError, match="v_holonomic"):
-        tr.plan(np.zeros((n + 1, 2)), np.zeros((n, 3)))
-    with pytest.raises(ValueError, match="poses"):
-        tr.plan(np.zeros((n, 2)), np.zeros((n, 2)))
+def test_tracker_checks_its_public_entries_and_plan_matches_the_checked_kinematics(driven):
+    tr, w = driven["tracker"], driven["world"]
+    n = w.n
+    with pytest.raises(ValueError, match="^v_holonomic: "):
+        tr.tracking_error_bound(np.zeros((n + 1, 2)))
+    with pytest.raises(ValueError, match="^v_h: expected shape"):
+        holonomic_to_unicycle(np.zeros((2, 3)), np.zeros(2), 0.4, 0.02, 0.09, 14.0)
+    # plan() trusts its arrays (per tick) but computes what the checked public functions give.
+    rng = np.random.default_rng(3)
+    v, poses = rng.uniform(-0.2, 0.2, (n, 2)), w.poses()
+    tr.plan(v, poses)
+    dd = w.diff_drive_index
+    r = np.array([w.specs[k].wheel_radius for k in dd])
+    l = np.array([w.specs[k].axle_track for k in dd])
+    wmax = np.array([w.specs[k].max_wheel_speed for k in dd])
+    lin, omega = holonomic_to_unicycle(v[dd], poses[dd, 2], tr.time_to_heading, r, l, wmax)
+    np.testing.assert_array_equal(tr.unicycle, np.stack([lin, omega], axis=1))
+    np.testing.assert_array_equal(tr.wheel_reference, unicycle_to_wheel_speeds(lin, omega, r, l, wmax))
     polys = tr.allowed_velocity_polygons(0.02)
     assert all((p is None) == h for p, h in zip(polys, driven["world"].holonomic))

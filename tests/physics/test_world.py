@@ -210,22 +210,22 @@ def test_to_xml_loads_as_the_same_model(tmp_path):
     assert not any(d.warning[i].number for i in range(len(d.warning)))
 
 
-def test_same_seed_same_trajectory_bit_for_bit():
-    def run(world: World) -> np.ndarray:
-        rng = np.random.default_rng(world.seed)
+def test_same_torques_same_trajectory_bit_for_bit_and_reset_restores_the_start():
+    def run(world: World, seed: int) -> np.ndarray:
+        rng = np.random.default_rng(seed)
         lo, hi = world.model.actuator_ctrlrange.T
         for _ in range(300):
             world.step(rng.uniform(lo, hi))
         return world.data.qpos.copy()
 
     a, b = one_of_each(), one_of_each()
-    qa = run(a)
-    assert np.array_equal(qa, run(b))
-    a.reset(seed=0)
+    qa = run(a, 0)
+    assert np.array_equal(qa, run(b, 0))
+    a.reset()
     assert a.time == 0.0
-    assert np.array_equal(qa, run(a))
-    a.reset(seed=5)
-    assert not np.array_equal(qa, run(a))  # another seed, other random torques: the test can fail
+    assert np.array_equal(qa, run(a, 0))
+    a.reset()
+    assert not np.array_equal(qa, run(a, 5))  # other random torques, another path: the test can fail
 
 
 def test_n_substeps_checks_the_ratio():
