@@ -137,9 +137,7 @@ def convex_polygon(value: Any, name: str = "polygon") -> ConvexPolygon:
         verts = verts[:-1]  # a closed ring given as an array
     if len(verts) < 3:
         raise ValueError(f"{name}: expected at least 3 vertices, got {len(verts)}")
-    scale = float(np.max(np.ptp(verts, axis=0)))
-    if scale <= 0.0:
-        raise ValueError(f"{name}: degenerate polygon (all vertices coincide)")
+    scale = float(np.max(np.ptp(verts, axis=0)))  # 0 when all coincide: then none is kept below
     keep = np.linalg.norm(verts - np.roll(verts, 1, axis=0), axis=1) > _TOL * scale  # repeated vertices
     verts = verts[keep]
     if len(verts) < 3:

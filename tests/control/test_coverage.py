@@ -10,6 +10,7 @@ from hypothesis import strategies as st
 from shapely.geometry import Polygon, box
 
 from covmj.control import coverage as cv
+from covmj.geometry import convex_polygon
 
 SQUARE = box(0.0, 0.0, 1.0, 1.0)
 QUAD = Polygon([(0, 0), (1.2, 0.1), (1, 0.9), (0.2, 1)])  # algorithms.md §4 example, area 0.9
@@ -388,12 +389,12 @@ def test_invalid_density_raises():
 def test_array_region_and_convex_region_agree():
     pts = POINT_SETS["random12"]
     verts = np.asarray(QUAD.exterior.coords)[::-1]  # clockwise and closed: both accepted
-    reg = cv.as_region(verts)
+    reg = convex_polygon(verts)
     assert reg.area == pytest.approx(0.9)
     assert cv.cost(pts, verts) == pytest.approx(cv.cost(pts, QUAD), rel=1e-12)
     assert cv.cost(pts, reg) == pytest.approx(cv.cost(pts, QUAD), rel=1e-12)
     # Collinear extra vertices are dropped, not reflected across twice.
-    sq = cv.as_region([(0, 0), (0.5, 0), (1, 0), (1, 1), (0, 1)])
+    sq = convex_polygon([(0, 0), (0.5, 0), (1, 0), (1, 1), (0, 1)])
     assert len(sq.vertices) == 4
 
 
@@ -423,7 +424,7 @@ def test_property_valid_input_gives_a_partition(data):
     assert np.all(np.isfinite(st_.masses)) and np.all(np.isfinite(st_.centroids)) and np.isfinite(st_.cost)
     assert abs(st_.masses.sum() - region.area) <= 1e-9 * region.area
     assert st_.cost >= 0.0
-    reg = cv.as_region(region)
+    reg = convex_polygon(region)
     assert np.all(reg.signed_distances(st_.centroids) >= -1e-9 * reg.diameter)
     assert all(i not in nb for i, nb in enumerate(st_.neighbors))
 

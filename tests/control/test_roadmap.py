@@ -9,6 +9,7 @@ from scipy.sparse.csgraph import connected_components
 from shapely.geometry import LineString, box
 
 from covmj.control import coverage as cv
+from covmj.geometry import convex_polygon
 from covmj.control import roadmap as rm
 
 SQUARE = box(0, 0, 1, 1)
@@ -36,7 +37,7 @@ def test_voronoi_graph_is_the_union_of_cell_boundaries():
     assert len({tuple(e) for e in g.edges}) == len(g.edges) and np.all(g.edges[:, 0] < g.edges[:, 1])
     # Interior Voronoi vertices are equidistant from at least three generators.
     d = np.sort(np.linalg.norm(g.nodes[:, None] - pts[None], axis=2), axis=1)
-    on_border = np.any(cv.as_region(SQUARE).signed_distances(g.nodes) < 1e-9, axis=1)
+    on_border = np.any(convex_polygon(SQUARE).signed_distances(g.nodes) < 1e-9, axis=1)
     assert np.all(np.abs(d[~on_border, 2] - d[~on_border, 0]) < 1e-9)
 
 

@@ -121,8 +121,12 @@ def test_validation():
         sw.spiral_path(QUAD, 0.05, 0.11)
     with pytest.raises(ValueError, match="^footprint_radius:"):
         sw.boustrophedon_path(QUAD, 0.0)
-    with pytest.raises(ValueError, match="^cell:"):
+    with pytest.raises(ValueError, match="^cell: expected a convex polygon"):
         sw.spiral_path(Polygon([(0, 0), (2, 0), (2, 2), (1, 0.5), (0, 2)]), 0.05)
+    with pytest.raises(ValueError, match="^cell: expected a shapely Polygon, got ndarray$"):
+        sw.boustrophedon_path(np.asarray(QUAD.exterior.coords), 0.05)
+    with pytest.raises(ValueError, match="^cell: the polygon is empty$"):
+        sw.boustrophedon_path(Polygon(), 0.05)
     with pytest.raises(ValueError, match="^offset:"):
         sw.spiral_path(QUAD, 0.05, offset=-0.1)
     with pytest.raises(ValueError, match="^path:"):

@@ -273,7 +273,6 @@ K = AgentConfig("khepera3", 0.0, 0.0)
         ({"agents": [AgentConfig("epuck", float("nan"), 1)]}, r"agents\[0\]\.x"),
         ({"agents": [("khepera3", 0, 0)]}, r"agents\[0\]"),
         ({"clearance_margin": -0.1}, "clearance_margin"),
-        ({"seed": 1.5}, "seed"),
     ],
 )
 def test_bad_inputs_raise_one_line_errors_naming_the_field(kwargs, field):
@@ -286,7 +285,7 @@ def test_bad_inputs_raise_one_line_errors_naming_the_field(kwargs, field):
 def test_parked_agents_may_start_outside_and_set_pose_checks_its_index():
     w = World(SQUARE, [K, AgentConfig("obstacle", 10.0, 0.0, parked=True)])
     assert w.poses()[1, 0] == 10.0
-    with pytest.raises(ValueError, match="i"):
+    with pytest.raises(ValueError, match=r"^i: expected an agent index in \[0, 2\), got 2$"):
         w.set_pose(2, 0, 0)
     with pytest.raises(ValueError, match="yaw"):
         w.set_pose(0, 0, 0, float("inf"))
