@@ -219,17 +219,21 @@ def wrap_angle(angle: np.ndarray | float) -> np.ndarray:
     return np.pi - np.mod(np.pi - np.asarray(angle), 2 * np.pi)
 
 
-def saturate(v: np.ndarray, max_speed: np.ndarray | float) -> np.ndarray:
-    """Clip the norm of each row of ``v`` (..., 2) at ``max_speed`` (direction kept)."""
-    speed = np.hypot(v[..., 0], v[..., 1])  # hypot, not linalg.norm: the torque loops' rounding since the start
-    limit = np.broadcast_to(np.asarray(max_speed, dtype=float), speed.shape)
-    scale = np.where(speed > limit, limit / np.maximum(speed, 1e-300), 1.0)
+def saturate(v: np.ndarray, max_speed: np.ndarray | float, speed: np.ndarray | None = None) -> np.ndarray:
+    """Clip the norm of each row of ``v`` at ``max_speed`` (direction kept).
+
+    ``speed``: the rows' norms if the caller has them (the torque loop passes ``np.hypot``'s, whose
+    rounding its results were recorded with); default ``np.linalg.norm``.
+    """
+    if speed is None:
+        speed = np.linalg.norm(v, axis=-1)
+    scale = np.where(speed > max_speed, max_speed / np.maximum(speed, 1e-300), 1.0)
     return v * scale[..., None]
 
 
 def yaw_from_quat(q: np.ndarray) -> np.ndarray:
-    """Yaw (rad) of unit quaternions ``q`` (..., 4) in MuJoCo's (w, x, y, z) order."""
-    w, x, y, z = np.moveaxis(np.asarray(q), -1, 0)
+    """Yaw (rad) of unit quaternions ``q`` (..., 4) (an array) in MuJoCo's (w, x, y, z) order."""
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]  # not np.moveaxis: this runs every physics step
     return np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
 
 

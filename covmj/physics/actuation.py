@@ -156,7 +156,7 @@ class HolonomicVelocityController:
         vel = velocities
         force = (self.mass[:, None] * (v_ref - vel[:, :2]) / self.time_constant
                  + self.damping[:, None] * v_ref)
-        force = saturate(force, self.max_force)
+        force = saturate(force, self.max_force, np.hypot(force[:, 0], force[:, 1]))
         err = wrap_angle(yaw_ref - yaw)  # shortest way round
         wy = self.yaw_bandwidth
         torque = self.yaw_inertia * (wy ** 2 * err - 2 * wy * vel[:, 2])
@@ -305,7 +305,8 @@ class Tracker:
             self.unicycle = np.stack([lin, omega], axis=1)
             self.wheel_reference = wheel_speeds(lin, omega, self._r, self._l, self._wmax)
         if len(ho):
-            self.velocity_reference = saturate(v_holonomic[ho], self._holo_max_speed)
+            vh = v_holonomic[ho]
+            self.velocity_reference = saturate(vh, self._holo_max_speed, np.hypot(vh[:, 0], vh[:, 1]))
 
     def torques(self) -> np.ndarray:
         """Return the ctrl vector (nu,) for the current physics step (N m for wheels, N / N m for bases)."""
@@ -315,8 +316,7 @@ class Tracker:
             ctrl[w.wheel_actuators] = self._pi(self.wheel_reference, w.wheel_speeds())
         if self._holo is not None:
             vel = w.data.qvel[w.base_qvel]
-            yaw = w.poses()[w.holonomic_index, 2]
-            ctrl[w.base_actuators] = self._holo(self.velocity_reference, self.yaw_reference, vel, yaw)
+            ctrl[w.base_actuators] = self._holo(self.velocity_reference, self.yaw_reference, vel, w.holonomic_yaws())
         return ctrl.copy()
 
     def tracking_error_bound(self, v_h: np.ndarray, poses: np.ndarray | None = None) -> np.ndarray:

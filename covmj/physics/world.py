@@ -403,9 +403,13 @@ class World:
         if len(self.root_qpos):
             out[self.diff_drive_index, 2] = yaw_from_quat(qpos[self._root_quat_qpos])
         if len(self.base_qpos):
-            yaw = qpos[self.base_qpos[:, 2]] + self._yaw_offset
-            out[self.holonomic_index, 2] = np.arctan2(np.sin(yaw), np.cos(yaw))
+            out[self.holonomic_index, 2] = self.holonomic_yaws()
         return out
+
+    def holonomic_yaws(self) -> np.ndarray:
+        """Return the yaw (rad, in (-pi, pi]) of the holonomic agents ``(n_h,)``, as ``poses()`` has it."""
+        yaw = self.data.qpos[self.base_qpos[:, 2]] + self._yaw_offset
+        return np.arctan2(np.sin(yaw), np.cos(yaw))
 
     def velocities(self) -> np.ndarray:
         """Return world-frame planar velocities ``(n, 3)``: vx (m/s), vy (m/s), yaw rate ω (rad/s)."""
