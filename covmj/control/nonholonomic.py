@@ -1,34 +1,12 @@
 """Non-holonomic ORCA for differential drives: tracking error, allowed holonomic velocities S_AHV.
 
-Alonso-Mora, Breitenmoser, Rufli, Beardsley, Siegwart, "Optimal reciprocal collision avoidance for
-multiple non-holonomic robots" (DARS 2010). A differential drive is made to *track* a holonomic
-velocity v_H with a bounded error ε; avoidance then treats it as holonomic with radius r' = r + ε and
-restricts v_H to the set S_AHV of velocities it can track within ε. Derivations: docs/algorithms.md
-"Non-holonomic ORCA".
-
-**Tracking law** (what ``covmj.physics.actuation`` executes). θ is the angle of v_H relative to the heading.
-For a time T ("time to heading") the robot drives the arc ω = θ/T at the linear speed
-v* = v_H (θ/2) cot(θ/2), then straight at v_H. In the robot frame the arc is
-p(t) = (v*/ω)(sin ωt, 1 − cos ωt); the error |p(t) − v_H t û(θ)| grows to ε = v_H T |sin(θ/2)| at t = T
-and stays there. Wheel limits (|v_L|, |v_R| ≤ v_w) mean |v| + (l/2)|ω| ≤ v_w; the law keeps ω = θ/T
-(the time to heading) and saturates the linear speed at v_max,ω = v_w − (l/2)|ω|; when even ω = θ/T is
-out of reach (|θ| > ω_max T, ω_max = 2 v_w / l) it turns in place at ω_max.
-
-**Bidirectional driving** (``bidirectional=True``, the default everywhere in covmj). The paper's
-robots are "bidirectionally driveable": a differential drive tracks a velocity behind it by reversing.
-θ is then measured against the heading or the heading + π, whichever is closer, so |θ| ≤ π/2,
-ε ≤ v_H T sin(π/4), and S_AHV is point-symmetric. ``covmj.physics.actuation`` reverses by the same rule.
-
-**Maximum holonomic speed** V_H,max(θ) for an allowed error ε (the boundary of S_AHV), cases of §2:
-A θ = 0: v_w. B (|θ| ≤ ω_max T, v* ≤ v_max,ω): min(v_w, ε / (T |sin(θ/2)|)).
-C (as B, but v* saturated at V = v_max,ω): the root of e(T) = ε, which is
-V_H = V sinc θ + sqrt(ε²/T² − V² (sinc²(θ/2) − sinc²θ)) with sinc x = sin x / x — the correct root of
-T² v² + β v + γ = 0 (collvoid divides by γ instead of 2T², which is no root). D (|θ| > ω_max T):
-ε ω_max / |θ| (turn in place, then go). All capped at v_w.
-
-**Polygon** ``allowed_velocity_polygon``: a convex polygon inscribed in S_AHV (construction in
-``body_frame_polygon``). Radius enlargement: ``enlarged_radius(r, ε) = r + ε``; for a pair use
-r_A + ε_A + r_B + ε_B (each robot's own error, symmetric safety).
+After Alonso-Mora, Breitenmoser, Rufli, Beardsley, Siegwart (DARS 2010): a differential drive tracks a
+holonomic velocity v_H by the arc ω = θ/T at the optimal speed v* = v_H (θ/2) cot(θ/2) (θ the angle of
+v_H to the heading, or to heading + π when reversing is closer: ``bidirectional``, covmj's default),
+within an error ε = v_H T |sin(θ/2)|; avoidance then treats it as holonomic with radius r + ε and
+restricts v_H to S_AHV, the velocities it can track within ε under the wheel limit |v| + (l/2)|ω| ≤ v_w.
+``max_holonomic_speed`` is S_AHV's boundary (cases A–D), ``allowed_velocity_polygon`` a convex polygon
+inscribed in it. Derivations: docs/algorithms.md "Non-holonomic ORCA". Never imports MuJoCo.
 
 | symbol / argument     | unit  | meaning                                                         |
 |-----------------------|-------|-----------------------------------------------------------------|
@@ -38,9 +16,9 @@ r_A + ε_A + r_B + ε_B (each robot's own error, symmetric safety).
 | ``eps``               | m     | allowed tracking error ε                                         |
 | ``wheel_speed_limit`` | m/s   | linear wheel rim speed limit v_w = wheel radius × max wheel speed |
 | ``axle_track``        | m     | distance l between the wheels                                    |
-
-This module never imports MuJoCo.
+| ``bidirectional``     | -     | the robot may reverse (S_AHV is then point-symmetric)            |
 """
+
 
 from __future__ import annotations
 

@@ -1,17 +1,19 @@
 """Sweep paths that cover a convex cell with a disc footprint, and the area they sweep.
 
-Physics-free. For the paper's sweeping use case (Sect. 4.3): after deployment each Voronoi cell is swept
-by two robots, one on an inward **spiral**, one moving **back and forth** (boustrophedon). A robot of
-footprint radius r whose centre follows a path sweeps ``LineString(path).buffer(r)``.
+For the paper's sweeping use case (Sect. 4.3) each Voronoi cell is swept by two robots, one on an inward
+spiral, one back and forth (boustrophedon); a disc of radius r whose centre follows a path sweeps
+``LineString(path).buffer(r)``. Both planners keep the path inside ``cell.buffer(-offset)`` (default
+offset r: the band reaches the border, the disc never leaves its cell) with rings or passes at most
+``spacing`` apart (<= 2 r leaves no gaps; the default 1.7 r leaves 15 % overlap for tracking error). A cell
+too small for the footprint gives a one-point path at its centroid. Derivations: docs/algorithms.md
+"Sweep paths". Physics-free.
 
-Both planners keep the path inside ``cell.buffer(-offset)`` with ``offset = r`` by default: the swept band
-then reaches the cell border exactly, so the cells' bands join up, and the disc never leaves its cell
-(only the corners it cannot reach stay unswept, r^2 (cot(a/2) - (pi - a)/2) at a corner of angle a).
-Consecutive rings or passes are at most ``spacing`` apart; ``spacing`` <= 2 r leaves no gaps between
-them and the default 1.7 r leaves 15 % overlap for tracking error (docs/algorithms.md "Sweep paths").
-
-The cell must be convex (a Voronoi cell is). A cell too small for the footprint (empty inner polygon)
-gives a one-point path at its centroid.
+| argument         | unit | meaning                                                       |
+|------------------|------|---------------------------------------------------------------|
+| cell             | m    | convex shapely Polygon (checked by ``geometry.convex_polygon``) |
+| footprint_radius | m    | r, the radius of the swept disc (use r - tracking error)       |
+| spacing          | m    | distance between rings or passes, in (0, 2r]; default 1.7 r   |
+| offset           | m    | distance of the outermost ring from the border; default r     |
 """
 
 from __future__ import annotations

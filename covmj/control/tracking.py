@@ -19,18 +19,9 @@ __all__ = ["DEFAULT_STOP_SPEED", "holonomic_to_unicycle", "unicycle_command", "u
 DEFAULT_STOP_SPEED = 1e-3  # m/s: holonomic commands slower than this stop the robot (no spinning in place)
 
 
-def _finite(value: object, name: str, unit: str) -> np.ndarray:
-    a = np.asarray(value, dtype=float)
-    if not np.all(np.isfinite(a)):
-        raise ValueError(f"{name}: expected finite values in {unit}, got {value!r}")
-    return a
-
-
-def _positive(value: object, name: str, unit: str) -> np.ndarray:
-    a = _finite(value, name, unit)
-    if np.any(a <= 0):
-        raise ValueError(f"{name}: expected values > 0 {unit}, got {value!r}")
-    return a
+# The checks of this module are the non-holonomic ones (one wording for the whole law).
+_finite = nh._finite_array
+_positive = nh._positive_array
 
 
 # ----------------------------------------------------------------------------- kinematics (no MuJoCo)

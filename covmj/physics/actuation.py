@@ -1,32 +1,22 @@
 """Actuation: safe holonomic velocities -> wheel-speed references -> motor torques (and forces).
 
-Two rates (``docs/architecture.md``):
+At the control rate ``Tracker.plan`` turns each differential drive's holonomic velocity into a unicycle
+command and wheel-speed references (the tracking law of ``covmj.control.tracking``); a holonomic agent
+keeps its velocity as the reference. At every physics step ``Tracker.torques`` runs a PI per wheel,
+saturated at the motor torque with anti-windup, and for holonomic bases a force
+F = m (v_ref − v)/τ_v (plus the slides' viscous loss) and a yaw-holding PD. Gains come from the model:
+both closed-loop poles at −ω_c on the wheel-space inertia diag(Aᵀ M A), ω_c = ``bandwidth_steps`` / sim_dt.
+Derivations: docs/algorithms.md "Actuation". The per-tick and per-step calls trust their arrays; the
+constructors and the public kinematics check theirs.
 
-- **control rate** (``ctrl_dt``), ``Tracker.plan``: a differential drive turns its holonomic velocity
-  v_H into a unicycle command (v, ω) with the non-holonomic ORCA tracking law of
-  ``covmj.control.nonholonomic`` (arc with ω = θ/T, optimal linear speed v*, wheel limits, reverse driving),
-  then into left/right wheel-speed references. A holonomic agent keeps v_H as its velocity reference.
-- **physics rate** (``sim_dt``), ``Tracker.torques``: a PI loop per wheel on the measured wheel speed,
-  saturated at the motor torque with anti-windup; holonomic bases get a force F = m (v_ref − v)/τ_v
-  (plus the slides' viscous loss as feed-forward) and a PD torque that holds the yaw.
-
-The law is memoryless: every control tick recomputes θ from the current heading and applies (v, ω)
-for the period. Within each period the robot is on the first part of the arc the law commits to,
-so it stays within ``tracking_error_bound`` of the holonomic path *started at that tick*, which is
-the path ORCA plans with (the avoidance layer enlarges radii by it: r' = r + ε). Replanning each tick
-turns the heading error down geometrically (factor 1 − ctrl_dt/T per tick), so the path measured from
-the first tick strays further than one arc's ε (about 1.9 ε for a constant command at 90°; the
-continuous-replanning limit has a closed form, see ``tests/test_tracking.py``).
-
-Gains are derived from the model, not tuned per robot. For a wheel, the inertia it drives is the
-diagonal of Aᵀ M A, with M MuJoCo's mass matrix (armature included) and A the rolling map from the
-two wheel speeds to the generalised velocities: it holds the wheel, the armature and the robot's mass
-and yaw inertia reflected through the wheel radius. The PI places both closed-loop poles at
-−ω_c (critically damped): kp = 2 ω_c J, ki = ω_c² J, with the bandwidth ω_c = ``bandwidth_steps`` / sim_dt
-(default 0.1 / 2 ms = 50 rad/s, a 20 ms time constant: well inside the 50 ms control period and far
-from the discrete-time stability limit). Holonomic bases use τ_v = 1/ω_c and a PD with the same poles
-on the yaw inertia.
+| parameter          | unit | meaning                                                            |
+|--------------------|------|--------------------------------------------------------------------|
+| ``time_to_heading``| s    | T of the tracking law                                               |
+| ``bidirectional``  | -    | diff drives may reverse (must match the S_AHV polygons used)        |
+| ``bandwidth_steps``| -    | loop bandwidth ω_c × sim_dt (default 0.1: 50 rad/s at 2 ms)         |
+| ``stop_speed``     | m/s  | slower holonomic commands stop a diff drive                         |
 """
+
 
 from __future__ import annotations
 

@@ -1,26 +1,20 @@
 """Honest collision counting on MuJoCo's contact arrays: onsets per unordered agent pair, debounced.
 
-A **collision** is the onset of geometric contact (``dist <= 0``) between geoms of two different agents,
-or of an agent and a wall (all walls are one entity, ``WALL``). It lasts while the pair keeps touching
-and ends once the pair has been apart for ``debounce`` seconds: a new contact within ``debounce`` of the
-pair's last contact is the same collision (bouncing, flicker). Wheel-floor contacts and contacts among
-one agent's own geoms never count.
+A collision is the onset of contact (``dist <= 0``) between geoms of two agents, or of an agent and a wall
+(all walls are one entity, ``WALL``), ending once the pair has been apart for ``debounce`` s; wheel-floor
+contacts and an agent's own geoms never count. Each ``CollisionEvent`` has the time, pair, names, kind
+(``robot-robot`` … ``obstacle-obstacle``, ``agent-wall``; categories from ``covmj.specs``), penetration
+at onset and its maximum. ``min_clearance`` is the smallest body-to-body distance of the run, exact from
+the force-free near contacts within ``world.clearance_margin`` and otherwise a centre-distance lower bound
+(``min_clearance_exact`` says which). Details: docs/algorithms.md "Collisions". Call ``update()`` after
+every ``world.step``, and ``reset()`` after ``world.reset()``.
 
-Each ``CollisionEvent`` holds the world time of the update that saw the onset, the pair, their names,
-the kind (``robot-robot``, ``robot-human``, ``robot-obstacle``, ``human-human``, ``human-obstacle``,
-``obstacle-obstacle``, ``agent-wall``), ``depth`` = penetration at onset and ``max_depth`` = the largest
-penetration over the collision's duration (kept up to date while the collision lasts).
-
-**Clearance** (``min_clearance``): the smallest distance between two agents' bodies over the run
-(negative while they penetrate). ``covmj.physics.world`` gives body geoms a gap so MuJoCo reports pairs closer
-than ``world.clearance_margin`` as force-free contacts with their exact ``dist``; while no pair has ever
-come that close the counter falls back on ``max(margin, centre distance - r_i - r_j)``, a lower bound
-with ``r = world.body_radii`` (exact for discs centred on the pose point, conservative otherwise);
-``min_clearance_exact`` says which one holds.
-
-Call ``update()`` after every physics step (``world.step``): contacts are those of the last step.
-After ``world.reset()`` call ``counter.reset()`` too (``update`` refuses a clock that went back).
+| parameter   | unit | meaning                                                          |
+|-------------|------|------------------------------------------------------------------|
+| ``world``   | -    | the ``covmj.physics.world.World`` whose contacts are read         |
+| ``debounce``| s    | a contact within this of the pair's last one is the same collision |
 """
+
 
 from __future__ import annotations
 

@@ -296,3 +296,18 @@ def test_positions_are_the_pose_positions():
     for _ in range(50):
         w.step(0.2 * w.model.actuator_ctrlrange[:, 1])
     assert np.array_equal(w.positions(), w.poses()[:, :2])
+
+
+def test_mission_space_is_one_validated_polygon_and_categories_come_from_the_spec_table():
+    from covmj.geometry import ConvexPolygon
+    from covmj.specs import CATEGORIES
+
+    w = one_of_each()
+    assert isinstance(w.mission_space, ConvexPolygon)
+    assert w.vertices is w.mission_space.vertices  # the compatibility view, not a second copy
+    assert Polygon(w.vertices).equals(Polygon(SQUARE))
+    assert w.categories == [SPECS[m].category for m in w.models]
+    assert {m: s.category for m, s in SPECS.items() if s.category != "robot"} == {"human": "human",
+                                                                                 "obstacle": "obstacle"}
+    assert set(s.category for s in SPECS.values()) <= set(CATEGORIES)
+    assert not hasattr(w, "rng") and not hasattr(w, "camera_top") and not hasattr(w, "polygon")
