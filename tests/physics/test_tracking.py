@@ -158,13 +158,13 @@ def test_wheel_speeds_saturate_keeping_curvature(v, w, r, l, wmax):
 
 
 def test_bad_shapes_raise():
-    with pytest.raises(ValueError, match="v_h"):
+    with pytest.raises(ValueError, match="^v_h: "):
         holonomic_to_unicycle(np.zeros(2), np.zeros(1), T, 0.02, 0.09, 10.0)
-    with pytest.raises(ValueError, match="heading"):
+    with pytest.raises(ValueError, match="^heading: "):
         holonomic_to_unicycle(np.zeros((2, 2)), np.zeros(3), T, 0.02, 0.09, 10.0)
-    with pytest.raises(ValueError, match="T"):
+    with pytest.raises(ValueError, match="^T: "):
         holonomic_to_unicycle(np.zeros((1, 2)), np.zeros(1), 0.0, 0.02, 0.09, 10.0)
-    with pytest.raises(ValueError, match="v_h"):
+    with pytest.raises(ValueError, match="^v_h: "):
         holonomic_to_unicycle(np.array([[np.nan, 0.0]]), np.zeros(1), T, 0.02, 0.09, 10.0)
 
 

@@ -277,7 +277,7 @@ K = AgentConfig("khepera3", 0.0, 0.0)
 )
 def test_bad_inputs_raise_one_line_errors_naming_the_field(kwargs, field):
     args = {"mission_space": [[-1, -1], [1, -1], [1, 1], [-1, 1]], "agents": [K], **kwargs}
-    with pytest.raises(ValueError, match=field) as info:
+    with pytest.raises(ValueError, match=f"^{field}: ") as info:
         World(args.pop("mission_space"), args.pop("agents"), **args)
     assert "\n" not in str(info.value)
 
@@ -287,7 +287,7 @@ def test_parked_agents_may_start_outside_and_set_pose_checks_its_index():
     assert w.poses()[1, 0] == 10.0
     with pytest.raises(ValueError, match=r"^i: expected an agent index in \[0, 2\), got 2$"):
         w.set_pose(2, 0, 0)
-    with pytest.raises(ValueError, match="yaw"):
+    with pytest.raises(ValueError, match="^yaw: expected a finite number, got inf$"):
         w.set_pose(0, 0, 0, float("inf"))
 
 
