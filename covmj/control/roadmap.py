@@ -1,13 +1,19 @@
 """Roadmaps from a Voronoi tessellation: the Voronoi graph, the Delaunay graph, shortest paths on them.
 
-Physics-free. The paper (Sect. 2.2, 4.2) uses the CVT's two graphs as roadmaps: the **Voronoi graph**
-(the cells' boundary edges) keeps maximum clearance from the generators (deployed robots or humans), and
-the **Delaunay graph** (generators linked when they are Voronoi neighbours) lets a robot hop between cells.
+The paper (Sect. 2.2, 4.2) uses the CVT's two graphs as roadmaps: the Voronoi graph (the cells' edges,
+here with the region's border edges so a path can start and end on the border) keeps maximum clearance
+from the generators (deployed robots or humans), and the Delaunay graph links generators whose cells are
+neighbours. ``shortest_path`` connects start and goal to a graph and runs Dijkstra
+(``scipy.sparse.csgraph``). Docs: docs/algorithms.md "Roadmap". Physics-free.
 
-The Voronoi graph here includes the region's border edges, so that a path can start and end on the
-mission-space border. ``shortest_path`` connects its start and goal to the graph and runs Dijkstra
-(``scipy.sparse.csgraph``).
+| argument      | unit | meaning                                                       |
+|---------------|------|---------------------------------------------------------------|
+| points        | m    | (n, 2) generators                                             |
+| region        | m    | convex mission space (``geometry.ConvexPolygon`` or vertices) |
+| start, goal   | m    | (2,) end points of a path                                     |
+| min_clearance | m    | smallest distance a path's edges keep from the sites          |
 """
+
 
 from __future__ import annotations
 

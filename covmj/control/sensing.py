@@ -1,10 +1,17 @@
-"""Noisy position sensing (paper Assumption 3).
+"""Noisy position sensing (paper Assumption 3): uniform noise over a disc around the true position.
 
-The noise on a position is uniform over a disc of radius ``amplitude`` around the true position.
-With ``shared=True`` (the paper's Assumption 3) there is one estimate per agent, seen identically by
-every observer, so the Voronoi cells stay a partition. With ``shared=False`` every observer draws its
-own estimate of every other agent (the paper's footnote 2): cells may then overlap.
+With ``shared=True`` (Assumption 3) there is one estimate per agent, seen identically by every observer,
+so the Voronoi cells stay a partition; with ``shared=False`` every observer draws its own estimate of
+every other agent (the paper's footnote 2) and cells may overlap. Docs: docs/algorithms.md "Sensing".
+
+| argument    | unit | meaning                                             |
+|-------------|------|-----------------------------------------------------|
+| positions   | m    | (n, 2) true positions                               |
+| rng         | -    | the simulation's ``numpy.random.Generator``         |
+| amplitude   | m    | radius of the noise disc (0: exact)                 |
+| shared      | -    | one estimate for all observers, or one per observer |
 """
+
 
 from __future__ import annotations
 

@@ -207,6 +207,10 @@ def _load_agent(model: str, radius: float, margin: float, field: str) -> mujoco.
 class World:
     """A compiled MuJoCo world of agents in a convex mission space; see the module docstring.
 
+    The constructor is a door users open directly, so it checks everything once (mission space, the
+    ctrl_dt multiple, agent fields, obstacle-only radius, start placement with the body radii only the
+    compiled model knows); ``step`` and the state reads trust their inputs.
+
     Attributes (all fixed after construction):
         model, data: the compiled ``MjModel`` / ``MjData``.
         n, names, models, teams, categories, specs: per-agent facts (lists of length n).
@@ -409,7 +413,7 @@ class World:
     def holonomic_yaws(self) -> np.ndarray:
         """Return the yaw (rad, in (-pi, pi]) of the holonomic agents ``(n_h,)``, as ``poses()`` has it."""
         yaw = self.data.qpos[self.base_qpos[:, 2]] + self._yaw_offset
-        return np.arctan2(np.sin(yaw), np.cos(yaw))
+        return np.arctan2(np.sin(yaw), np.cos(yaw))  # not wrap_angle: its rounding differs in the last bit
 
     def velocities(self) -> np.ndarray:
         """Return world-frame planar velocities ``(n, 3)``: vx (m/s), vy (m/s), yaw rate ω (rad/s)."""
