@@ -18,6 +18,7 @@ import numpy as np
 from shapely.geometry import Point, Polygon
 
 from covmj.control import coverage, nonholonomic, orca, sensing, taxonomy
+from covmj.geometry import ConvexPolygon
 from covmj.control.behaviours import (CoverageBehaviour, CrossingBehaviour, IdleBehaviour, ObstacleStream,
                               PairSweepingBehaviour, RechargingBehaviour, Tick)
 from covmj.physics.collisions import CollisionCounter, CollisionEvent
@@ -94,15 +95,13 @@ def _config(team: Team, m: int, x: float, y: float, yaw: float, parked: bool = F
                        team=team.name, radius=team.radius, parked=parked)
 
 
-@dataclass
-class _Avoiders:
-    """Per-agent ORCA inputs that do not change during a run."""
+@dataclass(frozen=True)
+class _AvoidanceSetup:
+    """What ORCA needs for the whole run, built once at start: its parameters, and the S_AHV polygon of
+    each differential drive in its body frame (nonholonomic mode), turned by the heading every tick."""
 
-    radii: np.ndarray
-    border_radii: np.ndarray  # kept from the mission-space border: the footprint, not the enlarged radius
-    max_speeds: np.ndarray
-    epsilon: np.ndarray
-    body_polygons: dict[int, orca.ConvexPolygon]  # S_AHV in the body frame, per differential drive (nonholonomic mode)
+    parameters: orca.Parameters
+    body_polygons: dict[int, ConvexPolygon]
 
 
 class Simulation:
@@ -194,7 +193,7 @@ class Simulation:
             made.append(b)
         return made
 
-    def _avoider_params(self) -> _Avoiders:
+    def _avoider_params(self) -> _AvoidanceSetup:
         s, w = self.scenario, self.world
         av = s.avoidance
         speeds = np.concatenate([np.full(t.count, _team_speed(t)) for t in s.teams])
@@ -204,12 +203,17 @@ class Simulation:
         polygons = {}
         for i in np.flatnonzero(nh):
             spec = w.specs[i]
-            polygons[int(i)] = orca.ConvexPolygon(nonholonomic.body_frame_polygon(
+            polygons[int(i)] = orca.velocity_polygon(nonholonomic.body_frame_polygon(
                 av.tracking_error, av.time_to_heading, spec.wheel_radius * spec.max_wheel_speed, spec.axle_track,
                 bidirectional=self.tracker.bidirectional), f"S_AHV of agent {i}")
         # The border is virtual: keep the footprint (not the ε- and noise-enlarged radius) inside it.
         border_radii = np.maximum(w.radii + av.border_margin, 0.0)
-        return _Avoiders(radii=radii, border_radii=border_radii, max_speeds=speeds, epsilon=epsilon, body_polygons=polygons)
+        parameters = orca.parameters(
+            w.n, radii, speeds, time_horizon=av.time_horizon, time_step=w.ctrl_dt, neighbor_dist=av.neighbor_dist,
+            max_neighbors=av.max_neighbors, time_horizon_obst=av.time_horizon_obst, mission_space=w.vertices,
+            border_radii=border_radii, border_hard=s.physics.walls or not av.soft_border,  # never overstep a wall
+            evasion_horizon=av.evasion_horizon if av.evade_noncooperative else None)
+        return _AvoidanceSetup(parameters=parameters, body_polygons=polygons)
 
     # ------------------------------------------------------------------ state
     @property
@@ -276,25 +280,20 @@ class Simulation:
             listener(self)
 
     def _avoid(self, poses: np.ndarray, v_pref: np.ndarray, views: np.ndarray | None) -> np.ndarray:
-        s, w, a = self.scenario, self.world, self.avoiders
-        av = s.avoidance
-        velocities = w.velocities()[:, :2]
+        av, n, setup = self.scenario.avoidance, self.world.n, self.avoiders
+        velocities = self.world.velocities()[:, :2]
         alpha = taxonomy.responsibility(self.cooperates, av.alpha_cooperative, av.alpha_noncooperative)
         alpha[:, self.parked] = 0.0  # parked obstacles are out of the game
-        polygons: list[orca.ConvexPolygon | None] = [None] * w.n
-        for i, body in a.body_polygons.items():  # S_AHV turns with the robot's heading
+        polygons: list[ConvexPolygon | None] = [None] * n
+        for i, body in setup.body_polygons.items():  # S_AHV turns with the robot's heading
             polygons[i] = body.rotated(poses[i, 2])
-        kwargs = dict(time_horizon=av.time_horizon, time_step=w.ctrl_dt, neighbor_dist=av.neighbor_dist,
-                      max_neighbors=av.max_neighbors, responsibility=alpha, time_horizon_obst=av.time_horizon_obst,
-                      mission_space=w.vertices, velocity_constraints=polygons, border_radii=a.border_radii,
-                      border_hard=s.physics.walls or not av.soft_border,  # never overstep a wall
-                      evasion_horizon=av.evasion_horizon if av.evade_noncooperative else None)
+        p = setup.parameters
         if views is None:
-            v = orca.solve(self.estimates, velocities, v_pref, a.radii, a.max_speeds, **kwargs)
+            v = orca.new_velocities(p, self.estimates, velocities, v_pref, alpha, polygons)
         else:
             v = np.empty_like(v_pref)
-            for i in range(w.n):  # every observer solves with its own view (footnote 2 of the paper)
-                v[i] = orca.solve(views[i], velocities, v_pref, a.radii, a.max_speeds, **kwargs)[i]
+            for i in range(n):  # every observer solves with its own view (footnote 2 of the paper)
+                v[i] = orca.new_velocities(p, views[i], velocities, v_pref, alpha, polygons)[i]
         non_reactive = ~self.cooperates.any(axis=1)  # obstacles: they follow their own velocity
         v[non_reactive] = v_pref[non_reactive]
         return v

@@ -13,15 +13,15 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from covmj.control.orca import evasion as ev
 from covmj.control import orca
-from covmj.control.orca.inputs import convex_ccw, polygon_lines
+from covmj.control.orca import evasion as ev
+from covmj.geometry import convex_polygon
 
 SQUARE = np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 2.0], [0.0, 2.0]])
 
 
 def inset_lines(vertices: np.ndarray, margin: float) -> np.ndarray:
-    lines = polygon_lines(convex_ccw("square", vertices))
+    lines = convex_polygon(vertices, "square").lines
     lines[:, 0] -= lines[:, 3] * margin
     lines[:, 1] += lines[:, 2] * margin
     return lines

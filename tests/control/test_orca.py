@@ -8,8 +8,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from shapely.geometry import Point, Polygon
 
+from covmj import geometry
 from covmj.control import orca
-from covmj.control.orca.inputs import prepare
+from covmj.control.orca.inputs import checked_state
 from covmj.control.orca.reference import reference_lines
 
 KW = dict(time_horizon=2.0, time_step=0.1, neighbor_dist=10.0, max_neighbors=10)
@@ -21,7 +22,7 @@ def _det(d, x):
 
 # ------------------------------------------------------------------------------------ golden cases
 
-GOLDEN = [  # algorithms.md §1, from pyrvo: r = 0.5 each, τ = 2, Δt = 0.1, vmax = 1, v_pref = v
+GOLDEN = [  # from pyrvo (RVO2 2.0.3): r = 0.5 each, τ = 2, Δt = 0.1, vmax = 1, v_pref = v
     ("head-on", [[0, 0], [2, 0]], [[1, 0], [-1, 0]], (-0.8660254, 0.5), (0.75, -0.4330127),
      (0.75, -0.4330127)),
     ("overlap", [[0, 0], [0.8, 0]], [[0.2, 0], [0, 0]], (0, 1), (-0.9, 0), (-0.9, 0)),
@@ -303,11 +304,12 @@ def test_prevalidated_polygons_give_the_same_result():
     angles = rng.uniform(-np.pi, np.pi, 6)
     kw = dict(time_horizon=2.0, time_step=0.1, neighbor_dist=3.0, max_neighbors=10)
     plain = [body @ np.array([[np.cos(a), np.sin(a)], [-np.sin(a), np.cos(a)]]) for a in angles]
-    checked = [orca.ConvexPolygon(body).rotated(a) for a in angles]
+    checked = [orca.velocity_polygon(body).rotated(a) for a in angles]
     np.testing.assert_allclose(orca.solve(pos, vel, pref, 0.2, 1.0, velocity_constraints=checked, **kw),
                                orca.solve(pos, vel, pref, 0.2, 1.0, velocity_constraints=plain, **kw), atol=1e-12)
-    with pytest.raises(ValueError, match="not convex"):
-        orca.ConvexPolygon([[0, 0], [1, 0], [0.2, 0.2], [0, 1]])
+    with pytest.raises(ValueError, match="velocity_constraints\\[0\\]: expected a convex polygon"):
+        orca.solve(pos, vel, pref, 0.2, 1.0, velocity_constraints=[[[0, 0], [1, 0], [0.2, 0.2], [0, 1]]] + [None] * 5,
+                   **kw)
 
 
 def test_velocity_polygon_is_hard_even_when_infeasible():
@@ -339,10 +341,10 @@ def test_velocity_polygon_is_hard_even_when_infeasible():
     assert lp3 > 20  # infeasible cases really occurred
 
 
-# --------------------------------------------------------------------------------- QP reference
+# ------------------------------------------------------------------------------ the "qp" solver
 
 
-def test_qp_reference_agrees_when_feasible():
+def test_qp_solver_agrees_when_feasible():
     rng = np.random.default_rng(7)
     compared = feasible = 0
     for scene in range(25):
@@ -357,10 +359,12 @@ def test_qp_reference_agrees_when_feasible():
                   max_neighbors=int(rng.integers(1, 8)), responsibility=alpha,
                   mission_space=[[-4, -4], [4, -4], [4, 4], [-4, 4]] if scene % 3 else None)
         info = orca.solve_with_info(pos, vel, pref, r, vmax, **kw)
-        ref = orca.solve_qp_reference(pos, vel, pref, r, vmax, **kw)
-        prep = prepare(pos, vel, pref, r, vmax, **kw)
+        ref = orca.solve(pos, vel, pref, r, vmax, solver="qp", **kw)
+        alpha = kw.pop("responsibility")
+        params = orca.parameters(n, r, vmax, **kw)
+        state = checked_state(params, pos, vel, pref, alpha)
         for i in range(n):
-            lines, nbrs = reference_lines(i, prep)
+            lines, nbrs = reference_lines(i, params, state)
             np.testing.assert_array_equal(info.neighbors[i, :info.num_neighbors[i]], nbrs)
             p, d = info.agent_lines(i)
             np.testing.assert_allclose(np.hstack([p, d]), lines, atol=1e-9)
@@ -412,7 +416,8 @@ BAD = [
     ("mission_space", [[0, 0], [1, 1]]),
     ("velocity_constraints", [None]),
     ("velocity_constraints", [[[0.1, 0.1], [1, 0.1], [1, 1]], None]),
-    ("obstacles", [[[0, 0], [1, 0], [1, 1]]]),
+    ("solver", "simplex"),
+    ("evasion_horizon", np.ones(3)),
 ]
 
 

@@ -1,4 +1,4 @@
-"""covmj.control.orca against RVO2 itself (pyrvo 0.4.3, test-only), protocol of algorithms.md §1.
+"""covmj.control.orca against RVO2 itself (pyrvo 0.4.3, test-only).
 
 Inputs are rounded to float32 (RVO2's arithmetic); one step from a reset state compares neighbour
 lists, lines and velocities; multi-step rollouts compare aggregates only.

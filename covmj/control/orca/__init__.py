@@ -1,90 +1,75 @@
-"""ORCA (optimal reciprocal collision avoidance) exactly as RVO2 2.0.3 computes it, with extensions.
+"""ORCA (optimal reciprocal collision avoidance) as RVO2 2.0.3 computes it, with covmj's extensions.
 
 One call computes every agent's new velocity from the old state (RVO2 ``doStep``'s first loop; the
-caller integrates). Agent-agent avoidance reproduces RVO2's ``Agent::computeNewVelocity``: the same
-neighbours (the ``max_neighbors`` nearest with distance < ``neighbor_dist``, sorted by distance, from
-RVO2's kd-tree), the same half-planes (cut-off circle, legs, exact tie to the right leg, collision
-case with the time step), the same LP1/LP2/LP3 with lines in stored order (hard lines first, then
-agent lines nearest first). Arithmetic is float64 where RVO2 uses float32 (agreement ~1e-6).
-
-Extensions (none changes the RVO2 result when unused):
-
-* ``responsibility`` α_ij: the line point is ``v_i + α_ij u`` (RVO2: α = 0.5). α_ij = 0 means i
-  ignores j altogether: no half-plane, and j does **not** take one of i's ``max_neighbors`` slots.
-* ``mission_space``: a convex polygon the agents must stay inside. Each border edge whose line is
-  closer than ``τ_obst·v_max + r`` gives a hard line: with n_in the inward unit normal and ``dist``
-  the signed distance of the agent to the edge's line, ``n_in·v >= (r - dist)/τ_obst`` (the disc
-  stays at least r inside the edge for τ_obst), or ``(r - dist)/Δt`` once ``dist < r`` (pushed back
-  to distance r within one step, like RVO2's collision branch). Edges farther away cannot be reached
-  at ``|v| <= v_max`` within τ_obst, so leaving them out changes nothing (RVO2 prunes obstacles so).
-  ``border_radii`` replaces r in these lines when the border needs another margin than the agents
-  (e.g. a virtual border a sweeping robot's footprint may brush, while agents keep ε-enlarged radii).
-* ``velocity_constraints[i]``: a convex polygon (any orientation, containing 0) of admissible
-  velocities, e.g. the S_AHV polygon of :mod:`covmj.control.nonholonomic`; its edges become hard lines.
-
-* ``evasion_horizon``: agents with non-cooperative neighbours (j ignores i: α_ji = 0 < α_ij, matrix
-  α only) optimise toward the velocity of :func:`covmj.control.orca.evasion.evasion_target` instead of
-  their preferred one when the preferred one runs into such a neighbour within the horizon; the
-  half-planes are unchanged. ORCA alone tends to make an agent run ahead of a non-cooperative agent
-  coming from behind, into the border, where it is pinned (docs/architecture.md).
-
-Hard-line order is: velocity-constraint lines, then border lines nearest first (RVO2's obstacle
-slot). LP3 keeps all hard lines hard; if the hard lines themselves conflict (a border push that the
-velocity polygon forbids), LP3 keeps only the velocity-constraint lines hard and minimises the
-largest violation of the border and agent lines together, so the velocity polygon is never left.
-With ``border_hard=False`` (a virtual border, no walls) LP3 always softens the border with the agent
-lines: an agent squeezed between the border and a non-cooperative agent steps over the line rather
-than into the other agent; an agent already over the line is pulled back over τ_obst, not Δt.
-Static polygonal obstacles (RVO2 ``addObstacle``) are not implemented.
-
-Parameters shared by :func:`solve`, :func:`solve_with_info` and :func:`solve_qp_reference`:
+caller integrates), reproducing RVO2's ``Agent::computeNewVelocity``: same neighbours, half-planes and
+LP1/LP2/LP3, in float64 (RVO2: float32; agreement ~1e-6). A run builds its :class:`Parameters` once
+with :func:`parameters` (RVO2's ``setAgentDefaults``: everything constant, validated there) and calls
+:func:`new_velocities` each tick with the state only, which checks nothing; :func:`solve` does both in
+one validated call. ``solver="qp"`` selects the cross-check instead of RVO2's linear programs: each
+agent's half-planes as a quadratic program for OSQP (``qpsolvers``; slow, ORCA alone, NaN where the
+half-planes leave nothing, for tests). The extensions (responsibility α, the mission-space border,
+velocity polygons, the evasion planner) and their derivations are in docs/algorithms.md, section "ORCA".
 
 =====================  ========  =================================================================
-argument               unit      meaning
+parameter              unit      meaning
 =====================  ========  =================================================================
-positions              m         (n, 2) agent centres
-velocities             m/s       (n, 2) current velocities
-pref_velocities        m/s       (n, 2) preferred velocities
 radii                  m         (n,) or scalar, >= 0; pairs use r_i + r_j
 max_speeds             m/s       (n,) or scalar, >= 0
 time_horizon           s         τ, scalar or (n,), > 0 (agent i's value for i's lines)
 time_step              s         Δt, scalar > 0 (collision branch)
 neighbor_dist          m         scalar or (n,), >= 0
 max_neighbors          -         int or (n,) ints, >= 0 (0 disables agent avoidance)
-responsibility         -         None (0.5), scalar or (n, n) α_ij in [0, 1]
-time_horizon_obst      s         τ_obst for the border, default τ
-mission_space          m         convex shapely Polygon or (m, 2) vertices, any orientation
-velocity_constraints   m/s       None or a length-n sequence of None / convex (k, 2) polygons
-                                 (or ``ConvexPolygon``: validated once, e.g. rotated S_AHV polygons)
+time_horizon_obst      s         τ_obst for the border, scalar or (n,) > 0, default τ
+mission_space          m         None, or a convex polygon agents stay inside (``geometry.convex_polygon``
+                                 input: vertices in any orientation, shapely, ``ConvexPolygon``)
 border_radii           m         (n,) or scalar, >= 0: radius kept from the border (default radii)
 border_hard            -         True: LP3 keeps border lines hard (walls, as RVO2's obstacles);
                                  False: a virtual border, softened with the agent lines in LP3
 evasion_horizon        s         None (ORCA alone), scalar or (n,), > 0: look-ahead of the evasion
-                                 planner toward non-cooperative neighbours
+                                 planner toward non-cooperative neighbours (j ignores i: α_ji = 0)
+solver                 -         "lp" (RVO2's linear programs) or "qp" (the OSQP cross-check)
+=====================  ========  =================================================================
+
+State, per tick (:func:`new_velocities` trusts it; :func:`solve` checks it):
+
+=====================  ========  =================================================================
+positions              m         (n, 2) agent centres
+velocities             m/s       (n, 2) current velocities
+pref_velocities        m/s       (n, 2) preferred velocities
+responsibility         -         None (RVO2's 0.5), scalar or (n, n) α_ij in [0, 1]; α_ij = 0: i
+                                 ignores j (no half-plane, no neighbour slot)
+velocity_constraints   m/s       None or n entries of None / a convex polygon containing 0 of
+                                 admissible velocities (``velocity_polygon``; e.g. rotated S_AHV)
 =====================  ========  =================================================================
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
 
 from covmj.control.orca import kernels as _k
-from covmj.control.orca.inputs import ConvexPolygon, Prepared, prepare
-from covmj.control.orca.reference import solve_qp_reference
+from covmj.control.orca.inputs import SOLVERS, Parameters, State, checked_state, pack_state, parameters, \
+    positions_count, velocity_polygon
+from covmj.control.orca.reference import solve_qp
+from covmj.geometry import ConvexPolygon
 
 __all__ = [
-    "ConvexPolygon",
+    "SOLVERS",
     "OrcaInfo",
+    "Parameters",
     "linear_program1",
     "linear_program2",
     "linear_program3",
+    "new_velocities",
+    "new_velocities_with_info",
     "orca_line",
+    "parameters",
     "solve",
-    "solve_qp_reference",
     "solve_with_info",
+    "velocity_polygon",
 ]
 
 
@@ -114,61 +99,86 @@ class OrcaInfo:
         return self.line_points[i, :k], self.line_directions[i, :k]
 
 
-def _run(p: Prepared, record: bool) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
-    n = p.pos.shape[0]
+def _run(p: Parameters, st: State, record: bool) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
+    n = p.n
     k_max = int(p.max_neighbors.max()) if n else 0
-    max_vc = int(np.max(np.diff(p.vc_start))) if n else 0
-    cap = max_vc + p.border.shape[0] + k_max + 1
+    max_vc = int(np.max(np.diff(st.vc_start))) if n else 0
+    cap = max_vc + p.border_lines.shape[0] + k_max + 1
     out_vel = np.zeros((n, 2))
     if record:
         out = (np.zeros((n, cap, 4)), np.zeros((n, 3), dtype=np.int64),
                np.full((n, k_max), -1, dtype=np.int64), np.zeros(n, dtype=np.bool_), np.zeros(n))
     else:
-        out = (np.zeros((1, 1, 4)), np.zeros((1, 3), dtype=np.int64), np.zeros((1, 1), dtype=np.int64),
-               np.zeros(1, dtype=np.bool_), np.zeros(1))
-    _k.solve_all(p.pos, p.vel, p.pref, p.radii, p.vmax, p.inv_tau, p.tau_obst, p.neighbor_dist,
-                 p.max_neighbors, p.inv_dt, p.resp_mode, p.resp_scalar, p.resp_mat, p.border,
-                 p.border_radii, p.border_hard, p.vc_lines, p.vc_start, p.evade, p.evasion_horizon, record,
-                 out_vel, *out)
+        out = _NO_RECORD
+    _k.solve_all(st.pos, st.vel, st.pref, st.resp_mode, st.resp_scalar, st.resp_mat, st.vc_lines, st.vc_start,
+                 p.kernel_args, record, out_vel, out)
     return out_vel, out
 
 
-def solve(positions: Any, velocities: Any, pref_velocities: Any, radii: Any, max_speeds: Any, *,
-          time_horizon: Any, time_step: float, neighbor_dist: Any, max_neighbors: Any,
-          responsibility: Any = None, time_horizon_obst: Any = None, mission_space: Any = None,
-          obstacles: Any = None, velocity_constraints: Any = None, border_radii: Any = None,
-          border_hard: bool = True, evasion_horizon: Any = None) -> np.ndarray:
-    """Return the new velocities (n, 2) of all agents, RVO2's ``computeNewVelocity`` for each.
-
-    See the module docstring for the parameter table. ``obstacles`` (static polygons) is not
-    implemented and must be None.
-    """
-    p = _prepare(**locals())
-    vel, _ = _run(p, record=False)
-    return vel
+# The kernel's record slots when nothing is recorded (never written to).
+_NO_RECORD = (np.zeros((1, 1, 4)), np.zeros((1, 3), dtype=np.int64), np.zeros((1, 1), dtype=np.int64),
+              np.zeros(1, dtype=np.bool_), np.zeros(1))
 
 
-def _prepare(*, obstacles: Any, **arguments: Any) -> Prepared:
-    """Validate the arguments shared by :func:`solve` and :func:`solve_with_info`."""
-    if obstacles is not None:
-        raise ValueError("obstacles: static polygonal obstacles are not implemented; pass None")
-    return prepare(**arguments)
+def _velocities(p: Parameters, st: State) -> np.ndarray:
+    return solve_qp(p, st) if p.solver == "qp" else _run(p, st, record=False)[0]
 
 
-def solve_with_info(positions: Any, velocities: Any, pref_velocities: Any, radii: Any,
-                    max_speeds: Any, *, time_horizon: Any, time_step: float, neighbor_dist: Any,
-                    max_neighbors: Any, responsibility: Any = None, time_horizon_obst: Any = None,
-                    mission_space: Any = None, obstacles: Any = None,
-                    velocity_constraints: Any = None, border_radii: Any = None,
-                    border_hard: bool = True, evasion_horizon: Any = None) -> OrcaInfo:
-    """Like :func:`solve` but return an :class:`OrcaInfo` with the lines, neighbours and LP3 flags."""
-    p = _prepare(**locals())
-    vel, (lines, counts, nbrs, lp3, pen) = _run(p, record=True)
+def _with_info(p: Parameters, st: State) -> OrcaInfo:
+    if p.solver != "lp":
+        raise ValueError(f"solver: only the 'lp' solver reports lines and neighbours, got {p.solver!r}")
+    vel, (lines, counts, nbrs, lp3, pen) = _run(p, st, record=True)
     return OrcaInfo(velocities=vel, line_points=lines[:, :, :2].copy(),
                     line_directions=lines[:, :, 2:].copy(), num_lines=counts[:, 2].copy(),
                     num_strict_lines=counts[:, 0].copy(), num_hard_lines=counts[:, 1].copy(),
                     neighbors=nbrs, num_neighbors=(nbrs >= 0).sum(axis=1), used_lp3=lp3,
                     max_penetration=pen)
+
+
+def new_velocities(params: Parameters, positions: np.ndarray, velocities: np.ndarray,
+                   pref_velocities: np.ndarray, responsibility: float | np.ndarray | None = None,
+                   velocity_polygons: Sequence[ConvexPolygon | None] | None = None) -> np.ndarray:
+    """Return the new velocities (n, 2) for one tick's state; checks nothing (see the module docstring).
+
+    ``responsibility`` must lie in [0, 1] (None: 0.5); ``velocity_polygons`` hold n entries of None or
+    a :func:`velocity_polygon` (or a rotation of one).
+    """
+    return _velocities(params, pack_state(params, positions, velocities, pref_velocities, responsibility,
+                                          velocity_polygons))
+
+
+def new_velocities_with_info(params: Parameters, positions: np.ndarray, velocities: np.ndarray,
+                             pref_velocities: np.ndarray, responsibility: float | np.ndarray | None = None,
+                             velocity_polygons: Sequence[ConvexPolygon | None] | None = None) -> OrcaInfo:
+    """Like :func:`new_velocities` but return an :class:`OrcaInfo` (``"lp"`` solver only)."""
+    return _with_info(params, pack_state(params, positions, velocities, pref_velocities, responsibility,
+                                         velocity_polygons))
+
+
+def _checked(positions: Any, velocities: Any, pref_velocities: Any, radii: Any, max_speeds: Any,
+             responsibility: Any, velocity_constraints: Any, keywords: dict) -> tuple[Parameters, State]:
+    p = parameters(positions_count(positions), radii, max_speeds, **keywords)
+    return p, checked_state(p, positions, velocities, pref_velocities, responsibility, velocity_constraints)
+
+
+def solve(positions: Any, velocities: Any, pref_velocities: Any, radii: Any, max_speeds: Any, *,
+          responsibility: Any = None, velocity_constraints: Any = None, **keywords: Any) -> np.ndarray:
+    """Return the new velocities (n, 2) of all agents, RVO2's ``computeNewVelocity`` for each.
+
+    Checks every argument (one-line ValueError naming it). ``keywords`` are those of
+    :func:`parameters` (``time_horizon``, ``time_step``, ``neighbor_dist``, ``max_neighbors`` required;
+    see the module docstring's table). A run that calls ORCA every tick should build the parameters
+    once and call :func:`new_velocities` instead.
+    """
+    return _velocities(*_checked(positions, velocities, pref_velocities, radii, max_speeds, responsibility,
+                                 velocity_constraints, keywords))
+
+
+def solve_with_info(positions: Any, velocities: Any, pref_velocities: Any, radii: Any, max_speeds: Any, *,
+                    responsibility: Any = None, velocity_constraints: Any = None, **keywords: Any) -> OrcaInfo:
+    """Like :func:`solve` but return an :class:`OrcaInfo` with the lines, neighbours and LP3 flags."""
+    return _with_info(*_checked(positions, velocities, pref_velocities, radii, max_speeds, responsibility,
+                                velocity_constraints, keywords))
 
 
 # ------------------------------------------------------------- the pure pieces, callable from Python

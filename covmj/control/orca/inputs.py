@@ -1,50 +1,62 @@
-"""Input validation and preparation for :mod:`covmj.control.orca` (shapes, ranges, polygons to lines)."""
+"""ORCA's inputs: the run's parameters, validated once, and the per-tick state, packed for the kernel.
+
+``parameters(...)`` checks everything constant in a run and returns a frozen :class:`Parameters`
+(RVO2's ``setAgentDefaults``); ``pack_state`` turns one tick's state into kernel arrays and checks
+nothing; ``checked_state`` is the same with the checks, for the public :func:`covmj.control.orca.solve`.
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
 
-# Relative tolerance of the convexity / contains-zero checks (polygons come from float arithmetic).
-_GEOM_TOL = 1e-9
+from covmj.geometry import ConvexPolygon, convex_polygon
+
+#: Solvers a :class:`Parameters` may select: RVO2's linear programs, or the OSQP cross-check.
+SOLVERS = ("lp", "qp")
 
 
-@dataclass(frozen=True)
-class Prepared:
-    """Validated, contiguous float64 inputs of one ORCA step."""
+@dataclass(frozen=True, eq=False)
+class Parameters:
+    """Everything constant in an ORCA run, validated by :func:`parameters`; the per-tick path trusts it.
+
+    Per-agent fields are (n,) float64 arrays (``max_neighbors`` int64); see the module docstring of
+    :mod:`covmj.control.orca` for units.
+    """
+
+    n: int
+    radii: np.ndarray
+    max_speeds: np.ndarray
+    time_horizon: np.ndarray
+    time_horizon_obst: np.ndarray
+    time_step: float
+    neighbor_dist: np.ndarray
+    max_neighbors: np.ndarray
+    mission_space: ConvexPolygon | None
+    border_radii: np.ndarray
+    border_hard: bool
+    evasion_horizon: np.ndarray | None
+    solver: str
+    #: The mission space's edges as kernel lines (m, 4); (0, 4) without one.
+    border_lines: np.ndarray
+    #: The arguments :func:`covmj.control.orca.kernels.solve_all` takes from the parameters, built once.
+    kernel_args: tuple
+
+
+@dataclass(frozen=True, eq=False)
+class State:
+    """One tick's kernel inputs: contiguous float64 arrays; α as (mode, scalar, matrix)."""
 
     pos: np.ndarray
     vel: np.ndarray
     pref: np.ndarray
-    radii: np.ndarray
-    vmax: np.ndarray
-    inv_tau: np.ndarray
-    tau_obst: np.ndarray
-    neighbor_dist: np.ndarray
-    max_neighbors: np.ndarray
-    inv_dt: float
-    resp_mode: int
+    resp_mode: int  # 0: one α for all pairs (``resp_scalar``); 1: the matrix ``resp_mat``
     resp_scalar: float
     resp_mat: np.ndarray
-    border: np.ndarray
-    border_radii: np.ndarray
-    border_hard: bool
-    vc_lines: np.ndarray
+    vc_lines: np.ndarray  # stacked velocity-polygon lines, agent i owns rows vc_start[i]:vc_start[i+1]
     vc_start: np.ndarray
-    evade: bool
-    evasion_horizon: np.ndarray
-
-
-def _vectors(name: str, value: Any, n: int | None) -> np.ndarray:
-    arr = np.asarray(value, dtype=float)
-    if arr.ndim != 2 or arr.shape[1] != 2 or (n is not None and arr.shape[0] != n):
-        want = "(n, 2)" if n is None else f"({n}, 2)"
-        raise ValueError(f"{name}: expected an array of shape {want}, got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name}: contains NaN or infinite values")
-    return np.ascontiguousarray(arr)
 
 
 def _per_agent(name: str, value: Any, n: int, *, positive: bool) -> np.ndarray:
@@ -77,124 +89,14 @@ def _max_neighbors(value: Any, n: int) -> np.ndarray:
     return np.ascontiguousarray(out)
 
 
-def _responsibility(value: Any, n: int) -> tuple[int, float, np.ndarray]:
-    if value is None:
-        return 0, 0.5, np.zeros((1, 1))
-    arr = np.asarray(value, dtype=float)
-    if arr.ndim == 0:
-        a = float(arr)
-        if not (0.0 <= a <= 1.0):  # also rejects NaN
-            raise ValueError(f"responsibility: expected a value in [0, 1], got {a}")
-        return 0, a, np.zeros((1, 1))
-    if arr.shape != (n, n):
-        raise ValueError(f"responsibility: expected a scalar or shape ({n}, {n}), got {arr.shape}")
-    if not np.all((arr >= 0.0) & (arr <= 1.0)):
-        raise ValueError("responsibility: expected values in [0, 1] (no NaN)")
-    return 1, 0.0, np.ascontiguousarray(arr)
-
-
-def convex_ccw(name: str, polygon: Any) -> np.ndarray:
-    """Return the vertices (k, 2) of a convex polygon in counter-clockwise order.
-
-    Accepts a shapely Polygon or a (k, 2) array in any orientation, closed or not; drops repeated
-    and collinear vertices. Raises ValueError naming ``name`` if it is not a convex polygon.
-    """
-    if hasattr(polygon, "exterior"):
-        if len(getattr(polygon, "interiors", [])) > 0:
-            raise ValueError(f"{name}: expected a convex polygon without holes")
-        polygon = np.asarray(polygon.exterior.coords, dtype=float)
-    pts = np.asarray(polygon, dtype=float)
-    if pts.ndim != 2 or pts.shape[1] != 2:
-        raise ValueError(f"{name}: expected a polygon as a (k, 2) array, got shape {pts.shape}")
-    if not np.all(np.isfinite(pts)):
-        raise ValueError(f"{name}: contains NaN or infinite values")
-    scale = max(float(np.max(np.abs(pts))) if pts.size else 0.0, 1e-300)
-    # Drop consecutive duplicates (including the closing vertex).
-    step = np.hypot(*(pts - np.roll(pts, 1, axis=0)).T) if len(pts) else np.zeros(0)
-    pts = pts[step > _GEOM_TOL * scale].reshape(-1, 2)
-    if len(pts) < 3:
-        raise ValueError(f"{name}: expected a polygon with at least 3 distinct vertices")
-    area2 = float(np.sum(pts[:, 0] * np.roll(pts[:, 1], -1) - np.roll(pts[:, 0], -1) * pts[:, 1]))
-    if abs(area2) <= _GEOM_TOL * scale * scale:
-        raise ValueError(f"{name}: polygon has zero area")
-    if area2 < 0.0:
-        pts = pts[::-1]
-    e1 = np.roll(pts, -1, axis=0) - pts
-    e0 = pts - np.roll(pts, 1, axis=0)
-    turn = e0[:, 0] * e1[:, 1] - e0[:, 1] * e1[:, 0]
-    if np.any(turn < -_GEOM_TOL * scale * scale):
-        raise ValueError(f"{name}: polygon is not convex")
-    pts = pts[turn > _GEOM_TOL * scale * scale]  # drop collinear vertices
-    # A convex polygon turns once: the edge angles must sum to 2π (rejects self-intersecting stars).
-    e = np.roll(pts, -1, axis=0) - pts
-    ang = np.arctan2(e[:, 1], e[:, 0])
-    total = np.sum(np.mod(np.roll(ang, -1) - ang, 2 * np.pi))
-    if abs(total - 2 * np.pi) > 1e-6:
-        raise ValueError(f"{name}: polygon is not convex (self-intersecting)")
-    return np.ascontiguousarray(pts)
-
-
-class ConvexPolygon:
-    """A convex polygon validated once (CCW vertices, no repeats); ``rotated`` keeps it valid.
-
-    Pass it in ``velocity_constraints`` to skip re-validating a polygon that only turns with its robot
-    (the S_AHV polygon at each heading) every control tick.
-    """
-
-    __slots__ = ("vertices",)
-
-    def __init__(self, polygon: Any, name: str = "polygon", *, _trusted: np.ndarray | None = None) -> None:
-        self.vertices = _trusted if _trusted is not None else convex_ccw(name, polygon)
-
-    def rotated(self, angle: float) -> "ConvexPolygon":
-        """The polygon turned by ``angle`` (rad) about the origin (a rotation keeps it convex and CCW)."""
-        c, s = np.cos(angle), np.sin(angle)
-        return ConvexPolygon(None, _trusted=np.ascontiguousarray(self.vertices @ np.array([[c, s], [-s, c]])))
-
-
-def polygon_lines(vertices: np.ndarray) -> np.ndarray:
-    """Return the edges of a CCW polygon as lines ``[px, py, dx, dy]`` (inside = left of d)."""
-    nxt = np.roll(vertices, -1, axis=0)
-    d = nxt - vertices
-    d = d / np.linalg.norm(d, axis=1)[:, None]
-    return np.ascontiguousarray(np.hstack([vertices, d]))
-
-
-def _velocity_constraints(value: Any, n: int) -> tuple[np.ndarray, np.ndarray]:
-    start = np.zeros(n + 1, dtype=np.int64)
-    if value is None:
-        return np.zeros((0, 4)), start
-    if len(value) != n:
-        raise ValueError(f"velocity_constraints: expected a sequence of {n} entries, got {len(value)}")
-    blocks = []
-    for i, poly in enumerate(value):
-        if poly is None:
-            start[i + 1] = start[i]
-            continue
-        name = f"velocity_constraints[{i}]"
-        verts = poly.vertices if isinstance(poly, ConvexPolygon) else convex_ccw(name, poly)
-        lines = polygon_lines(verts)
-        # 0 must be admissible (standing still is always possible), so LP3 has a feasible hard set.
-        inside = lines[:, 2] * (0.0 - lines[:, 1]) - lines[:, 3] * (0.0 - lines[:, 0])
-        scale = float(np.max(np.abs(verts)))
-        if np.any(inside < -1e-9 * scale):
-            raise ValueError(f"{name}: polygon must contain the zero velocity")
-        blocks.append(lines)
-        start[i + 1] = start[i] + len(lines)
-    vc = np.vstack(blocks) if blocks else np.zeros((0, 4))
-    return np.ascontiguousarray(vc), start
-
-
-def prepare(positions: Any, velocities: Any, pref_velocities: Any, radii: Any, max_speeds: Any, *,
-            time_horizon: Any, time_step: Any, neighbor_dist: Any, max_neighbors: Any,
-            responsibility: Any = None, time_horizon_obst: Any = None, mission_space: Any = None,
-            velocity_constraints: Any = None, border_radii: Any = None, border_hard: Any = True,
-            evasion_horizon: Any = None) -> Prepared:
-    """Validate every argument of :func:`covmj.control.orca.solve` (ValueError naming the argument)."""
-    pos = _vectors("positions", positions, None)
-    n = pos.shape[0]
-    vel = _vectors("velocities", velocities, n)
-    pref = _vectors("pref_velocities", pref_velocities, n)
+def parameters(n: int, radii: Any, max_speeds: Any, *, time_horizon: Any, time_step: float,
+               neighbor_dist: Any, max_neighbors: Any, time_horizon_obst: Any = None,
+               mission_space: Any = None, border_radii: Any = None, border_hard: bool = True,
+               evasion_horizon: Any = None, solver: str = "lp") -> Parameters:
+    """Validate the constant inputs of ``n`` agents once (one-line ValueError naming the field)."""
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 0:
+        raise ValueError(f"n: expected an integer >= 0, got {n!r}")
+    n = int(n)
     r = _per_agent("radii", radii, n, positive=False)
     vmax = _per_agent("max_speeds", max_speeds, n, positive=False)
     tau = _per_agent("time_horizon", time_horizon, n, positive=True)
@@ -205,15 +107,110 @@ def prepare(positions: Any, velocities: Any, pref_velocities: Any, radii: Any, m
         raise ValueError(f"time_step: expected a finite scalar > 0, got {time_step!r}")
     nd = _per_agent("neighbor_dist", neighbor_dist, n, positive=False)
     maxn = _max_neighbors(max_neighbors, n)
-    mode, scalar, mat = _responsibility(responsibility, n)
-    border = np.zeros((0, 4)) if mission_space is None else polygon_lines(
-        convex_ccw("mission_space", mission_space))
+    region = None if mission_space is None else convex_polygon(mission_space, "mission_space")
+    border = np.zeros((0, 4)) if region is None else region.lines
     rb = r if border_radii is None else _per_agent("border_radii", border_radii, n, positive=False)
     if not isinstance(border_hard, (bool, np.bool_)):
         raise ValueError(f"border_hard: expected a bool, got {border_hard!r}")
-    vc, start = _velocity_constraints(velocity_constraints, n)
-    evade = evasion_horizon is not None
-    horizon = tau if not evade else _per_agent("evasion_horizon", evasion_horizon, n, positive=True)
-    return Prepared(pos, vel, pref, r, vmax, np.ascontiguousarray(1.0 / tau),
-                    np.ascontiguousarray(tau_obst), nd, maxn, float(1.0 / dt), mode, scalar, mat,
-                    border, rb, bool(border_hard), vc, start, evade, horizon)
+    horizon = None if evasion_horizon is None else _per_agent("evasion_horizon", evasion_horizon, n,
+                                                              positive=True)
+    if solver not in SOLVERS:
+        raise ValueError(f"solver: expected one of {SOLVERS}, got {solver!r}")
+    if solver == "qp" and horizon is not None:
+        raise ValueError("evasion_horizon: the 'qp' solver is ORCA alone; pass None")
+    inv_dt = float(1.0 / dt)
+    # The kernel never reads the horizon without evasion; any (n,) array fills the slot.
+    kernel_args = (r, vmax, np.ascontiguousarray(1.0 / tau), tau_obst, nd, maxn, rb,
+                   tau if horizon is None else horizon, border, inv_dt, bool(border_hard), horizon is not None)
+    return Parameters(n=n, radii=r, max_speeds=vmax, time_horizon=tau, time_horizon_obst=tau_obst,
+                      time_step=float(dt), neighbor_dist=nd, max_neighbors=maxn, mission_space=region,
+                      border_radii=rb, border_hard=bool(border_hard), evasion_horizon=horizon, solver=solver,
+                      border_lines=border, kernel_args=kernel_args)
+
+
+def velocity_polygon(value: Any, name: str = "velocity polygon") -> ConvexPolygon:
+    """Validate an admissible-velocity polygon: convex and containing 0 (standing still is possible,
+    so LP3 always has a feasible hard set). Rotations of the result keep both properties."""
+    poly = convex_polygon(value, name)
+    scale = float(np.max(np.abs(poly.vertices)))
+    if np.any(poly.offsets > 1e-9 * scale):  # inside iff normals @ q >= offsets; q = 0 gives 0
+        raise ValueError(f"{name}: polygon must contain the zero velocity")
+    return poly
+
+
+def _responsibility(value: Any) -> tuple[int, float, np.ndarray]:
+    if value is None:
+        return 0, 0.5, np.zeros((1, 1))
+    if np.ndim(value) == 0:
+        return 0, float(value), np.zeros((1, 1))
+    return 1, 0.0, np.ascontiguousarray(value, dtype=float)
+
+
+def _velocity_lines(polygons: Sequence[ConvexPolygon | None] | None, n: int) -> tuple[np.ndarray, np.ndarray]:
+    start = np.zeros(n + 1, dtype=np.int64)
+    if polygons is None:
+        return np.zeros((0, 4)), start
+    blocks = [p.lines for p in polygons if p is not None]
+    start[1:] = np.cumsum([0 if p is None else len(p.vertices) for p in polygons])
+    return (np.ascontiguousarray(np.vstack(blocks)) if blocks else np.zeros((0, 4))), start
+
+
+def pack_state(params: Parameters, positions: np.ndarray, velocities: np.ndarray,
+               pref_velocities: np.ndarray, responsibility: float | np.ndarray | None = None,
+               velocity_polygons: Sequence[ConvexPolygon | None] | None = None) -> State:
+    """Arrange one tick's state for the kernel; trusts shapes, values and polygons."""
+    mode, scalar, mat = _responsibility(responsibility)
+    vc, start = _velocity_lines(velocity_polygons, params.n)
+    as_f = np.ascontiguousarray
+    return State(as_f(positions, dtype=float), as_f(velocities, dtype=float), as_f(pref_velocities, dtype=float),
+                 mode, scalar, mat, vc, start)
+
+
+def _vectors(name: str, value: Any, n: int | None) -> np.ndarray:
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim != 2 or arr.shape[1] != 2 or (n is not None and arr.shape[0] != n):
+        want = "(n, 2)" if n is None else f"({n}, 2)"
+        raise ValueError(f"{name}: expected an array of shape {want}, got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name}: contains NaN or infinite values")
+    return arr
+
+
+def checked_responsibility(value: Any, n: int) -> float | np.ndarray | None:
+    """Validate α: None (RVO2's 0.5), a scalar or an (n, n) matrix, every value in [0, 1]."""
+    if value is None:
+        return None
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 0:
+        a = float(arr)
+        if not (0.0 <= a <= 1.0):  # also rejects NaN
+            raise ValueError(f"responsibility: expected a value in [0, 1], got {a}")
+        return a
+    if arr.shape != (n, n):
+        raise ValueError(f"responsibility: expected a scalar or shape ({n}, {n}), got {arr.shape}")
+    if not np.all((arr >= 0.0) & (arr <= 1.0)):
+        raise ValueError("responsibility: expected values in [0, 1] (no NaN)")
+    return arr
+
+
+def checked_polygons(value: Any, n: int) -> list[ConvexPolygon | None] | None:
+    """Validate ``velocity_constraints``: None or n entries of None / a velocity polygon."""
+    if value is None:
+        return None
+    if len(value) != n:
+        raise ValueError(f"velocity_constraints: expected a sequence of {n} entries, got {len(value)}")
+    return [None if p is None else velocity_polygon(p, f"velocity_constraints[{i}]") for i, p in enumerate(value)]
+
+
+def positions_count(positions: Any) -> int:
+    """The number of agents of a public call (validating ``positions``' shape)."""
+    return _vectors("positions", positions, None).shape[0]
+
+
+def checked_state(params: Parameters, positions: Any, velocities: Any, pref_velocities: Any,
+                  responsibility: Any = None, velocity_constraints: Any = None) -> State:
+    """:func:`pack_state` after checking every argument (ValueError naming it)."""
+    n = params.n
+    return pack_state(params, _vectors("positions", positions, n), _vectors("velocities", velocities, n),
+                      _vectors("pref_velocities", pref_velocities, n), checked_responsibility(responsibility, n),
+                      checked_polygons(velocity_constraints, n))

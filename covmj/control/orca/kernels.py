@@ -1,11 +1,10 @@
-"""Compiled (numba) kernels of :mod:`covmj.control.orca`: RVO2's half-plane, its three linear programs, a kd-tree.
+"""Compiled (numba) kernels of :mod:`covmj.control.orca`: RVO2's half-plane, its linear programs, a kd-tree.
 
-Everything here follows RVO2 2.0.3 (``src/Agent.cc``, ``src/KdTree.cc``) step by step, in float64.
-A line is stored as one row ``[px, py, dx, dy]``: a point ``p`` and a unit direction ``d``; a velocity
-``v`` is feasible iff ``det(d, v - p) >= 0`` (``v`` lies left of ``d``).
-
-The functions return values instead of mutating their arguments (STYLE.md §4); the only arrays they
-write to are scratch buffers handed in by the caller so that the hot loop allocates nothing.
+Everything here follows RVO2 2.0.3 (``src/Agent.cc``, ``src/KdTree.cc``) step by step, in float64, and
+``solve_all`` runs ``computeNewVelocity``'s sections as small functions (neighbour search, velocity-polygon
+and border lines, agent lines, optimisation target, LP2/LP3). A line is one row ``[px, py, dx, dy]``: a
+point ``p`` and a unit direction ``d``; a velocity ``v`` is feasible iff ``det(d, v - p) >= 0``. The
+only arrays written to are the outputs and scratch buffers handed in, so the hot loop allocates nothing.
 """
 
 from __future__ import annotations
@@ -370,24 +369,135 @@ def query_neighbors(i, pos, order, node_int, node_box, range_sq, max_neighbors,
     return count
 
 
-# ------------------------------------------------------------------------------------ whole step
+# ------------------------------------------------------------------- one agent's sections, whole step
 
 
 @njit(cache=True)
-def solve_all(pos, vel, pref, radii, vmax, inv_tau, tau_obst, neighbor_dist, max_neighbors,
-              inv_dt, resp_mode, resp_scalar, resp_mat, border, border_radii, border_hard, vc_lines, vc_start,
-              evade, evasion_horizon, record,
-              out_vel, out_lines, out_counts, out_nbrs, out_lp3, out_pen):
+def velocity_polygon_lines(lines, nl, vc_lines, begin, end):
+    """Append the agent's velocity-polygon lines (rows ``begin:end``); return the new line count."""
+    for k in range(begin, end):
+        for c in range(4):
+            lines[nl, c] = vc_lines[k, c]
+        nl += 1
+    return nl
+
+
+@njit(cache=True)
+def border_lines(lines, nl, px, py, border, rb, tau_obst, inv_dt, vmax, border_hard, border_d, border_k):
+    """Append the border edges in reach, nearest first (RVO2's obstacle lines); return the line count.
+
+    An edge farther than ``τ_obst·vmax + rb`` cannot be reached within τ_obst and gives no line.
+    ``border_d``/``border_k`` are scratch buffers of at least ``len(border) + 1`` entries.
+    """
+    m = border.shape[0]
+    count = 0
+    reach = tau_obst * vmax + rb
+    for e in range(m):
+        dist = _det(border[e, 2], border[e, 3], px - border[e, 0], py - border[e, 1])
+        if dist < reach:
+            s = count
+            count += 1
+            while s != 0 and dist < border_d[s - 1]:
+                border_d[s] = border_d[s - 1]
+                border_k[s] = border_k[s - 1]
+                s -= 1
+            border_d[s] = dist
+            border_k[s] = e
+    for s in range(count):
+        e = border_k[s]
+        dist = border_d[s]
+        # Inward normal n_in = (-d.y, d.x); constraint n_in·v >= (r - dist)/T, T = τ_obst, or the
+        # time step once closer than r (pushed back to distance r within one step).
+        # A virtual border (not border_hard) pulls back gently over τ_obst, never with 1/Δt.
+        t_inv = 1.0 / tau_obst if (dist >= rb or not border_hard) else inv_dt
+        c = (rb - dist) * t_inv
+        lines[nl, 0] = -border[e, 3] * c
+        lines[nl, 1] = border[e, 2] * c
+        lines[nl, 2] = border[e, 2]
+        lines[nl, 3] = border[e, 3]
+        nl += 1
+    return nl
+
+
+@njit(cache=True)
+def agent_lines(lines, nl, i, pos, vel, radii, inv_tau, inv_dt, resp_mode, resp_scalar, resp_mat, nb_idx, count):
+    """Append agent i's ORCA line for each of its ``count`` neighbours ``nb_idx``; return the line count."""
+    px = pos[i, 0]
+    py = pos[i, 1]
+    vx = vel[i, 0]
+    vy = vel[i, 1]
+    for s in range(count):
+        j = nb_idx[s]
+        alpha = resp_mat[i, j] if resp_mode == 1 else resp_scalar
+        tie = 1.0 if i < j else -1.0
+        qx, qy, dx, dy = orca_line(pos[j, 0] - px, pos[j, 1] - py, vx - vel[j, 0], vy - vel[j, 1],
+                                   vx, vy, radii[i] + radii[j], inv_tau, inv_dt, alpha, tie)
+        lines[nl, 0] = qx
+        lines[nl, 1] = qy
+        lines[nl, 2] = dx
+        lines[nl, 3] = dy
+        nl += 1
+    return nl
+
+
+@njit(cache=True)
+def evasion_optimum(i, pos, vel, pref, radii, vmax, resp_mat, nb_idx, count, border, rb, horizon,
+                    nc_pos, nc_vel, nc_rad, inset):
+    """The velocity agent i optimises toward: its preferred one, or the evasion planner's target when
+    neighbours ignore it (α_ji = 0 < α_ij; matrix α only). The rest are scratch buffers."""
+    n_nc = 0
+    for s in range(count):
+        j = nb_idx[s]
+        if resp_mat[j, i] == 0.0 and resp_mat[i, j] > 0.0:
+            nc_pos[n_nc, 0] = pos[j, 0]
+            nc_pos[n_nc, 1] = pos[j, 1]
+            nc_vel[n_nc, 0] = vel[j, 0]
+            nc_vel[n_nc, 1] = vel[j, 1]
+            nc_rad[n_nc] = radii[i] + radii[j]
+            n_nc += 1
+    if n_nc == 0:
+        return pref[i, 0], pref[i, 1]
+    for e in range(border.shape[0]):  # the border's edges moved inward by the border radius
+        inset[e, 0] = border[e, 0] - border[e, 3] * rb
+        inset[e, 1] = border[e, 1] + border[e, 2] * rb
+        inset[e, 2] = border[e, 2]
+        inset[e, 3] = border[e, 3]
+    return evasion_target(pos[i, 0], pos[i, 1], pref[i, 0], pref[i, 1], vmax, nc_pos, nc_vel, nc_rad, n_nc,
+                          inset, horizon)
+
+
+@njit(cache=True)
+def record_agent(i, lines, nl, n_strict, n_hard, x, y, used, nb_idx, count, out):
+    """Write agent i's lines, counts, neighbours, LP3 flag and largest penetration into ``out``."""
+    out_lines, out_counts, out_nbrs, out_lp3, out_pen = out
+    pen = 0.0
+    for k in range(nl):
+        for c in range(4):
+            out_lines[i, k, c] = lines[k, c]
+        pen = max(pen, _det(lines[k, 2], lines[k, 3], lines[k, 0] - x, lines[k, 1] - y))
+    out_counts[i, 0] = n_strict
+    out_counts[i, 1] = n_hard
+    out_counts[i, 2] = nl
+    for s in range(count):
+        out_nbrs[i, s] = nb_idx[s]
+    out_lp3[i] = used
+    out_pen[i] = pen
+
+
+@njit(cache=True)
+def solve_all(pos, vel, pref, resp_mode, resp_scalar, resp_mat, vc_lines, vc_start, params, record, out_vel, out):
     """Compute every agent's new velocity from the old state (RVO2 ``doStep``'s first loop).
 
-    ``border``: (m, 4) mission-space edges ``[ax, ay, dx, dy]`` of a CCW convex polygon (m may be 0);
-    ``vc_lines``: stacked velocity-constraint lines, agent i owning rows ``vc_start[i]:vc_start[i+1]``.
-    With ``evade`` (matrix α only), an agent with neighbours that ignore it (α_ji = 0 < α_ij) aims
-    for :func:`covmj.control.orca.evasion.evasion_target` (horizon ``evasion_horizon[i]``) instead of
-    its preferred velocity; without ``evade`` that array is not read. With ``record`` the lines,
-    counts ``(n_strict, n_hard, n_lines)``, neighbours, LP3 flags and the largest penetration
-    ``max(0, max_k det(d_k, p_k - v))`` are written to the ``out_*`` arrays.
+    Per agent, RVO2's ``computeNewVelocity`` sections: neighbour search, hard lines (velocity polygon,
+    then border), agent lines, the optimisation target (evasion), LP2/LP3. ``params`` is
+    ``Parameters.kernel_args``: ``(radii, vmax, inv_tau, tau_obst, neighbor_dist, max_neighbors,
+    border_radii, evasion_horizon, border, inv_dt, border_hard, evade)``; ``border`` holds the (m, 4)
+    mission-space edges of a CCW convex polygon (m may be 0). Agent i owns velocity-polygon rows
+    ``vc_start[i]:vc_start[i+1]``. With ``record``, ``out`` = (lines, counts ``(n_strict, n_hard,
+    n_lines)``, neighbours, LP3 flags, largest penetration) is filled.
     """
+    radii, vmax, inv_tau, tau_obst, neighbor_dist, max_neighbors, border_radii, horizon, border, inv_dt, \
+        border_hard, evade = params
     n = pos.shape[0]
     if n == 0:
         return
@@ -413,97 +523,22 @@ def solve_all(pos, vel, pref, radii, vmax, inv_tau, tau_obst, neighbor_dist, max
     nc_vel = np.zeros((k_max + 1, 2))
     nc_rad = np.zeros(k_max + 1)
     for i in range(n):
-        px = pos[i, 0]
-        py = pos[i, 1]
-        vx = vel[i, 0]
-        vy = vel[i, 1]
-        r = radii[i]
-        # 1. Strict hard lines: the agent's velocity polygon (collvoid's hard slot).
-        nl = 0
-        for k in range(vc_start[i], vc_start[i + 1]):
-            for c in range(4):
-                lines[nl, c] = vc_lines[k, c]
-            nl += 1
-        n_strict = nl
-        # 2. Mission-space border edges in range, nearest first (RVO2 sorts obstacle neighbours so).
-        nb_border = 0
-        rb = border_radii[i]
-        reach = tau_obst[i] * vmax[i] + rb
-        for e in range(m):
-            dist = _det(border[e, 2], border[e, 3], px - border[e, 0], py - border[e, 1])
-            if dist < reach:
-                s = nb_border
-                nb_border += 1
-                while s != 0 and dist < border_d[s - 1]:
-                    border_d[s] = border_d[s - 1]
-                    border_k[s] = border_k[s - 1]
-                    s -= 1
-                border_d[s] = dist
-                border_k[s] = e
-        for s in range(nb_border):
-            e = border_k[s]
-            dist = border_d[s]
-            # Inward normal n_in = (-d.y, d.x); constraint n_in·v >= (r - dist)/T, T = τ_obst, or the
-            # time step once closer than r (pushed back to distance r within one step).
-            # A virtual border (not border_hard) pulls back gently over τ_obst, never with 1/Δt.
-            t_inv = 1.0 / tau_obst[i] if (dist >= rb or not border_hard) else inv_dt
-            c = (rb - dist) * t_inv
-            lines[nl, 0] = -border[e, 3] * c
-            lines[nl, 1] = border[e, 2] * c
-            lines[nl, 2] = border[e, 2]
-            lines[nl, 3] = border[e, 3]
-            nl += 1
-        n_hard = nl
-        # 3. Agent lines, sorted by distance.
         rng = neighbor_dist[i]
         count = query_neighbors(i, pos, order, node_int, node_box, rng * rng, max_neighbors[i],
                                 resp_mode, resp_scalar, resp_mat, nb_idx, nb_d2, stack_node, stack_d2)
-        for s in range(count):
-            j = nb_idx[s]
-            alpha = resp_mat[i, j] if resp_mode == 1 else resp_scalar
-            tie = 1.0 if i < j else -1.0
-            qx, qy, dx, dy = orca_line(pos[j, 0] - px, pos[j, 1] - py, vx - vel[j, 0], vy - vel[j, 1],
-                                       vx, vy, r + radii[j], inv_tau[i], inv_dt, alpha, tie)
-            lines[nl, 0] = qx
-            lines[nl, 1] = qy
-            lines[nl, 2] = dx
-            lines[nl, 3] = dy
-            nl += 1
-        # 4. Against neighbours that ignore i, aim where the evasion planner says (ORCA's lines still hold).
-        opt_x = pref[i, 0]
-        opt_y = pref[i, 1]
+        n_strict = velocity_polygon_lines(lines, 0, vc_lines, vc_start[i], vc_start[i + 1])
+        n_hard = border_lines(lines, n_strict, pos[i, 0], pos[i, 1], border, border_radii[i], tau_obst[i],
+                              inv_dt, vmax[i], border_hard, border_d, border_k)
+        nl = agent_lines(lines, n_hard, i, pos, vel, radii, inv_tau[i], inv_dt, resp_mode, resp_scalar,
+                         resp_mat, nb_idx, count)
         if evade and resp_mode == 1:
-            n_nc = 0
-            for s in range(count):
-                j = nb_idx[s]
-                if resp_mat[j, i] == 0.0 and resp_mat[i, j] > 0.0:
-                    nc_pos[n_nc, 0] = pos[j, 0]
-                    nc_pos[n_nc, 1] = pos[j, 1]
-                    nc_vel[n_nc, 0] = vel[j, 0]
-                    nc_vel[n_nc, 1] = vel[j, 1]
-                    nc_rad[n_nc] = r + radii[j]
-                    n_nc += 1
-            if n_nc > 0:
-                for e in range(m):  # the border's edges moved inward by the border radius
-                    inset[e, 0] = border[e, 0] - border[e, 3] * rb
-                    inset[e, 1] = border[e, 1] + border[e, 2] * rb
-                    inset[e, 2] = border[e, 2]
-                    inset[e, 3] = border[e, 3]
-                opt_x, opt_y = evasion_target(px, py, opt_x, opt_y, vmax[i], nc_pos, nc_vel, nc_rad, n_nc,
-                                              inset, evasion_horizon[i])
+            opt_x, opt_y = evasion_optimum(i, pos, vel, pref, radii, vmax[i], resp_mat, nb_idx, count, border,
+                                           border_radii[i], horizon[i], nc_pos, nc_vel, nc_rad, inset)
+        else:
+            opt_x = pref[i, 0]
+            opt_y = pref[i, 1]
         x, y, used = solve_lines(lines, nl, n_strict, n_hard, vmax[i], opt_x, opt_y, proj, border_hard)
         out_vel[i, 0] = x
         out_vel[i, 1] = y
         if record:
-            pen = 0.0
-            for k in range(nl):
-                for c in range(4):
-                    out_lines[i, k, c] = lines[k, c]
-                pen = max(pen, _det(lines[k, 2], lines[k, 3], lines[k, 0] - x, lines[k, 1] - y))
-            out_counts[i, 0] = n_strict
-            out_counts[i, 1] = n_hard
-            out_counts[i, 2] = nl
-            for s in range(count):
-                out_nbrs[i, s] = nb_idx[s]
-            out_lp3[i] = used
-            out_pen[i] = pen
+            record_agent(i, lines, nl, n_strict, n_hard, x, y, used, nb_idx, count, out)

@@ -1,31 +1,32 @@
-"""An independent ORCA reference: paper eq. (6) as a quadratic program solved by OSQP.
+"""The ``solver="qp"`` cross-check of ORCA: each agent's half-planes as a quadratic program for OSQP.
 
-It shares nothing with the compiled solver but the input checks: neighbours come from a brute-force
-distance sort, half-planes from a vectorised numpy construction, and the optimum from
+It shares nothing with the compiled solver but the inputs: neighbours come from a brute-force distance
+sort, half-planes from a vectorised numpy construction, and the optimum from
 ``qpsolvers.solve_qp(..., solver="osqp")``. Slow (one QP per agent); for tests and debugging.
 """
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 
-from covmj.control.orca.inputs import prepare
+from covmj.control.orca.inputs import Parameters, State
+
+#: Sides of the regular polygon inscribed in the speed disc (inradius v_max cos(π/720), 9.5e-6·v_max short).
+SPEED_POLYGON_SIDES = 720
 
 
-def _agent_lines_numpy(i: int, p, nbrs: np.ndarray) -> np.ndarray:
+def _agent_lines_numpy(i: int, p: Parameters, st: State, nbrs: np.ndarray) -> np.ndarray:
     """Return (k, 4) lines [px, py, dx, dy] of agent i against ``nbrs`` (RVO2's geometry)."""
     if len(nbrs) == 0:
         return np.zeros((0, 4))
-    rel_p = p.pos[nbrs] - p.pos[i]
-    rel_v = p.vel[i] - p.vel[nbrs]
+    rel_p = st.pos[nbrs] - st.pos[i]
+    rel_v = st.vel[i] - st.vel[nbrs]
     big_r = p.radii[i] + p.radii[nbrs]
     dist = np.linalg.norm(rel_p, axis=1)
-    inv_tau = p.inv_tau[i]
+    inv_tau = 1.0 / p.time_horizon[i]
     colliding = dist <= big_r
     # Cut-off centre: P/τ, or P/Δt when already overlapping.
-    inv_t = np.where(colliding, p.inv_dt, inv_tau)
+    inv_t = np.where(colliding, 1.0 / p.time_step, inv_tau)
     w = rel_v - inv_t[:, None] * rel_p
     w_len = np.linalg.norm(w, axis=1)
     w_dot_p = np.sum(w * rel_p, axis=1)
@@ -47,75 +48,63 @@ def _agent_lines_numpy(i: int, p, nbrs: np.ndarray) -> np.ndarray:
     u_leg = np.sum(rel_v * d_leg, axis=1)[:, None] * d_leg - rel_v
     d = np.where(on_circle[:, None], d_circle, d_leg)
     u = np.where(on_circle[:, None], u_circle, u_leg)
-    if p.resp_mode == 1:
-        alpha = p.resp_mat[i, nbrs]
+    if st.resp_mode == 1:
+        alpha = st.resp_mat[i, nbrs]
     else:
-        alpha = np.full(len(nbrs), p.resp_scalar)
-    point = p.vel[i] + alpha[:, None] * u
+        alpha = np.full(len(nbrs), st.resp_scalar)
+    point = st.vel[i] + alpha[:, None] * u
     return np.hstack([point, d])
 
 
-def reference_lines(i: int, p) -> tuple[np.ndarray, np.ndarray]:
-    """Return agent i's ``(lines (k, 4), neighbours)`` built by brute force from prepared inputs."""
-    n = p.pos.shape[0]
-    lines = [p.vc_lines[p.vc_start[i]:p.vc_start[i + 1]]]
-    if len(p.border):
-        a, dd = p.border[:, :2], p.border[:, 2:]
-        dist = dd[:, 0] * (p.pos[i, 1] - a[:, 1]) - dd[:, 1] * (p.pos[i, 0] - a[:, 0])
+def reference_lines(i: int, p: Parameters, st: State) -> tuple[np.ndarray, np.ndarray]:
+    """Return agent i's ``(lines (k, 4), neighbours)`` built by brute force."""
+    n = st.pos.shape[0]
+    lines = [st.vc_lines[st.vc_start[i]:st.vc_start[i + 1]]]
+    if len(p.border_lines):
+        a, dd = p.border_lines[:, :2], p.border_lines[:, 2:]
+        dist = dd[:, 0] * (st.pos[i, 1] - a[:, 1]) - dd[:, 1] * (st.pos[i, 0] - a[:, 0])
         rb = p.border_radii[i]
-        near = np.flatnonzero(dist < p.tau_obst[i] * p.vmax[i] + rb)
+        near = np.flatnonzero(dist < p.time_horizon_obst[i] * p.max_speeds[i] + rb)
         near = near[np.argsort(dist[near], kind="stable")]
-        t = np.where((dist[near] >= rb) | (not p.border_hard), p.tau_obst[i], 1.0 / p.inv_dt)
+        t = np.where((dist[near] >= rb) | (not p.border_hard), p.time_horizon_obst[i], p.time_step)
         c = (rb - dist[near]) / t
         inward = np.stack([-dd[near, 1], dd[near, 0]], axis=1)
         lines.append(np.hstack([inward * c[:, None], dd[near]]))
-    d2 = np.sum((p.pos - p.pos[i]) ** 2, axis=1)
+    d2 = np.sum((st.pos - st.pos[i]) ** 2, axis=1)
     ok = d2 < p.neighbor_dist[i] ** 2
     ok[i] = False
-    if p.resp_mode == 1:
-        ok &= p.resp_mat[i] > 0
-    elif p.resp_scalar == 0:
+    if st.resp_mode == 1:
+        ok &= st.resp_mat[i] > 0
+    elif st.resp_scalar == 0:
         ok[:] = False
     cand = np.flatnonzero(ok)
     nbrs = cand[np.argsort(d2[cand], kind="stable")][: p.max_neighbors[i]] if n else cand
-    lines.append(_agent_lines_numpy(i, p, nbrs))
+    lines.append(_agent_lines_numpy(i, p, st, nbrs))
     return np.vstack(lines), nbrs
 
 
-def solve_qp_reference(positions: Any, velocities: Any, pref_velocities: Any, radii: Any,
-                       max_speeds: Any, *, time_horizon: Any, time_step: float, neighbor_dist: Any,
-                       max_neighbors: Any, responsibility: Any = None, time_horizon_obst: Any = None,
-                       mission_space: Any = None, velocity_constraints: Any = None,
-                       border_radii: Any = None, speed_polygon_sides: int = 720) -> np.ndarray:
+def solve_qp(p: Parameters, st: State) -> np.ndarray:
     """Solve min ||v - v_pref||² over ORCA's half-planes and |v| <= v_max with OSQP, per agent.
 
-    The speed disc is replaced by the inscribed regular polygon with ``speed_polygon_sides`` sides
-    (its inradius is ``v_max cos(π/k)``, 9.5e-6·v_max short for k = 720). Rows whose QP is
-    infeasible (where :func:`covmj.control.orca.solve` falls back to LP3) are NaN. Same parameters as
-    :func:`covmj.control.orca.solve`, less ``evasion_horizon`` (the reference is ORCA alone).
+    The speed disc is replaced by the inscribed regular polygon with ``SPEED_POLYGON_SIDES`` sides.
+    Rows whose QP is infeasible (where the ``"lp"`` solver falls back to LP3) are NaN.
     """
-    from qpsolvers import solve_qp
+    from qpsolvers import solve_qp as qp
     from scipy import sparse
 
-    p = prepare(positions, velocities, pref_velocities, radii, max_speeds, time_horizon=time_horizon,
-                time_step=time_step, neighbor_dist=neighbor_dist, max_neighbors=max_neighbors,
-                responsibility=responsibility, time_horizon_obst=time_horizon_obst,
-                mission_space=mission_space, velocity_constraints=velocity_constraints,
-                border_radii=border_radii)
-    n = p.pos.shape[0]
-    ang = 2 * np.pi * (np.arange(speed_polygon_sides) + 0.5) / speed_polygon_sides
+    n = st.pos.shape[0]
+    ang = 2 * np.pi * (np.arange(SPEED_POLYGON_SIDES) + 0.5) / SPEED_POLYGON_SIDES
     normals = np.stack([np.cos(ang), np.sin(ang)], axis=1)
     out = np.full((n, 2), np.nan)
     for i in range(n):
-        lines, _ = reference_lines(i, p)
+        lines, _ = reference_lines(i, p, st)
         # det(d, v - p) >= 0  <=>  [d.y, -d.x]·v <= d.y p.x - d.x p.y
         g_lines = np.stack([lines[:, 3], -lines[:, 2]], axis=1)
         h_lines = lines[:, 3] * lines[:, 0] - lines[:, 2] * lines[:, 1]
         g = np.vstack([g_lines, normals])
-        h = np.concatenate([h_lines, np.full(len(normals), p.vmax[i] * np.cos(np.pi / len(normals)))])
-        v = solve_qp(sparse.csc_matrix(2.0 * np.eye(2)), -2.0 * p.pref[i], sparse.csc_matrix(g), h,
-                     solver="osqp", eps_abs=1e-10, eps_rel=1e-10, max_iter=200000, polishing=True,
-                     verbose=False)
+        h = np.concatenate([h_lines, np.full(len(normals), p.max_speeds[i] * np.cos(np.pi / len(normals)))])
+        v = qp(sparse.csc_matrix(2.0 * np.eye(2)), -2.0 * st.pref[i], sparse.csc_matrix(g), h,
+               solver="osqp", eps_abs=1e-10, eps_rel=1e-10, max_iter=200000, polishing=True, verbose=False)
         if v is not None and np.all(np.isfinite(v)):
             # OSQP reports "solved" for slightly infeasible problems: accept only what satisfies all.
             if np.all(g @ v <= h + 1e-7):
