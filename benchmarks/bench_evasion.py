@@ -2,9 +2,9 @@
 
     python benchmarks/bench_evasion.py [--case vi] [--seed 0]
 
-Runs the perturbation scenario once, records the arguments of every ORCA call, then times
-``orca.solve`` on all of them with the planner (the scenario's evasion horizon) and without it
-(``evasion_horizon=None``), interleaved, best of 3. Also reports how often the planner changed the
+Runs the perturbation scenario once, records the state of every ORCA call, then times
+``orca.new_velocities`` on all of them with the run's parameters (the scenario's evasion horizon) and
+with the same parameters less the planner (``evasion_horizon=None``), interleaved, best of 3. Also reports how often the planner changed the
 optimisation target, and the whole loop's time per tick for scale.
 """
 
@@ -22,28 +22,31 @@ from covmj import sim as sim_module
 
 def record_calls(case: str, seed: int) -> tuple[list, float, int]:
     calls = []
-    real = orca.solve
+    real = orca.new_velocities
 
-    def recording(*args, **kwargs):
-        calls.append((args, dict(kwargs)))
-        return real(*args, **kwargs)
+    def recording(params, *state):
+        calls.append((params, state))
+        return real(params, *state)
 
-    sim_module.orca.solve = recording
+    sim_module.orca.new_velocities = recording
     try:
         sim = sim_module.Simulation(covmj.load_scenario("perturbation", case=case), seed=seed)
         sim.run()
     finally:
-        sim_module.orca.solve = real
+        sim_module.orca.new_velocities = real
     return calls, sim.wall_time, sim.tick_count
 
 
-def time_calls(calls: list, with_planner: bool) -> float:
+def without_planner(calls: list) -> list:
+    """The same calls with the run's parameters less the evasion planner (one parameters object)."""
+    plain = {}
+    return [(plain.setdefault(id(p), p.replaced(evasion_horizon=None)), state) for p, state in calls]
+
+
+def time_calls(calls: list) -> float:
     started = time.perf_counter()
-    for args, kwargs in calls:
-        kw = dict(kwargs)
-        if not with_planner:
-            kw["evasion_horizon"] = None
-        orca.solve(*args, **kw)
+    for params, state in calls:
+        orca.new_velocities(params, *state)
     return time.perf_counter() - started
 
 
@@ -53,14 +56,15 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
     calls, loop_wall, ticks = record_calls(args.case, args.seed)
-    time_calls(calls[:20], True)  # compile / warm up both paths
-    time_calls(calls[:20], False)
+    variants = {True: calls, False: without_planner(calls)}
+    for planner in (True, False):
+        time_calls(variants[planner][:20])  # compile / warm up both paths
     best = {True: np.inf, False: np.inf}
     for _ in range(3):
         for planner in (True, False):
-            best[planner] = min(best[planner], time_calls(calls, planner))
-    changed = sum(not np.array_equal(orca.solve(*a, **k), orca.solve(*a, **{**k, "evasion_horizon": None}))
-                  for a, k in calls)
+            best[planner] = min(best[planner], time_calls(variants[planner]))
+    changed = sum(not np.array_equal(orca.new_velocities(p, *s), orca.new_velocities(q, *s))
+                  for (p, s), (q, _) in zip(calls, variants[False]))
     n = len(calls)
     print(f"perturbation ({args.case}), seed {args.seed}: {n} ORCA calls")
     print(f"  ORCA alone      {1e3 * best[False] / n:.3f} ms per tick")

@@ -5,9 +5,11 @@ Run ``python benchmarks/bench_orca.py`` (``--quick`` for fewer steps). What each
 * pyrvo ``do_step``: RVO2's kd-tree build, neighbour search, ORCA lines and LPs for every agent, and
   the position update (C++, float32). pyrvo 0.4.3's ``libRVO`` is built without OpenMP (it links no
   libgomp), so it runs on one thread.
-* covmj ``solve``: input validation, kd-tree build, neighbour search, lines and LPs (numba, float64,
-  one thread), plus the position update ``p += v dt`` in numpy, timed together; setting the preferred
-  velocities (a Python loop for pyrvo, an array for covmj) is outside both timings.
+* covmj ``new_velocities``: the per-tick path with ``orca.parameters`` built once before the loop (as
+  pyrvo's ``setAgentDefaults``): kd-tree build, neighbour search, lines and LPs (numba, float64, one
+  thread), plus the position update ``p += v dt`` in numpy, timed together. ``solve`` (the checked
+  one-call form: validation and parameters every step) is timed too. Setting the preferred velocities
+  (a Python loop for pyrvo, an array for covmj) is outside all timings.
 
 Scenes: RVO2's Circle example (250 agents on a circle of radius 200 m, ``setAgentDefaults(15, 10,
 10, 10, 1.5, 2.0)``, time step 0.25 s) and random crowds of 1000 and 5000 agents (same defaults,
@@ -69,15 +71,22 @@ def bench_pyrvo(pos0, goals, steps: int) -> float:
     return total / steps
 
 
-def bench_covmj(pos0, goals, steps: int) -> float:
+KEYWORDS = dict(time_horizon=TAU, time_step=DT, neighbor_dist=ND, max_neighbors=MAXN, time_horizon_obst=TAU_OBST)
+
+
+def bench_covmj(pos0, goals, steps: int, checked: bool = False) -> float:
+    """Mean seconds per step of ``new_velocities`` (parameters built once), or of ``solve`` if ``checked``."""
     pos = pos0.copy()
     vel = np.zeros_like(pos)
+    params = orca.parameters(len(pos), RADIUS, VMAX, **KEYWORDS)
     total = 0.0
     for _ in range(steps):
         pref = pref_velocities(pos, goals)
         t0 = time.perf_counter()
-        vel = orca.solve(pos, vel, pref, RADIUS, VMAX, time_horizon=TAU, time_step=DT,
-                         neighbor_dist=ND, max_neighbors=MAXN, time_horizon_obst=TAU_OBST)
+        if checked:
+            vel = orca.solve(pos, vel, pref, RADIUS, VMAX, **KEYWORDS)
+        else:
+            vel = orca.new_velocities(params, pos, vel, pref)
         pos = pos + vel * DT
         total += time.perf_counter() - t0
     return total / steps
@@ -90,15 +99,19 @@ def main(argv: list[str] | None = None) -> int:
     # Warm-up: numba compiles (or loads its cache) once, outside the timings.
     p, g = circle(20)
     bench_covmj(p, g, 2)
+    bench_covmj(p, g, 2, checked=True)
     scenes = [("circle", 250, circle(250), 200), ("crowd", 1000, crowd(1000), 100),
               ("crowd", 5000, crowd(5000), 30)]
-    print(f"{'scene':8s} {'n':>5s} {'steps':>5s} {'pyrvo ms':>9s} {'covmj ms':>9s} {'covmj/pyrvo':>11s}")
+    print(f"{'scene':8s} {'n':>5s} {'steps':>5s} {'pyrvo ms':>9s} {'covmj ms':>9s} {'covmj/pyrvo':>11s} "
+          f"{'solve ms':>9s} {'solve/pyrvo':>11s}")
     for name, n, (pos0, goals), steps in scenes:
         if args.quick:
             steps = max(5, steps // 10)
         t_rvo = bench_pyrvo(pos0, goals, steps)
         t_cov = bench_covmj(pos0, goals, steps)
-        print(f"{name:8s} {n:5d} {steps:5d} {1e3 * t_rvo:9.3f} {1e3 * t_cov:9.3f} {t_cov / t_rvo:11.2f}")
+        t_solve = bench_covmj(pos0, goals, steps, checked=True)
+        print(f"{name:8s} {n:5d} {steps:5d} {1e3 * t_rvo:9.3f} {1e3 * t_cov:9.3f} {t_cov / t_rvo:11.2f} "
+              f"{1e3 * t_solve:9.3f} {t_solve / t_rvo:11.2f}")
     return 0
 
 

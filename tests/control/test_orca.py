@@ -468,3 +468,97 @@ def test_property_invalid_scalars_raise(arg, value):
     kw[arg] = value
     with pytest.raises(ValueError, match=arg):
         orca.solve(**kw)
+
+
+# ---------------------------------------------------------- parameters built once, state per tick
+
+BODY = np.array([[0.5, 0.0], [0.3, 0.2], [-0.05, 0.05], [-0.05, -0.05], [0.3, -0.2]])
+SQUARE4 = [[-4, -4], [4, -4], [4, 4], [-4, 4]]
+
+
+def _turned(vertices, angle):
+    c, s = np.cos(angle), np.sin(angle)
+    return vertices @ np.array([[c, s], [-s, c]])
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_per_tick_path_equals_the_public_solve(seed):
+    """Parameters built once + validated polygons each tick give exactly what the checked call gives."""
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(2, 30))
+    r, vmax = rng.uniform(0.05, 0.3, n), rng.uniform(0.5, 1.5, n)
+    kw = dict(time_horizon=rng.uniform(0.5, 3.0, n), time_step=0.05, neighbor_dist=2.5, max_neighbors=8,
+              time_horizon_obst=1.0, mission_space=SQUARE4, border_radii=0.8 * r, border_hard=bool(seed % 2),
+              evasion_horizon=6.0 if seed % 3 else None)
+    params = orca.parameters(n, r, vmax, **kw)
+    body = orca.velocity_polygon(BODY)
+    pos = rng.uniform(-3.8, 3.8, (n, 2))
+    vel = np.zeros((n, 2))
+    for _ in range(20):  # a short rollout: the same parameters serve every tick
+        pref = rng.uniform(-1, 1, (n, 2))
+        alpha = rng.choice([0.0, 0.5, 1.0], (n, n))
+        yaw = rng.uniform(-np.pi, np.pi, n)
+        fast = orca.new_velocities(params, pos, vel, pref, alpha, [body.rotated(a) for a in yaw])
+        checked = orca.solve(pos, vel, pref, r, vmax, responsibility=alpha,
+                             velocity_constraints=[_turned(BODY, a) for a in yaw], **kw)
+        np.testing.assert_array_equal(fast, checked)
+        info = orca.new_velocities_with_info(params, pos, vel, pref, alpha, [body.rotated(a) for a in yaw])
+        np.testing.assert_array_equal(info.velocities, fast)
+        vel = fast
+        pos = pos + vel * 0.05
+
+
+BAD_PARAMETERS = [
+    ("n", dict(n=-1)),
+    ("n", dict(n=2.0)),
+    ("radii", dict(radii=[0.1, 0.2])),  # n = 3
+    ("max_speeds", dict(max_speeds=np.nan)),
+    ("time_horizon", dict(time_horizon=[1.0, 0.0, 1.0])),
+    ("time_step", dict(time_step=[0.1, 0.1])),
+    ("time_horizon_obst", dict(time_horizon_obst=0.0)),
+    ("neighbor_dist", dict(neighbor_dist=-2.0)),
+    ("max_neighbors", dict(max_neighbors=[1, 2])),
+    ("mission_space", dict(mission_space=[[0, 0], [1, 0], [2, 0]])),
+    ("border_radii", dict(border_radii=[0.1, -0.1, 0.1])),
+    ("border_hard", dict(border_hard=1)),
+    ("evasion_horizon", dict(evasion_horizon=-3.0)),
+    ("solver", dict(solver="osqp")),
+    ("evasion_horizon", dict(solver="qp", evasion_horizon=5.0)),  # the QP is ORCA alone
+]
+
+
+@pytest.mark.parametrize("field,change", BAD_PARAMETERS, ids=[f"{f}-{k}" for k, (f, _) in enumerate(BAD_PARAMETERS)])
+def test_parameters_refuse_bad_fields_with_one_line(field, change):
+    args = dict(n=3, radii=0.2, max_speeds=1.0, time_horizon=2.0, time_step=0.1, neighbor_dist=3.0,
+                max_neighbors=5)
+    args.update(change)
+    with pytest.raises(ValueError, match=f"^{field}: ") as err:
+        orca.parameters(**args)
+    assert "\n" not in str(err.value)
+
+
+def test_parameters_are_frozen_and_replaced_revalidates():
+    params = orca.parameters(2, 0.2, 1.0, time_horizon=2.0, time_step=0.1, neighbor_dist=3.0, max_neighbors=5)
+    with pytest.raises(AttributeError):
+        params.time_step = 0.2
+    assert params.replaced(solver="qp").solver == "qp"
+    assert params.replaced(solver="qp").time_step == 0.1
+    with pytest.raises(ValueError, match="time_step"):
+        params.replaced(time_step=0.0)
+    with pytest.raises(TypeError, match="obstacles"):  # static obstacles are not implemented
+        orca.solve(**_valid(), obstacles=[[[0, 0], [1, 0], [1, 1]]])
+
+
+def test_qp_solver_is_selected_by_the_parameters():
+    """One agent whose preferred velocity leaves the speed disc along an edge normal of the QP's
+    inscribed 720-gon: RVO2's LP lands on the circle, the QP on the edge (inradius cos(π/720))."""
+    lp = orca.parameters(1, 0.2, 1.0, time_horizon=2.0, time_step=0.1, neighbor_dist=3.0, max_neighbors=5)
+    qp = lp.replaced(solver="qp")
+    normal = np.array([np.cos(np.pi / 720), np.sin(np.pi / 720)])
+    state = (np.zeros((1, 2)), np.zeros((1, 2)), 5.0 * normal[None])
+    np.testing.assert_allclose(orca.new_velocities(lp, *state), normal[None], atol=1e-15)
+    np.testing.assert_allclose(orca.new_velocities(qp, *state), np.cos(np.pi / 720) * normal[None], atol=1e-9)
+    np.testing.assert_array_equal(orca.solve(*state, 0.2, 1.0, time_horizon=2.0, time_step=0.1, neighbor_dist=3.0,
+                                             max_neighbors=5, solver="qp"), orca.new_velocities(qp, *state))
+    with pytest.raises(ValueError, match="solver"):
+        orca.new_velocities_with_info(qp, *state)

@@ -44,6 +44,16 @@ class Parameters:
     #: The arguments :func:`covmj.control.orca.kernels.solve_all` takes from the parameters, built once.
     kernel_args: tuple
 
+    def replaced(self, **changes: Any) -> "Parameters":
+        """A copy with the named fields changed and validated again (e.g. ``solver="qp"``); the others,
+        ``border_radii`` included, keep their values."""
+        kept = dict(radii=self.radii, max_speeds=self.max_speeds, time_horizon=self.time_horizon,
+                    time_step=self.time_step, neighbor_dist=self.neighbor_dist, max_neighbors=self.max_neighbors,
+                    time_horizon_obst=self.time_horizon_obst, mission_space=self.mission_space,
+                    border_radii=self.border_radii, border_hard=self.border_hard,
+                    evasion_horizon=self.evasion_horizon, solver=self.solver)
+        return parameters(self.n, **{**kept, **changes})
+
 
 @dataclass(frozen=True, eq=False)
 class State:
