@@ -1,14 +1,18 @@
-"""Compiled (numba) kernels of the evasion planner: where to go when non-cooperative agents come.
+"""Compiled (numba) kernels of the evasion planner: where to aim when non-cooperative agents come.
 
-ORCA keeps an agent safe for its time horizon τ, but against an agent that ignores it (a dynamic
-obstacle, a robot on its way to the charger) the half-plane ORCA picks is often "run ahead of it",
-which in a bounded space ends at the border, pinned. The planner looks further: it assumes every
-non-cooperative neighbour keeps its velocity and that the agent itself drives straight at a
-candidate velocity until it meets the border of its admissible centres (the mission space shrunk by
-its border radius) and waits there. The first contact time of such a plan is its score. When the
-preferred velocity's own plan has no contact within the planning horizon it is kept; otherwise the
-candidate with the latest contact wins (ties: the one nearest the preferred velocity), and ORCA then
-tracks that velocity as its optimisation target, still under all its half-planes.
+Against an agent that ignores it, ORCA's half-plane often says "run ahead of it", which in a bounded
+space ends pinned at the border. The planner scores straight-line plans "drive at u, then wait at the
+border" by their first contact with non-cooperative neighbours that keep their velocities, keeps the
+preferred velocity when its plan is safe for the horizon, and otherwise hands ORCA the latest-contact
+candidate as its optimisation target (the half-planes still hold). The derivation is in
+docs/algorithms.md, section "ORCA".
+
+==================  =====  ====================================================================
+constant            unit   meaning
+==================  =====  ====================================================================
+DIRECTIONS          -      candidate directions, evenly spaced (16: every 22.5 degrees)
+SPEED_FRACTIONS     -      fractions of the agent's top speed tried in every direction
+==================  =====  ====================================================================
 """
 
 from __future__ import annotations

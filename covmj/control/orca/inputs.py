@@ -160,9 +160,18 @@ def _velocity_lines(polygons: Sequence[ConvexPolygon | None] | None, n: int) -> 
     start = np.zeros(n + 1, dtype=np.int64)
     if polygons is None:
         return np.zeros((0, 4)), start
-    blocks = [p.lines for p in polygons if p is not None]
+    blocks = [p.vertices for p in polygons if p is not None]
+    if not blocks:
+        return np.zeros((0, 4)), start
     start[1:] = np.cumsum([0 if p is None else len(p.vertices) for p in polygons])
-    return (np.ascontiguousarray(np.vstack(blocks)) if blocks else np.zeros((0, 4))), start
+    # ConvexPolygon.lines for all polygons at once (the same arithmetic row by row).
+    verts = np.concatenate(blocks)
+    nxt = np.arange(1, len(verts) + 1)
+    ends = start[1:][np.diff(start) > 0]
+    nxt[ends - 1] = start[:-1][np.diff(start) > 0]
+    d = verts[nxt] - verts
+    d = d / np.linalg.norm(d, axis=1)[:, None]
+    return np.ascontiguousarray(np.hstack([verts, d])), start
 
 
 def pack_state(params: Parameters, positions: np.ndarray, velocities: np.ndarray,
