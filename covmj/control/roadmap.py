@@ -1,13 +1,19 @@
 """Roadmaps from a Voronoi tessellation: the Voronoi graph, the Delaunay graph, shortest paths on them.
 
-Physics-free. The paper (Sect. 2.2, 4.2) uses the CVT's two graphs as roadmaps: the **Voronoi graph**
-(the cells' boundary edges) keeps maximum clearance from the generators (deployed robots or humans), and
-the **Delaunay graph** (generators linked when they are Voronoi neighbours) lets a robot hop between cells.
+The paper (Sect. 2.2, 4.2) uses the CVT's two graphs as roadmaps: the Voronoi graph (the cells' edges,
+here with the region's border edges so a path can start and end on the border) keeps maximum clearance
+from the generators (deployed robots or humans), and the Delaunay graph links generators whose cells are
+neighbours. ``shortest_path`` connects start and goal to a graph and runs Dijkstra
+(``scipy.sparse.csgraph``). Docs: docs/algorithms.md "Roadmap". Physics-free.
 
-The Voronoi graph here includes the region's border edges, so that a path can start and end on the
-mission-space border. ``shortest_path`` connects its start and goal to the graph and runs Dijkstra
-(``scipy.sparse.csgraph``).
+| argument      | unit | meaning                                                       |
+|---------------|------|---------------------------------------------------------------|
+| points        | m    | (n, 2) generators                                             |
+| region        | m    | convex mission space (``geometry.ConvexPolygon`` or vertices) |
+| start, goal   | m    | (2,) end points of a path                                     |
+| min_clearance | m    | smallest distance a path's edges keep from the sites          |
 """
+
 
 from __future__ import annotations
 
@@ -19,7 +25,8 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
 
-from covmj.control.coverage import RegionLike, as_region, coverage_state
+from covmj.control.coverage import coverage_state
+from covmj.geometry import PolygonLike, convex_polygon
 
 __all__ = ["Graph", "voronoi_graph", "delaunay_graph", "shortest_path", "polyline_clearance"]
 
@@ -43,12 +50,6 @@ class Graph:
     faces: list[np.ndarray] = field(default_factory=list)
     sites: np.ndarray | None = None
 
-    def edge_clearance(self) -> np.ndarray:
-        """(e,) smallest distance of each edge to the sites (inf when the graph has no sites)."""
-        if self.sites is None or len(self.edges) == 0:
-            return np.full(len(self.edges), np.inf)
-        return _segment_clearance(self.nodes[self.edges[:, 0]], self.nodes[self.edges[:, 1]], self.sites)
-
     def adjacency(self) -> csr_matrix:
         """Symmetric (k, k) sparse matrix of edge lengths."""
         k = len(self.nodes)
@@ -59,12 +60,12 @@ class Graph:
         )
 
 
-def voronoi_graph(points: np.ndarray, region: RegionLike) -> Graph:
+def voronoi_graph(points: np.ndarray, region: PolygonLike) -> Graph:
     """The Voronoi graph of ``points`` in the convex ``region``: every cell edge, border edges included.
 
     Cell vertices closer than ``1e-9 * diam(region)`` are merged into one node.
     """
-    reg = as_region(region)
+    reg = convex_polygon(region, "region")
     st = coverage_state(points, reg)
     cells = st.cells
     coords, owner = shapely.get_coordinates(cells, return_index=True)
@@ -85,12 +86,12 @@ def voronoi_graph(points: np.ndarray, region: RegionLike) -> Graph:
     return Graph(nodes=nodes, edges=edges, lengths=lengths, faces=faces, sites=st.points.copy())
 
 
-def delaunay_graph(points: np.ndarray, region: RegionLike) -> Graph:
+def delaunay_graph(points: np.ndarray, region: PolygonLike) -> Graph:
     """The Delaunay graph of ``points``: generators joined when their cells share an edge of positive length.
 
     Nodes are the generators after clamping into the region (``coverage_state``'s rule).
     """
-    st = coverage_state(points, as_region(region), with_neighbors=True)
+    st = coverage_state(points, convex_polygon(region, "region"), with_neighbors=True)
     pairs = sorted({(min(i, j), max(i, j)) for i, nb in enumerate(st.neighbors) for j in nb})
     edges = np.array(pairs, dtype=int).reshape(-1, 2)
     lengths = np.linalg.norm(st.points[edges[:, 0]] - st.points[edges[:, 1]], axis=1)
