@@ -42,6 +42,7 @@ __all__ = [
 from covmj.control.tracking import (DEFAULT_STOP_SPEED, _finite, _positive, holonomic_to_unicycle, unicycle_command,
                                     unicycle_to_wheel_speeds, wheel_speeds)
 from covmj.geometry import saturate, wrap_angle
+from covmj.physics import kernels
 
 
 # ----------------------------------------------------------------------------- loops (no MuJoCo)
@@ -161,13 +162,29 @@ def _wheel_space_inertia(world: World) -> np.ndarray:
 
     m, d = world.model, world.data
     mujoco.mj_forward(m, d)
-    dd = world.diff_drive_index
-    out = np.zeros((len(dd), 2))
+    out = np.zeros((len(world.diff_drive_index), 2))
+    if len(world.diff_drive_index) == 0:
+        return out
+    owner = _dof_owner(world)
+    ok = owner >= 0
+    pl = world.planar_index
+    if len(pl):  # planar variants: the base carries the wheels' inertia as armature, the axis is the axle midpoint
+        r = np.array([world.specs[k].wheel_radius for k in pl])
+        track = np.array([world.specs[k].axle_track for k in pl])
+        yaw = world.poses()[pl, 2]
+        for side, sign in ((0, -1.0), (1, 1.0)):
+            qvel = np.zeros(m.nv)
+            qvel[world.planar_qvel[:, 0]] = r / 2 * np.cos(yaw)
+            qvel[world.planar_qvel[:, 1]] = r / 2 * np.sin(yaw)
+            qvel[world.planar_qvel[:, 2]] = sign * r / track
+            mq = np.zeros(m.nv)
+            mujoco.mj_mulM(m, d, mq, qvel)
+            out[world._dd_planar, side] = np.bincount(owner[ok], weights=(qvel * mq)[ok], minlength=world.n)[pl]
+    dd = world.wheeled_index
     if len(dd) == 0:
         return out
     wheel_bodies = m.dof_bodyid[world.wheel_dofs]
     left, right = d.xpos[wheel_bodies[:, 0]], d.xpos[wheel_bodies[:, 1]]
-    owner = _dof_owner(world)
     mid = 0.5 * (left + right)
     track = np.hypot(*(left - right)[:, :2].T)
     radius = np.array([world.specs[k].wheel_radius for k in dd])
@@ -188,8 +205,7 @@ def _wheel_space_inertia(world: World) -> np.ndarray:
         mujoco.mj_mulM(m, d, mq, qvel)
         # Aᵀ M A for this column: sum over the robot's dofs (robots are separate trees: no cross terms)
         per_dof = qvel * mq
-        ok = owner >= 0
-        out[:, side] = np.bincount(owner[ok], weights=per_dof[ok], minlength=world.n)[dd]
+        out[world._dd_wheeled, side] = np.bincount(owner[ok], weights=per_dof[ok], minlength=world.n)[dd]
     return out
 
 
@@ -245,8 +261,19 @@ class Tracker:
         self._vw = self._r * self._wmax  # rim speed limit (m/s)
         self.wheel_inertia = _wheel_space_inertia(world)
         self.kp, self.ki = pi_gains(self.wheel_inertia, self.bandwidth) if len(dd) else (np.zeros((0, 2)),) * 2
-        wheel_limit = m.actuator_ctrlrange[world.wheel_actuators, 1] if len(dd) else np.zeros((0, 2))
+        # torque limits: the wheel motors' ctrlrange; planar variants have no wheel motors, their spec's
+        wheel_limit = np.array([[specs[k].max_torque] * 2 for k in dd], dtype=float).reshape(-1, 2)
+        wheel_limit[world._dd_wheeled] = m.actuator_ctrlrange[world.wheel_actuators, 1]
         self._pi = WheelSpeedPI(self.kp, self.ki, wheel_limit if len(dd) else np.ones((0, 2)), world.sim_dt)
+        pl = world.planar_index
+        if len(pl):
+            mass = np.zeros(m.nv)
+            mujoco.mj_forward(m, world.data)
+            mujoco.mj_mulM(m, world.data, mass, _unit(m.nv, world.planar_qvel[:, 0]))
+            self._lateral_mass = mass[world.planar_qvel[:, 0]]  # slides are isotropic: sideways = forward
+            self._lateral_grip = np.array([float(m.numeric(f"{world.names[k]}/lateral_grip").data[0]) for k in pl])
+            self._planar_r = self._r[world._dd_planar]
+            self._planar_half = self._l[world._dd_planar] / 2
         self.wheel_reference = np.zeros((len(dd), 2))
         self.unicycle = np.zeros((len(dd), 2))
 
@@ -266,7 +293,6 @@ class Tracker:
         self._holo_max_speed = np.array([specs[k].max_speed for k in ho])
         self.velocity_reference = np.zeros((len(ho), 2))
         self.yaw_reference = world.poses()[ho, 2].copy()
-        self._ctrl = np.zeros(m.nu)
 
     def reset(self) -> None:
         """Zero references and integrators; hold the current yaw of holonomic agents."""
@@ -298,16 +324,33 @@ class Tracker:
             vh = v_holonomic[ho]
             self.velocity_reference = saturate(vh, self._holo_max_speed, np.hypot(vh[:, 0], vh[:, 1]))
 
+    def apply(self) -> None:
+        """Write this physics step's controls into ``world.data.ctrl`` (N m for wheels, N / N m for bases).
+
+        Compiled kernels (``covmj.physics.kernels``) compute exactly ``WheelSpeedPI`` and
+        ``HolonomicVelocityController``; this runs every physics step, so it reads MuJoCo's arrays in place.
+        """
+        w, d = self.world, self.world.data
+        pi = self._pi
+        if len(w.wheeled_index):
+            kernels.wheel_pi(self.wheel_reference, w._dd_wheeled, d.qvel, w.wheel_dofs, pi.kp, pi.ki, pi.max_torque,
+                             pi.dt, pi.integral, d.ctrl, w.wheel_actuators)
+        if len(w.planar_index):
+            kernels.planar_drive(self.wheel_reference, w._dd_planar, d.qpos, d.qvel, w.planar_qpos, w.planar_qvel,
+                                 w._planar_yaw_offset, self._planar_r, self._planar_half, pi.kp, pi.ki, pi.max_torque,
+                                 pi.dt, pi.integral, self._lateral_mass, self._lateral_grip, d.ctrl,
+                                 w.planar_actuators)
+        h = self._holo
+        if h is not None:
+            kernels.holonomic_control(self.velocity_reference, self.yaw_reference, w.holonomic_yaws(), d.qvel,
+                                      w.base_qvel, h.mass, h.yaw_inertia, h.max_force, h.max_yaw_torque, h.damping,
+                                      h.time_constant, h.yaw_bandwidth ** 2, 2 * h.yaw_bandwidth, d.ctrl,
+                                      w.base_actuators)
+
     def torques(self) -> np.ndarray:
-        """Return the ctrl vector (nu,) for the current physics step (N m for wheels, N / N m for bases)."""
-        w = self.world
-        ctrl = self._ctrl
-        if len(w.diff_drive_index):
-            ctrl[w.wheel_actuators] = self._pi(self.wheel_reference, w.wheel_speeds())
-        if self._holo is not None:
-            vel = w.data.qvel[w.base_qvel]
-            ctrl[w.base_actuators] = self._holo(self.velocity_reference, self.yaw_reference, vel, w.holonomic_yaws())
-        return ctrl.copy()
+        """Return the ctrl vector (nu,) for the current physics step (``apply()``, then a copy of ``data.ctrl``)."""
+        self.apply()
+        return self.world.data.ctrl.copy()
 
     def tracking_error_bound(self, v_h: np.ndarray, poses: np.ndarray | None = None) -> np.ndarray:
         """Return ε (n,) (m): the tracking-error bound of each agent for holonomic velocities (n, 2).

@@ -23,7 +23,9 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
+from scipy.spatial import cKDTree
 
+from covmj.physics import kernels
 from covmj.physics.world import WALL, World
 from covmj.specs import CATEGORIES
 
@@ -85,22 +87,21 @@ class CollisionCounter:
         for a in range(nc):
             for b in range(nc):
                 table[a, b] = KINDS.index(f"{CATEGORIES[min(a, b)]}-{CATEGORIES[max(a, b)]}")
-        cat = np.array([CATEGORIES.index(c) for c in world.categories] + [nc], dtype=int)
-        kind = table[cat[:, None], cat[None, :]]
-        self._kind_of_key = kind.reshape(-1)
+        # Per entity and per kind pair, never per entity pair: memory stays linear in n.
+        self._category = np.array([CATEGORIES.index(c) for c in world.categories] + [nc], dtype=int)
+        self._kind_table = table
         self._names = list(world.names) + ["wall"]
-        radii = np.asarray(world.body_radii, dtype=float)
-        self._pair_i, self._pair_j = np.triu_indices(n, 1)
-        self._radius_sum = radii[self._pair_i] + radii[self._pair_j]
+        self._radii = np.asarray(world.body_radii, dtype=float)
         self._margin = float(world.clearance_margin)
         self._subscribers: list[Callable[[CollisionEvent], None]] = []
         self.reset()
 
     def reset(self) -> None:
         """Forget all events, open collisions and the clearance (subscribers stay)."""
-        size = self._e * self._e
-        self._last_touch = np.full(size, -np.inf)
-        self._episode_depth = np.zeros(size)
+        # pair key lo * (n + 1) + hi -> time of its last touch / deepest penetration of its current episode,
+        # for the pairs that ever touched (covmj.physics.kernels.contact_onsets)
+        self._last_touch = kernels.new_pair_table()
+        self._episode_depth = kernels.new_pair_table()
         self._open: dict[int, CollisionEvent] = {}
         self._events: list[CollisionEvent] = []
         self._counts = np.zeros(len(KINDS), dtype=int)
@@ -121,23 +122,19 @@ class CollisionCounter:
         if data.time < self._prev_t < math.inf:
             raise ValueError(f"world time went back from {self._prev_t} s to {data.time} s; call "
                              "counter.reset() after world.reset()")
-        ncon = data.ncon
-        if ncon:
+        t = float(data.time)
+        if data.ncon:
             contact = data.contact
-            ent = self._entity_of_geom[contact.geom[:ncon]]
-            a, b = ent[:, 0], ent[:, 1]
-            # Floor (-1) and an agent's own parts (a == b) drop out; wall-wall cannot occur (one body).
-            # (size checks rather than .any(): this runs every physics step.)
-            idx = np.flatnonzero((a >= 0) & (b >= 0) & (a != b))
-            if idx.size:
-                lo, hi = np.minimum(a[idx], b[idx]), np.maximum(a[idx], b[idx])
-                dist = contact.dist[idx]
-                agent_dist = dist[hi < self._e - 1]
-                if agent_dist.size:
-                    self._min_contact = min(self._min_contact, float(agent_dist.min()))
-                touching = np.flatnonzero(dist <= 0.0)
-                if touching.size:
-                    self._touch(lo[touching] * self._e + hi[touching], -dist[touching])
+            onsets, old_depth, depth, min_dist = kernels.contact_onsets(
+                contact.geom, contact.dist, self._entity_of_geom, self._e, t, self._prev_t, self.debounce,
+                self._last_touch, self._episode_depth)
+            if min_dist < self._min_contact:
+                self._min_contact = float(min_dist)
+            for key, old, new in zip(onsets.tolist(), old_depth.tolist(), depth.tolist()):
+                previous = self._open.get(key)  # the pair's previous collision ends with its episode
+                if previous is not None:
+                    previous.max_depth = old
+                self._onset(key, new, t)
         if self._min_contact == math.inf and self.world.n > 1:
             self._update_estimate()
         self._prev_t = float(data.time)
@@ -153,41 +150,40 @@ class CollisionCounter:
         xy = self.world.positions()
         # Rebuild once some coordinate moved SKIN / (2 sqrt 2): then no agent has moved more than SKIN / 2.
         if self._list_xy is None or np.abs(xy - self._list_xy).max() > _SKIN / (2 * math.sqrt(2)):
-            bound = self._pair_bounds(xy, self._pair_i, self._pair_j, self._radius_sum)
+            i, j, radius_sum = self._candidate_pairs(xy)
+            bound = self._pair_bounds(xy, i, j, radius_sum)
             self._min_estimate = min(self._min_estimate, max(float(bound.min()), self._margin))
             near = bound < self._min_estimate + _SKIN
-            self._list = (self._pair_i[near], self._pair_j[near], self._radius_sum[near])
+            self._list = (i[near], j[near], radius_sum[near])
             self._list_xy = xy
         elif len(self._list[0]):
             bound = self._pair_bounds(xy, *self._list)
             self._min_estimate = min(self._min_estimate, max(float(bound.min()), self._margin))
+
+    def _candidate_pairs(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Pairs (i < j, sorted) that can be on the Verlet list: a kd-tree query instead of all n² pairs.
+
+        The smallest bound is at most D − 2 r_min (D: the closest centre distance), so the running minimum
+        after this rebuild is at most T = max(D − 2 r_min, margin) and the list keeps pairs with
+        bound < T + SKIN, whose centres are closer than T + SKIN + 2 r_max: querying that range finds the
+        same pairs as the full scan.
+        """
+        r = self._radii
+        closest = float(cKDTree(xy).query(xy, k=2)[0][:, 1].min())
+        reach = max(closest - 2 * float(r.min()), self._margin) + _SKIN + 2 * float(r.max())
+        pairs = cKDTree(xy).query_pairs(reach, output_type="ndarray")  # holds the closest pair at least
+        pairs = pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
+        i, j = pairs[:, 0], pairs[:, 1]
+        return i, j, r[i] + r[j]
 
     @staticmethod
     def _pair_bounds(xy: np.ndarray, i: np.ndarray, j: np.ndarray, radius_sum: np.ndarray) -> np.ndarray:
         d = xy[i] - xy[j]
         return np.hypot(d[:, 0], d[:, 1]) - radius_sum
 
-    def _touch(self, keys: np.ndarray, depth: np.ndarray) -> None:
-        """Record touching contacts: ``keys`` (pair ids, repeats allowed) with penetration ``depth``."""
-        t = float(self.world.data.time)
-        last = self._last_touch[keys]
-        # A pair touching at the previous update continues; otherwise it is new once it has been apart
-        # for `debounce` (1e-9 s slack so that debounce = k * sim_dt does not hinge on float rounding).
-        new = np.flatnonzero(~(last >= self._prev_t) & (t - last >= self.debounce - 1e-9))
-        onsets = np.unique(keys[new]).tolist() if new.size else []
-        for key in onsets:  # close the previous collision of the pair, start a new episode
-            old = self._open.get(key)
-            if old is not None:
-                old.max_depth = float(self._episode_depth[key])
-            self._episode_depth[key] = 0.0
-        np.maximum.at(self._episode_depth, keys, depth)
-        self._last_touch[keys] = t
-        for key in onsets:
-            self._onset(key, float(self._episode_depth[key]), t)
-
     def _onset(self, key: int, depth: float, t: float) -> None:
         i, j = divmod(key, self._e)
-        kind = int(self._kind_of_key[key])
+        kind = int(self._kind_table[self._category[i], self._category[j]])
         agents = (i, WALL) if j == self._e - 1 else (i, j)
         event = CollisionEvent(t=t, agents=agents, names=(self._names[i], self._names[j]), kind=KINDS[kind],
                                depth=depth, max_depth=depth)

@@ -48,21 +48,22 @@ def _pi_step(err, kp, ki, tmax, dt, integral, j, s):
 
 
 @njit(cache=True)
-def wheel_pi(reference, qvel, wheel_dofs, kp, ki, max_torque, dt, integral, ctrl, wheel_actuators):
-    """Advance the wheel-speed PI one step and write the torques into ``ctrl`` (N m).
+def wheel_pi(reference, rows, qvel, wheel_dofs, kp, ki, max_torque, dt, integral, ctrl, wheel_actuators):
+    """Advance the wheel-speed PI of the wheels in ``rows`` one step; write their torques into ``ctrl`` (N m).
 
-    ``reference``, ``kp``, ``ki``, ``max_torque``, ``integral`` are (n_dd, 2); the measured speed of wheel
-    (j, s) is ``qvel[wheel_dofs[j, s]]`` and its torque goes to ``ctrl[wheel_actuators[j, s]]``.
-    ``integral`` is updated in place.
+    ``reference``, ``kp``, ``ki``, ``max_torque``, ``integral`` are (n_dd, 2), of which rows ``rows`` (n_w,)
+    run here; the measured speed of wheel (rows[t], s) is ``qvel[wheel_dofs[t, s]]`` and its torque goes to
+    ``ctrl[wheel_actuators[t, s]]``. ``integral`` is updated in place.
     """
-    for j in range(reference.shape[0]):
+    for t in range(rows.shape[0]):
+        j = rows[t]
         for s in range(2):
-            err = reference[j, s] - qvel[wheel_dofs[j, s]]
-            ctrl[wheel_actuators[j, s]] = _pi_step(err, kp[j, s], ki[j, s], max_torque[j, s], dt, integral, j, s)
+            err = reference[j, s] - qvel[wheel_dofs[t, s]]
+            ctrl[wheel_actuators[t, s]] = _pi_step(err, kp[j, s], ki[j, s], max_torque[j, s], dt, integral, j, s)
 
 
 @njit(cache=True)
-def planar_drive(reference, qpos, qvel, base_qpos, base_qvel, yaw_offset, radius, half_track, kp, ki,
+def planar_drive(reference, rows, qpos, qvel, base_qpos, base_qvel, yaw_offset, radius, half_track, kp, ki,
                  max_torque, dt, integral, lateral_mass, lateral_grip, ctrl, base_actuators):
     """Wheel-speed PI of planar diff drives, its torques as base forces, plus the tyres' lateral grip.
 
@@ -72,32 +73,34 @@ def planar_drive(reference, qpos, qvel, base_qpos, base_qvel, yaw_offset, radius
     as a forward force (τl + τr) / r and a yaw torque (τr − τl) (L/2) / r. The lateral force
     −m_lat v_lateral / dt cancels the sideways velocity within the step (the implicit integrator damps
     the slides, so it adds no energy) and is bounded by ``lateral_grip`` = μ m g: a robot pushed harder
-    sideways slides, as a tyre does. ``radius``, ``half_track``, ``lateral_mass``, ``lateral_grip`` (n,);
-    ``reference``, ``kp``, ``ki``, ``max_torque``, ``integral`` (n, 2).
+    sideways slides, as a tyre does. ``reference``, ``kp``, ``ki``, ``max_torque``, ``integral`` are
+    (n_dd, 2), of which rows ``rows`` (n_p,) run here; ``base_qpos``, ``base_qvel``, ``base_actuators`` (n_p, 3)
+    and ``yaw_offset``, ``radius``, ``half_track``, ``lateral_mass``, ``lateral_grip`` (n_p,) are per planar robot.
     """
-    for j in range(reference.shape[0]):
-        yaw = qpos[base_qpos[j, 2]] + yaw_offset[j]
+    for t in range(rows.shape[0]):
+        j = rows[t]
+        yaw = qpos[base_qpos[t, 2]] + yaw_offset[t]
         c = math.cos(yaw)
         s = math.sin(yaw)
-        vx = qvel[base_qvel[j, 0]]
-        vy = qvel[base_qvel[j, 1]]
-        w = qvel[base_qvel[j, 2]]
+        vx = qvel[base_qvel[t, 0]]
+        vy = qvel[base_qvel[t, 1]]
+        w = qvel[base_qvel[t, 2]]
         forward = c * vx + s * vy
         lateral = c * vy - s * vx
-        r, half = radius[j], half_track[j]
+        r, half = radius[t], half_track[t]
         left = _pi_step(reference[j, 0] - (forward - w * half) / r, kp[j, 0], ki[j, 0], max_torque[j, 0], dt,
                         integral, j, 0)
         right = _pi_step(reference[j, 1] - (forward + w * half) / r, kp[j, 1], ki[j, 1], max_torque[j, 1], dt,
                          integral, j, 1)
         drive = (left + right) / r
-        grip = -lateral_mass[j] * lateral / dt
-        if grip > lateral_grip[j]:
-            grip = lateral_grip[j]
-        elif grip < -lateral_grip[j]:
-            grip = -lateral_grip[j]
-        ctrl[base_actuators[j, 0]] = c * drive - s * grip
-        ctrl[base_actuators[j, 1]] = s * drive + c * grip
-        ctrl[base_actuators[j, 2]] = (right - left) * half / r
+        grip = -lateral_mass[t] * lateral / dt
+        if grip > lateral_grip[t]:
+            grip = lateral_grip[t]
+        elif grip < -lateral_grip[t]:
+            grip = -lateral_grip[t]
+        ctrl[base_actuators[t, 0]] = c * drive - s * grip
+        ctrl[base_actuators[t, 1]] = s * drive + c * grip
+        ctrl[base_actuators[t, 2]] = (right - left) * half / r
 
 
 @njit(cache=True)

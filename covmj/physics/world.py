@@ -18,20 +18,29 @@ World parameters:
 Agent naming: agent ``k`` gets ``AgentConfig.name`` or ``f"{model}_{i}"`` (i counts agents of that model);
 its MJCF elements are prefixed ``f"{name}/"`` (e.g. ``khepera3_0/left_motor``).
 
-Coordinates: diff drives carry a free joint ``root`` (pose from its position and quaternion); holonomic
-agents sit on world-aligned slides ``slide_x``/``slide_y`` and a hinge ``yaw``; their frame is attached at
-the start position without rotation (so slides stay world-aligned) and the start yaw is put in ``qpos``
-(keyframe ``start`` in ``to_xml()``).
+Coordinates: wheeled diff drives carry a free joint ``root`` (pose from its position and quaternion);
+holonomic agents and *planar* diff drives (``AgentConfig.fidelity = "planar"``: ``assets/<model>/<model>_planar.xml``,
+no wheel-floor contact, see ``covmj.physics.kernels.planar_drive``) sit on world-aligned slides
+``slide_x``/``slide_y`` and a hinge ``yaw``; their frame is attached at the start position without rotation
+(so slides stay world-aligned) and the start yaw is put in ``qpos`` (keyframe ``start`` in ``to_xml()``).
+
+Composition is linear in the number of agents: ``MjSpec.attach`` costs time in proportion to what the
+parent already holds, so agents are attached to groups of about √n and the groups to the world
+(1000 Khepera III: 12.8 s flat, about 2 s grouped); names and ids are those of a flat composition.
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
+import warnings
 from dataclasses import dataclass
-from typing import Sequence
+from pathlib import Path
+from typing import Iterator, Sequence
 
 import mujoco
 import numpy as np
+from scipy.spatial import cKDTree
 from shapely.geometry import Point, Polygon
 
 from covmj.geometry import ConvexPolygon, convex_polygon, yaw_from_quat, yaw_quat
@@ -59,6 +68,7 @@ class AgentConfig:
     | team     | -    | team label (taxonomy)                                                 |
     | radius   | m    | obstacle only: disc radius (default: the spec's)                      |
     | parked   | -    | may start outside the mission space (obstacle pools injected later)   |
+    | fidelity | -    | ``"full"`` (the model file) or ``"planar"`` (diff drives with a ``<model>_planar.xml``) |
     """
 
     model: str
@@ -69,6 +79,16 @@ class AgentConfig:
     team: str = "team"
     radius: float | None = None
     parked: bool = False
+    fidelity: str = "full"
+
+
+FIDELITIES = ("full", "planar")
+
+
+def agent_xml(model: str, fidelity: str = "full") -> Path:
+    """Return the MJCF file of ``model`` at ``fidelity`` (``"planar"``: ``assets/<model>/<model>_planar.xml``)."""
+    path = model_xml(model)
+    return path if fidelity == "full" else path.with_name(f"{model}_{fidelity}.xml")
 
 
 def _positive_finite(value: object, field: str) -> float:
@@ -114,6 +134,11 @@ def _check_agents(agents: Sequence[AgentConfig]) -> tuple[list[str], np.ndarray]
             radii[k] = SPECS[a.model].radius
         if not isinstance(a.team, str) or not a.team:
             raise ValueError(f"agents[{k}].team: expected a non-empty string, got {a.team!r}")
+        if a.fidelity not in FIDELITIES:
+            raise ValueError(f"agents[{k}].fidelity: expected one of {FIDELITIES}, got {a.fidelity!r}")
+        if a.fidelity == "planar" and (SPECS[a.model].holonomic or not agent_xml(a.model, "planar").is_file()):
+            raise ValueError(f"agents[{k}].fidelity: model {a.model!r} has no planar variant (diff drives with "
+                             f"assets/{a.model}/{a.model}_planar.xml only)")
         if a.name is None:
             name = f"{a.model}_{per_model.get(a.model, 0)}"
         elif not isinstance(a.name, str) or not a.name or "/" in a.name:
@@ -140,14 +165,19 @@ def _check_placement(agents: Sequence[AgentConfig], polygon: Polygon, radii: np.
             raise ValueError(f"agents[{k}]: footprint (x={a.x}, y={a.y}, radius={radii[k]:.4g}) is not inside "
                              "mission_space")
     if len(agents) > 1:
+        # Candidate pairs from a kd-tree (memory linear in n), then the exact test; the first overlap in
+        # (i, j) order is the one reported, as a full pairwise scan would.
         xy = np.array([[a.x, a.y] for a in agents], dtype=float)
-        d = np.hypot(*(xy[:, None, :] - xy[None, :, :]).transpose(2, 0, 1))
-        overlap = d < (radii[:, None] + radii[None, :]) - 1e-9
-        np.fill_diagonal(overlap, False)
-        if overlap.any():
-            i, j = (int(v) for v in np.argwhere(overlap)[0])
-            raise ValueError(f"agents[{j}]: footprint overlaps agents[{i}] at start "
-                             f"(distance {d[i, j]:.4g} m < {radii[i] + radii[j]:.4g} m)")
+        pairs = cKDTree(xy).query_pairs(2 * float(radii.max()), output_type="ndarray")
+        if len(pairs):
+            i, j = pairs[:, 0], pairs[:, 1]
+            d = np.hypot(*(xy[i] - xy[j]).T)
+            bad = np.flatnonzero(d < radii[i] + radii[j] - 1e-9)
+            if len(bad):
+                first = bad[np.lexsort((j[bad], i[bad]))[0]]
+                a, b = int(i[first]), int(j[first])
+                raise ValueError(f"agents[{b}]: footprint overlaps agents[{a}] at start "
+                                 f"(distance {d[first]:.4g} m < {radii[a] + radii[b]:.4g} m)")
 
 
 def _body_radii(model: mujoco.MjModel, data: mujoco.MjData, base_bodies: np.ndarray,
@@ -178,9 +208,9 @@ def _body_radii(model: mujoco.MjModel, data: mujoco.MjData, base_bodies: np.ndar
     return out
 
 
-def _load_agent(model: str, radius: float, margin: float, field: str) -> mujoco.MjSpec:
+def _load_agent(model: str, radius: float, margin: float, field: str, fidelity: str = "full") -> mujoco.MjSpec:
     """Load one model's spec, give its body geoms the clearance margin, scale an obstacle to ``radius``."""
-    path = model_xml(model)
+    path = agent_xml(model, fidelity)
     if not path.is_file():
         raise ValueError(f"{field}: model file {path} is missing")
     child = mujoco.MjSpec.from_file(str(path))
@@ -204,6 +234,34 @@ def _load_agent(model: str, radius: float, margin: float, field: str) -> mujoco.
     return child
 
 
+_EMPTY_PREFIX = "Attaching a spec with an empty prefix"
+
+
+@contextlib.contextmanager
+def _grouped() -> Iterator[None]:
+    """Silence MuJoCo's warning that a group attached with an empty prefix "may prevent the model from being
+    saved": the agents' own prefixes keep every name unique, and ``to_xml()`` round trips (tests).
+
+    MuJoCo raises it twice, as a Python warning and through ``mju_user_warning``; other warnings pass on.
+    """
+    previous = mujoco.get_mju_user_warning()
+
+    def handler(message: str) -> None:
+        if _EMPTY_PREFIX not in message:
+            if previous is not None:
+                previous(message)
+            else:
+                warnings.warn(f"MuJoCo: {message}", RuntimeWarning, stacklevel=2)
+
+    mujoco.set_mju_user_warning(handler)
+    try:
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message=_EMPTY_PREFIX)
+            yield
+    finally:
+        mujoco.set_mju_user_warning(previous)
+
+
 class World:
     """A compiled MuJoCo world of agents in a convex mission space; see the module docstring.
 
@@ -218,8 +276,12 @@ class World:
             point enclosing the body collision geoms (start checks, clearance bound).
         max_speeds (n,), holonomic (n,) bool.
         diff_drive_index (n_dd,), holonomic_index (n_h,): agent indices of each kind.
-        wheel_actuators (n_dd, 2) [left, right]; base_actuators (n_h, 3) [force_x, force_y, torque_yaw].
-        wheel_dofs (n_dd, 2): qvel addresses of the wheel joints.
+        planar (n,) bool: planar diff drives (``fidelity = "planar"``).
+        wheeled_index (n_w,), planar_index (n_p,): the diff drives with wheel joints / on a planar base.
+        wheel_actuators (n_w, 2) [left, right]; base_actuators (n_h, 3) [force_x, force_y, torque_yaw];
+        planar_actuators (n_p, 3) likewise; root_qpos/root_qvel (n_w,), base_qpos/base_qvel (n_h, 3),
+        planar_qpos/planar_qvel (n_p, 3): addresses of each kind's joints.
+        wheel_dofs (n_w, 2): qvel addresses of the wheel joints.
         agent_of_geom (ngeom,): agent index, ``NOT_AGENT`` (-1) or ``WALL`` (-2).
         mission_space: the validated ``geometry.ConvexPolygon`` (``vertices`` is a shortcut to its vertices).
         n_substeps: control period / physics step.
@@ -249,12 +311,19 @@ class World:
         self.specs: list[ModelSpec] = [SPECS[a.model] for a in agents]
         self.holonomic = np.array([s.holonomic for s in self.specs], dtype=bool)
         self.max_speeds = np.array([s.max_speed for s in self.specs], dtype=float)
+        self.planar = np.array([a.fidelity == "planar" for a in agents], dtype=bool)
         self.diff_drive_index = np.flatnonzero(~self.holonomic)
+        self.wheeled_index = np.flatnonzero(~self.holonomic & ~self.planar)
+        self.planar_index = np.flatnonzero(self.planar)
         self.holonomic_index = np.flatnonzero(self.holonomic)
+        # rows of wheel_speeds() (aligned with diff_drive_index) that are wheeled / planar
+        self._dd_wheeled = np.searchsorted(self.diff_drive_index, self.wheeled_index)
+        self._dd_planar = np.searchsorted(self.diff_drive_index, self.planar_index)
         self.walls = walls
 
         self.spec = self._compose(agents)
-        self.model = self.spec.compile()
+        with _grouped():
+            self.model = self.spec.compile()
         self.data = mujoco.MjData(self.model)
         self._resolve_ids()
         self._set_start_state()
@@ -282,14 +351,32 @@ class World:
         spec.stat.extent = float(max(np.ptp(self.vertices, axis=0).max(), 0.5))
         self.arena = add_arena(spec, self.vertices, walls=self.walls, margin=self.clearance_margin)
 
-        for k, a in enumerate(agents):
-            child = _load_agent(a.model, float(self.radii[k]), self.clearance_margin, f"agents[{k}].model")
-            if self.holonomic[k]:
-                # No rotation: the slides must stay world-aligned; the start yaw goes into qpos.
-                frame = spec.worldbody.add_frame(pos=[a.x, a.y, 0.0])
-            else:
-                frame = spec.worldbody.add_frame(pos=[a.x, a.y, 0.0], quat=yaw_quat(a.yaw))
-            spec.attach(child, prefix=f"{self.names[k]}/", frame=frame)
+        # attach() takes time in proportion to the parent's size: attaching agents one by one to the world
+        # is quadratic in n (1000 Khepera III: 12.8 s). Groups of about √n agents, attached to the world
+        # with an empty prefix, make it O(n √n) and keep every name and id of the flat composition.
+        group_size = max(8, math.isqrt(max(len(agents), 1)))
+        groups = []
+        templates: dict[tuple[str, str, float], mujoco.MjSpec] = {}
+        for start in range(0, len(agents), group_size):
+            group = spec if len(agents) <= group_size else mujoco.MjSpec()
+            for k in range(start, min(start + group_size, len(agents))):
+                a = agents[k]
+                key = (a.model, a.fidelity, float(self.radii[k]))
+                if key not in templates:  # parse each model once: copying a spec is 30x faster than parsing
+                    templates[key] = _load_agent(a.model, key[2], self.clearance_margin, f"agents[{k}].model",
+                                                 a.fidelity)
+                child = templates[key].copy()
+                if self.holonomic[k] or self.planar[k]:
+                    # No rotation: the slides must stay world-aligned; the start yaw goes into qpos.
+                    frame = group.worldbody.add_frame(pos=[a.x, a.y, 0.0])
+                else:
+                    frame = group.worldbody.add_frame(pos=[a.x, a.y, 0.0], quat=yaw_quat(a.yaw))
+                group.attach(child, prefix=f"{self.names[k]}/", frame=frame)
+            if group is not spec:
+                groups.append(group)
+        with _grouped():
+            for group in groups:
+                spec.attach(group, prefix="", frame=spec.worldbody.add_frame())
         return spec
 
     def _id(self, obj: mujoco.mjtObj, name: str, k: int) -> int:
@@ -303,7 +390,7 @@ class World:
         m = self.model
         J, A, B = mujoco.mjtObj.mjOBJ_JOINT, mujoco.mjtObj.mjOBJ_ACTUATOR, mujoco.mjtObj.mjOBJ_BODY
         self.base_bodies = np.array([self._id(B, f"{nm}/base", k) for k, nm in enumerate(self.names)], dtype=int)
-        dd, ho = self.diff_drive_index, self.holonomic_index
+        dd, ho = self.wheeled_index, self.holonomic_index
         root = [self._id(J, f"{self.names[k]}/root", k) for k in dd]
         self.root_qpos = np.array(m.jnt_qposadr[root], dtype=int).reshape(-1)
         self.root_qvel = np.array(m.jnt_dofadr[root], dtype=int).reshape(-1)
@@ -312,14 +399,24 @@ class World:
         self.wheel_actuators = np.array(
             [[self._id(A, f"{self.names[k]}/{side}_motor", k) for side in ("left", "right")] for k in dd],
             dtype=int).reshape(-1, 2)
-        base = [[self._id(J, f"{self.names[k]}/{j}", k) for j in ("slide_x", "slide_y", "yaw")] for k in ho]
+        # Holonomic agents and planar diff drives share the planar base (slides, yaw hinge, three motors).
+        self._slide_index = np.flatnonzero(self.holonomic | self.planar)
+        sl = self._slide_index
+        base = [[self._id(J, f"{self.names[k]}/{j}", k) for j in ("slide_x", "slide_y", "yaw")] for k in sl]
         base = np.array(base, dtype=int).reshape(-1, 3)
         self._base_joints = base
-        self.base_qpos = np.array(m.jnt_qposadr[base], dtype=int).reshape(-1, 3)
-        self.base_qvel = np.array(m.jnt_dofadr[base], dtype=int).reshape(-1, 3)
-        self.base_actuators = np.array(
-            [[self._id(A, f"{self.names[k]}/{a}", k) for a in ("force_x", "force_y", "torque_yaw")] for k in ho],
+        slide_qpos = np.array(m.jnt_qposadr[base], dtype=int).reshape(-1, 3)
+        slide_qvel = np.array(m.jnt_dofadr[base], dtype=int).reshape(-1, 3)
+        slide_act = np.array(
+            [[self._id(A, f"{self.names[k]}/{a}", k) for a in ("force_x", "force_y", "torque_yaw")] for k in sl],
             dtype=int).reshape(-1, 3)
+        self._slide_holo = np.searchsorted(sl, ho)  # rows of the slide arrays that are holonomic / planar
+        self._slide_planar = np.searchsorted(sl, self.planar_index)
+        self.base_qpos, self.base_qvel, self.base_actuators = (a[self._slide_holo] for a in
+                                                               (slide_qpos, slide_qvel, slide_act))
+        self.planar_qpos, self.planar_qvel, self.planar_actuators = (a[self._slide_planar] for a in
+                                                                     (slide_qpos, slide_qvel, slide_act))
+        self._slide_qpos = slide_qpos
 
         # geom -> agent through the root body of the geom's body (agents hang directly off the world).
         agent_of_body = np.full(m.nbody, NOT_AGENT, dtype=int)
@@ -334,19 +431,21 @@ class World:
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
         mujoco.mj_kinematics(m, d)
-        ho = self.holonomic_index
-        # Pose of a holonomic agent = base position at zero slides + slide values; yaw = yaw0 + hinge.
-        self._base_offset = d.xpos[self.base_bodies[ho], :2].copy()
-        self._yaw_offset = yaw_from_quat(d.xquat[self.base_bodies[ho]])
+        ho, sl = self.holonomic_index, self._slide_index
+        # Pose of a planar base = base position at zero slides + slide values; yaw = yaw0 + hinge.
+        slide_offset = d.xpos[self.base_bodies[sl], :2].copy()
+        slide_yaw_offset = yaw_from_quat(d.xquat[self.base_bodies[sl]])
+        self._base_offset, self._yaw_offset = slide_offset[self._slide_holo], slide_yaw_offset[self._slide_holo]
+        self._planar_yaw_offset = slide_yaw_offset[self._slide_planar]
         self._root_z = d.qpos[self.root_qpos + 2].copy()
         qpos = m.qpos0.copy()
-        for j, k in enumerate(ho):
-            qpos[self.base_qpos[j, 2]] = self.agents[k].yaw - self._yaw_offset[j]
+        for j, k in enumerate(sl):
+            qpos[self._slide_qpos[j, 2]] = self.agents[k].yaw - slide_yaw_offset[j]
         # Slides must stay world-aligned whatever the yaw (slides before the hinge in the body).
         d.qpos[:] = qpos
-        d.qpos[self.base_qpos[:, 2]] += 1.0
+        d.qpos[self._slide_qpos[:, 2]] += 1.0
         mujoco.mj_kinematics(m, d)
-        for j, k in enumerate(ho):
+        for j, k in enumerate(sl):
             jx, jy, jz = d.xaxis[self._base_joints[j]]
             if not (np.allclose(jx, [1, 0, 0], atol=1e-9) and np.allclose(jy, [0, 1, 0], atol=1e-9)
                     and np.allclose(jz, [0, 0, 1], atol=1e-9)):
@@ -355,15 +454,17 @@ class World:
         self._qpos_start = qpos
         # Index arrays of the planar state, so poses()/positions()/velocities() are a few fancy reads.
         self._xy_qpos = np.zeros((self.n, 2), dtype=int)
-        self._xy_qpos[self.diff_drive_index] = self.root_qpos[:, None] + np.arange(2)
-        self._xy_qpos[ho] = self.base_qpos[:, :2]
+        self._xy_qpos[self.wheeled_index] = self.root_qpos[:, None] + np.arange(2)
+        self._xy_qpos[sl] = self._slide_qpos[:, :2]
         self._xy_offset = np.zeros((self.n, 2))
-        self._xy_offset[ho] = self._base_offset
+        self._xy_offset[sl] = slide_offset
+        self._slide_offset = slide_offset
         self._root_quat_qpos = self.root_qpos[:, None] + np.arange(3, 7)
         self._root_qvel6 = self.root_qvel[:, None] + np.arange(6)
         # Recompile with the start keyframe so that model, to_xml() and the viewer all know it (same ids).
         self.spec.add_key(name="start", qpos=qpos)
-        self.model = self.spec.compile()
+        with _grouped():
+            self.model = self.spec.compile()
         self.data = mujoco.MjData(self.model)
         self._start_key = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_KEY, "start")
         self.reset()
@@ -405,9 +506,12 @@ class World:
         out = np.empty((self.n, 3))
         out[:, :2] = qpos[self._xy_qpos] + self._xy_offset
         if len(self.root_qpos):
-            out[self.diff_drive_index, 2] = yaw_from_quat(qpos[self._root_quat_qpos])
+            out[self.wheeled_index, 2] = yaw_from_quat(qpos[self._root_quat_qpos])
         if len(self.base_qpos):
             out[self.holonomic_index, 2] = self.holonomic_yaws()
+        if len(self.planar_qpos):
+            yaw = qpos[self.planar_qpos[:, 2]] + self._planar_yaw_offset
+            out[self.planar_index, 2] = np.arctan2(np.sin(yaw), np.cos(yaw))
         return out
 
     def holonomic_yaws(self) -> np.ndarray:
@@ -423,15 +527,31 @@ class World:
             w, x, y, z = self.data.qpos[self._root_quat_qpos].T
             # Free joint: linear velocity in world frame, angular in body frame; world ω_z = (R ω)_z.
             r20, r21, r22 = 2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)
-            out[self.diff_drive_index, 0:2] = v[:, 0:2]
-            out[self.diff_drive_index, 2] = r20 * v[:, 3] + r21 * v[:, 4] + r22 * v[:, 5]
+            out[self.wheeled_index, 0:2] = v[:, 0:2]
+            out[self.wheeled_index, 2] = r20 * v[:, 3] + r21 * v[:, 4] + r22 * v[:, 5]
         if len(self.base_qvel):
             out[self.holonomic_index] = self.data.qvel[self.base_qvel]
+        if len(self.planar_qvel):
+            out[self.planar_index] = self.data.qvel[self.planar_qvel]
         return out
 
     def wheel_speeds(self) -> np.ndarray:
-        """Return wheel joint speeds ``(n_dd, 2)`` [left, right] (rad/s; positive drives forward)."""
-        return self.data.qvel[self.wheel_dofs]
+        """Return wheel speeds ``(n_dd, 2)`` [left, right] (rad/s; positive drives forward) of the diff drives.
+
+        Wheeled models: the wheel joints' speeds. Planar variants: the speeds of wheels rolling without slip,
+        (v_forward ∓ ω L/2) / r.
+        """
+        if not len(self.planar_index):
+            return self.data.qvel[self.wheel_dofs]
+        out = np.empty((len(self.diff_drive_index), 2))
+        out[self._dd_wheeled] = self.data.qvel[self.wheel_dofs]
+        vel = self.data.qvel[self.planar_qvel]
+        yaw = self.data.qpos[self.planar_qpos[:, 2]] + self._planar_yaw_offset
+        forward = np.cos(yaw) * vel[:, 0] + np.sin(yaw) * vel[:, 1]
+        r = np.array([self.specs[k].wheel_radius for k in self.planar_index])
+        half = np.array([self.specs[k].axle_track / 2 for k in self.planar_index]) * vel[:, 2]
+        out[self._dd_planar] = np.stack([(forward - half) / r, (forward + half) / r], axis=1)
+        return out
 
     def _agent(self, i: int) -> int:
         if not isinstance(i, (int, np.integer)) or not 0 <= i < self.n:
@@ -448,14 +568,14 @@ class World:
             if not math.isfinite(value):
                 raise ValueError(f"{field}: expected a finite number, got {value!r}")
         qpos = self.data.qpos
-        if self.holonomic[i]:
-            j = int(np.searchsorted(self.holonomic_index, i))
-            adr = self.base_qpos[j]
-            qpos[adr[0]] = x - self._base_offset[j, 0]
-            qpos[adr[1]] = y - self._base_offset[j, 1]
-            qpos[adr[2]] = yaw - self._yaw_offset[j]
+        if self.holonomic[i] or self.planar[i]:
+            j = int(np.searchsorted(self._slide_index, i))
+            adr = self._slide_qpos[j]
+            qpos[adr[0]] = x - self._slide_offset[j, 0]
+            qpos[adr[1]] = y - self._slide_offset[j, 1]
+            qpos[adr[2]] = yaw - self._yaw_offset_of(i)
         else:
-            j = int(np.searchsorted(self.diff_drive_index, i))
+            j = int(np.searchsorted(self.wheeled_index, i))
             adr = self.root_qpos[j]
             qpos[adr:adr + 3] = [x, y, self._root_z[j]]
             qpos[adr + 3:adr + 7] = yaw_quat(yaw)
@@ -475,8 +595,11 @@ class World:
         if self.holonomic[i]:
             j = int(np.searchsorted(self.holonomic_index, i))
             qvel[self.base_qvel[j]] = [vx, vy, omega]
+        elif self.planar[i]:  # no wheels to spin; the lateral grip cancels the sideways part at the next step
+            j = int(np.searchsorted(self.planar_index, i))
+            qvel[self.planar_qvel[j]] = [vx, vy, omega]
         else:
-            j = int(np.searchsorted(self.diff_drive_index, i))
+            j = int(np.searchsorted(self.wheeled_index, i))
             adr = self.root_qvel[j]
             yaw = self.poses()[i, 2]
             qvel[adr:adr + 6] = [vx, vy, 0.0, 0.0, 0.0, omega]  # ω about body z (upright robot)
@@ -486,6 +609,12 @@ class World:
             qvel[self.wheel_dofs[j]] = [(forward - half) / s.wheel_radius, (forward + half) / s.wheel_radius]
         mujoco.mj_forward(self.model, self.data)
 
+    def _yaw_offset_of(self, i: int) -> float:
+        if self.holonomic[i]:
+            return float(self._yaw_offset[int(np.searchsorted(self.holonomic_index, i))])
+        return float(self._planar_yaw_offset[int(np.searchsorted(self.planar_index, i))])
+
     def to_xml(self) -> str:
         """Return the composed world as MJCF text (``python -m mujoco.viewer`` loads it; keyframe ``start``)."""
-        return self.spec.to_xml()
+        with _grouped():
+            return self.spec.to_xml()

@@ -289,3 +289,20 @@ def test_clearance_lower_bound_tracks_the_brute_force_minimum_while_agents_pass(
     assert not c.min_clearance_exact and c.total == 0
     assert c.min_clearance == pytest.approx(brute, abs=1e-12)
     assert c.min_clearance == pytest.approx(0.2 - 2 * r, abs=1e-3)
+
+
+def test_a_graze_shorter_than_one_control_period_is_counted():
+    # An obstacle coasting past another with 0.3 mm of overlap touches it for a few physics steps: fewer
+    # than one control period, so only a counter that reads every physics step sees it.
+    r = SPECS["obstacle"].radius
+    w = World(ARENA, [AgentConfig("obstacle", 0.0, 0.0), AgentConfig("obstacle", -0.5, 2 * r - 0.0003)])
+    c = CollisionCounter(w)
+    w.set_velocity(1, 0.3, 0.0)
+    touching = []
+    for step in range(round(4.0 / w.sim_dt)):
+        w.step(np.zeros(w.nu))
+        c.update()
+        if np.any(w.data.contact.dist[:w.data.ncon] <= 0.0):
+            touching.append(step)
+    assert 0 < len(touching) < w.n_substeps and touching[-1] - touching[0] < w.n_substeps
+    assert c.total == 1 and c.events[0].agents == (0, 1) and c.events[0].kind == "obstacle-obstacle"

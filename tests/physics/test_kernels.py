@@ -31,7 +31,7 @@ def test_wheel_pi_equals_wheel_speed_pi_bit_for_bit_through_saturation():
             reference = rng.uniform(-20, 20, (n, 2))
         qvel = rng.normal(0.0, 5.0, 3 * n)
         expected = ref_pi(reference, qvel[dofs])
-        kernels.wheel_pi(reference, qvel, dofs, kp, ki, tmax, dt, integral, ctrl, acts)
+        kernels.wheel_pi(reference, np.arange(n), qvel, dofs, kp, ki, tmax, dt, integral, ctrl, acts)
         np.testing.assert_array_equal(ctrl[acts], expected)
         np.testing.assert_array_equal(integral, ref_pi.integral)
         saturated += int(np.count_nonzero(np.abs(expected) == tmax))
