@@ -17,13 +17,14 @@ moments come from ``covmj.control.voronoi``. Physics-free: importing this never 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 from shapely.geometry import Polygon
 
 from covmj.geometry import ConvexPolygon, PolygonLike, convex_polygon, saturate
-from covmj.control.voronoi import (Density, as_points, cell_moments, cell_polygons, check_density,
+from covmj.control.voronoi import (Cells, Density, as_points, cell_moments, cell_polygons, check_density,
                                    check_subdivisions, moments, neighbor_sets, tessellate, voronoi_cells,
                                    voronoi_neighbors)
 
@@ -63,12 +64,17 @@ class CoverageState:
     """
 
     points: np.ndarray
-    cells: list[Polygon]
+    raw_cells: Cells = field(repr=False)  # the ragged arrays; ``cells`` builds shapely polygons on first use
     masses: np.ndarray
     centroids: np.ndarray
     cell_costs: np.ndarray
     cost: float
     neighbors: list[set[int]]
+
+    @cached_property
+    def cells(self) -> list[Polygon]:
+        """The cells as shapely Polygons, built when first asked for (the control law never needs them)."""
+        return cell_polygons(self.raw_cells)
 
     @property
     def gradient(self) -> np.ndarray:
@@ -97,12 +103,12 @@ def coverage_state(
     pts = reg.clamp(as_points(points))
     density = check_density(density)
     subdivisions = check_subdivisions(subdivisions)
-    cells = tessellate(pts, reg)
+    cells = tessellate(pts, reg, ridges=with_neighbors)
     masses, cents, costs = moments(cells, pts, density, subdivisions)
     nbrs = neighbor_sets(cells, len(pts), 1e-9 * reg.diameter) if with_neighbors else [set() for _ in pts]
     return CoverageState(
         points=pts,
-        cells=cell_polygons(cells),
+        raw_cells=cells,
         masses=masses,
         centroids=cents,
         cell_costs=costs,

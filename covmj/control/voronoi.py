@@ -25,9 +25,10 @@ import numpy as np
 import shapely
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
-from scipy.spatial import QhullError, Voronoi, cKDTree
+from scipy.spatial import Delaunay, QhullError, Voronoi, cKDTree
 from shapely.geometry import Polygon
 
+from covmj.control.clipped_cells import clip_cells
 from covmj.geometry import ConvexPolygon, PolygonLike, clip_halfplane, convex_polygon
 
 Density = Callable[[np.ndarray, np.ndarray], np.ndarray]
@@ -80,8 +81,12 @@ class Cells:
     ridge_lengths: np.ndarray  # (r,) shared-edge length, NaN where it must be measured on the cells
 
 
-def tessellate(points: np.ndarray, reg: ConvexPolygon) -> Cells:
-    """Cells of the (already clamped) points, in input order."""
+def tessellate(points: np.ndarray, reg: ConvexPolygon, ridges: bool = True) -> Cells:
+    """Cells of the (already clamped) points, in input order.
+
+    ``ridges=False``: the caller needs no neighbour pairs (moments only), so the cells come from half-plane
+    clipping (``covmj.control.clipped_cells``; 10-30x faster than the mirror trick), ``ridges`` empty.
+    """
     n = len(points)
     gen = _pull_inside(points, reg)
     rep, groups = _coincident_groups(gen, _COINCIDENT * reg.diameter)
@@ -92,8 +97,12 @@ def tessellate(points: np.ndarray, reg: ConvexPolygon) -> Cells:
         verts, ustart = reg.vertices.copy(), np.array([0, len(reg.vertices)])
         ridges, lengths = np.empty((0, 2), dtype=int), np.empty(0)
     else:
-        verts, ustart, local_ridges, lengths = _mirror_voronoi(sites, reg)
-        ridges = uniq[local_ridges]
+        clipped = None if ridges else _clipped_voronoi(sites, reg)
+        if clipped is None:
+            verts, ustart, local_ridges, lengths = _mirror_voronoi(sites, reg)
+            ridges = uniq[local_ridges]
+        else:
+            (verts, ustart), ridges, lengths = clipped, np.empty((0, 2), dtype=int), np.empty(0)
     if len(groups) == 0:
         return Cells(verts, ustart, ridges, lengths)
     verts_list = [verts[ustart[k]:ustart[k + 1]] for k in range(u)]
@@ -130,6 +139,24 @@ def tessellate(points: np.ndarray, reg: ConvexPolygon) -> Cells:
     verts = np.vstack(per_point)
     start = np.concatenate([[0], np.cumsum([len(v) for v in per_point])])
     return Cells(verts, start, ridges, lengths)
+
+
+def _clipped_voronoi(sites: np.ndarray, reg: ConvexPolygon) -> tuple[np.ndarray, np.ndarray] | None:
+    """Cells of distinct interior sites by clipping with Delaunay neighbours (ragged verts, start), or None
+    when qhull cannot triangulate them (collinear sites): the mirror trick handles those."""
+    u = len(sites)
+    if u <= 3:  # every site is a neighbour of every other (three collinear sites would not triangulate)
+        indptr = np.arange(0, u * (u - 1) + 1, u - 1)
+        indices = np.array([j for i in range(u) for j in range(u) if j != i], dtype=np.int32)
+    else:
+        try:
+            indptr, indices = Delaunay(sites).vertex_neighbor_vertices
+        except QhullError:
+            return None
+    verts, counts = clip_cells(sites, reg.vertices, indptr, indices)
+    if np.any(counts < 3):  # rounding emptied a cell (not seen in practice): let qhull decide
+        return None
+    return verts, np.concatenate([[0], np.cumsum(counts)])
 
 
 def _mirror_voronoi(sites: np.ndarray, reg: ConvexPolygon) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

@@ -1,0 +1,46 @@
+"""The clipping tessellation (covmj.control.clipped_cells) against the mirror trick on the same inputs."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from covmj.control import voronoi
+from covmj.geometry import convex_polygon
+
+HEXAGON = [[1.0, 0.0], [0.5, 0.866], [-0.5, 0.866], [-1.0, 0.0], [-0.5, -0.866], [0.5, -0.866]]
+SQUARE = [[0.0, 0.0], [2.0, 0.0], [2.0, 2.0], [0.0, 2.0]]
+
+
+def _moments_both_ways(points, region):
+    reg = convex_polygon(region, "region")
+    pts = reg.clamp(np.asarray(points, dtype=float))
+    mirror = voronoi.tessellate(pts, reg, ridges=True)
+    clipped = voronoi.tessellate(pts, reg, ridges=False)
+    assert len(clipped.start) == len(pts) + 1
+    return voronoi._exact_moments(mirror, pts), voronoi._exact_moments(clipped, pts), reg
+
+
+@pytest.mark.parametrize("n", [2, 3, 4, 12, 100, 1000])
+@pytest.mark.parametrize("region", [SQUARE, HEXAGON], ids=["square", "hexagon"])
+def test_clipped_cells_equal_the_mirror_tricks(n, region):
+    rng = np.random.default_rng(n)
+    lo, hi = np.min(region, axis=0), np.max(region, axis=0)
+    pts = rng.uniform(lo, hi, (n, 2))
+    (ma, ca, ha), (mb, cb, hb), reg = _moments_both_ways(pts, region)
+    assert len(voronoi.tessellate(reg.clamp(pts), reg, ridges=False).ridges) == 0  # the clipping path ran
+    np.testing.assert_allclose(mb, ma, rtol=0, atol=1e-12 * reg.area)
+    np.testing.assert_allclose(cb, ca, rtol=0, atol=1e-12 * reg.diameter)
+    np.testing.assert_allclose(hb, ha, rtol=0, atol=1e-12 * reg.area * reg.diameter ** 2)
+    assert mb.sum() == pytest.approx(reg.area, rel=1e-12)  # a partition
+
+
+def test_clipped_cells_handle_border_collinear_and_coincident_generators():
+    # on the border and in corners (pulled inside), three collinear (no Delaunay: the mirror trick),
+    # and a coincident pair (one shared cell split in sectors)
+    for pts in ([[0.0, 0.0], [2.0, 2.0], [0.0, 1.0], [1.0, 1.0]],
+                [[0.5, 1.0], [1.0, 1.0], [1.5, 1.0], [1.7, 1.0]],
+                [[0.5, 0.5], [0.5, 0.5], [1.5, 1.5], [1.0, 0.2], [0.3, 1.8]]):
+        (ma, ca, _), (mb, cb, _), reg = _moments_both_ways(pts, SQUARE)
+        np.testing.assert_allclose(mb, ma, atol=1e-12)
+        np.testing.assert_allclose(cb, ca, atol=1e-12)
