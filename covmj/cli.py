@@ -74,7 +74,6 @@ def _mjcf(scenario, args) -> int:
 def _run(scenario, args) -> int:
     from covmj.sim import Simulation
 
-    listeners = []
     sim = Simulation(scenario, seed=args.seed, avoidance=False if args.no_avoidance else None,
                      duration=args.duration)
     label = scenario.name + (f"-{scenario.case}" if scenario.case else "") + f"-s{sim.seed}"
@@ -83,9 +82,8 @@ def _run(scenario, args) -> int:
     if args.video:
         from covmj.physics.render import VideoRecorder
 
-        video = VideoRecorder(out / "video.mp4", every=args.video_every)
-        listeners.append(video)
-    sim.listeners.extend(listeners)
+        video = VideoRecorder(sim.world, out / "video.mp4", every=args.video_every)
+        sim.listeners.append(video)
     try:
         result = sim.run(progress=not args.quiet)
     finally:

@@ -1,9 +1,12 @@
-"""Recording a run: time series at the control rate, labelled collision events, and the ``Result``.
+"""Recording a run: a sink for plain data, one ``TickRecord`` per control tick, and the ``Result``.
 
-``Result.summary`` is the stable, documented dictionary written to ``summary.json`` (see
-``docs/scenarios.md``, "Outputs"); ``Result.series`` holds the time series written to ``run.npz``.
-Both files are written atomically (temporary file, then rename), so an interrupted run never
-leaves a half-written result behind.
+The simulation hands the recorder a ``TickRecord`` after every tick and, at the end, the run's
+metadata (``RunInfo``), its labelled collision events and each behaviour's metrics; the recorder
+knows nothing of the simulation. ``Result.summary`` is the stable, documented dictionary written to
+``summary.json`` (see ``docs/scenarios.md``, "Outputs"); ``Result.series`` holds the time series and
+what a later re-render needs (per-agent state labels per tick, teams, radii, the run's metadata),
+written to ``run.npz`` as plain arrays (it loads with ``allow_pickle=False``). Both files are written
+atomically (temporary file, then rename), so an interrupted run never leaves a half-written result.
 """
 
 from __future__ import annotations
@@ -15,31 +18,60 @@ import tempfile
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any, Sequence
 
 import numpy as np
 
-from covmj.control import sweep
-from covmj.control.behaviours import ObstacleStream, PairSweepingBehaviour
-from covmj.physics.collisions import CollisionEvent
-
-if TYPE_CHECKING:  # pragma: no cover
-    from covmj.sim import Simulation
+from covmj.control.taxonomy import LabelledEvent
 
 
 @dataclass(frozen=True)
-class LabelledEvent:
-    """A collision with the paper's taxonomy: coverage phase, relation, cooperativeness."""
+class TickRecord:
+    """What one control tick produced (plain arrays; what listeners receive).
 
-    event: CollisionEvent
+    | field   | shape     | meaning                                                           |
+    |---------|-----------|-------------------------------------------------------------------|
+    | tick    | -         | ticks done so far (1 after the first)                             |
+    | t       | -         | simulated time at the end of the tick (s)                         |
+    | poses   | (n, 3)    | true poses x, y, yaw at the end of the tick                       |
+    | v_pref  | (n, 2)    | the behaviours' preferred velocities                              |
+    | v_safe  | (n, 2)    | the velocities sent to tracking (ORCA's, or v_pref without it)    |
+    | cost    | -         | coverage cost H of the primary coverage team (nan without one)    |
+    | bound   | -         | its hexagon lower bound                                           |
+    | phase   | -         | 1 before the coverage team first converged, 2 after               |
+    | states  | (n,)      | what each agent is doing ("covering", "charging", "obstacle", ...)|
+    | battery | (k,)/None | battery levels of the agents that have one                        |
+    """
+
+    tick: int
+    t: float
+    poses: np.ndarray
+    v_pref: np.ndarray
+    v_safe: np.ndarray
+    cost: float
+    bound: float
     phase: int
-    relation: str  # "intragroup", "intergroup" or "agent-wall"
-    cooperative: bool
+    states: tuple[str, ...]
+    battery: np.ndarray | None = None
 
-    def as_dict(self) -> dict[str, Any]:
-        e = self.event
-        return {"t": round(float(e.t), 6), "agents": list(e.names), "kind": e.kind, "phase": self.phase,
-                "relation": self.relation, "cooperative": self.cooperative, "depth_m": round(float(e.depth), 6)}
+
+@dataclass(frozen=True)
+class RunInfo:
+    """The run's metadata and end-of-run figures, handed to ``Recorder.result``."""
+
+    scenario: str  # name
+    scenario_path: str
+    case: str | None
+    seed: int
+    avoidance: bool
+    duration: float  # s asked for
+    ctrl_dt: float  # s
+    sim_time: float  # s simulated
+    wall_time: float  # s spent in the loop
+    min_clearance: float  # m, smallest gap seen between bodies (negative: penetration)
+    boundary_violations: int
+    max_border_excursion: float  # m
+    converged_at: float | None  # s, when the coverage team first converged
 
 
 @dataclass
@@ -48,10 +80,6 @@ class Result:
 
     summary: dict[str, Any]
     series: dict[str, np.ndarray] = field(default_factory=dict)
-
-    @property
-    def collisions(self) -> int:
-        return int(self.summary["collisions"]["total"])
 
     def write(self, out_dir: str | Path) -> Path:
         """Write ``summary.json`` and ``run.npz`` into ``out_dir`` atomically; return the folder."""
@@ -77,106 +105,86 @@ def _atomic_write(path: Path, write) -> None:
         raise
 
 
-class Recorder:
-    """Collect one row per control tick from a ``Simulation``."""
+_ROWS = ("t", "poses", "v_pref", "v_safe", "cost", "bound", "phase", "states")
 
-    def __init__(self, sim: "Simulation") -> None:
-        self.sim = sim
-        self.rows: dict[str, list] = {k: [] for k in ("t", "poses", "v_pref", "v_safe", "cost", "bound", "phase")}
+
+class Recorder:
+    """Collect one ``TickRecord`` per control tick; make the ``Result`` at the end.
+
+    Args:
+        names, teams: per agent, its name and its team's name.
+        radii: (n,) footprint radii (m).
+    """
+
+    def __init__(self, names: Sequence[str], teams: Sequence[str], radii: np.ndarray) -> None:
+        self.names, self.teams = list(names), list(teams)
+        self.radii = np.asarray(radii, dtype=float)
+        self.rows: dict[str, list] = {k: [] for k in _ROWS}
         self.battery: list[np.ndarray] = []
 
-    def record(self) -> None:
-        sim = self.sim
-        self.rows["t"].append(sim.time)
-        self.rows["poses"].append(sim.world.poses().astype(np.float32))
-        self.rows["v_pref"].append(sim.v_pref.astype(np.float32))
-        self.rows["v_safe"].append(sim.v_safe.astype(np.float32))
-        h, bound = sim.coverage_cost()
-        self.rows["cost"].append(h)
-        self.rows["bound"].append(bound)
-        self.rows["phase"].append(sim.phase)
-        for b in sim.behaviours:
-            if hasattr(b, "battery"):
-                self.battery.append(b.battery.copy())
+    def record(self, record: TickRecord) -> None:
+        self.rows["t"].append(record.t)
+        self.rows["poses"].append(record.poses.astype(np.float32))
+        self.rows["v_pref"].append(record.v_pref.astype(np.float32))
+        self.rows["v_safe"].append(record.v_safe.astype(np.float32))
+        self.rows["cost"].append(record.cost)
+        self.rows["bound"].append(record.bound)
+        self.rows["phase"].append(record.phase)
+        self.rows["states"].append(record.states)
+        if record.battery is not None:
+            self.battery.append(record.battery.copy())
 
     def series(self) -> dict[str, np.ndarray]:
-        out = {k: np.asarray(v) for k, v in self.rows.items()}
+        """The time series so far, plus who the agents are."""
+        out = {k: np.asarray(v) for k, v in self.rows.items() if k != "states"}
+        n = len(self.names)
+        out["states"] = np.asarray(self.rows["states"], dtype=str).reshape(-1, n)
         if self.battery:
             out["battery"] = np.asarray(self.battery)
-        out["names"] = np.asarray(self.sim.world.names)
+        out["names"] = np.asarray(self.names)
+        out["teams"] = np.asarray(self.teams)
+        out["radii"] = self.radii.copy()
         return out
 
-    def result(self) -> Result:
-        sim = self.sim
+    def result(self, info: RunInfo, events: Sequence[LabelledEvent], metrics: dict[str, Any]) -> Result:
         series = self.series()
-        counts = Counter(e.event.kind for e in sim.events)
+        series.update(_metadata_arrays(info))
+        counts = Counter(e.event.kind for e in events)
         cost = series["cost"]
         final_h = float(cost[-1]) if len(cost) else math.nan
         final_bound = float(series["bound"][-1]) if len(cost) else math.nan
-        metrics: dict[str, Any] = {}
-        for b in sim.behaviours:
-            metrics.update(b.metrics())
-        metrics.update(_use_case_metrics(sim, series))
-        primary = sim.primary
         summary = {
-            "scenario": sim.scenario.name,
-            "case": sim.scenario.case,
-            "seed": sim.seed,
-            "avoidance": sim.avoidance,
-            "agents": sim.world.n,
-            "sim_time_s": round(sim.time, 6),
-            "wall_time_s": round(sim.wall_time, 3),
-            "real_time_factor": round(sim.time / sim.wall_time, 3) if sim.wall_time > 0 else None,
+            "scenario": info.scenario,
+            "case": info.case,
+            "seed": info.seed,
+            "avoidance": info.avoidance,
+            "agents": len(self.names),
+            "sim_time_s": round(info.sim_time, 6),
+            "wall_time_s": round(info.wall_time, 3),
+            "real_time_factor": round(info.sim_time / info.wall_time, 3) if info.wall_time > 0 else None,
             "collisions": {
-                "total": len(sim.events),
+                "total": len(events),
                 "by_kind": dict(sorted(counts.items())),
-                "events": [e.as_dict() for e in sim.events],
+                "events": [e.as_dict() for e in events],
             },
-            "min_clearance_m": _finite_or_none(sim.counter.min_clearance),
-            "boundary_violations": sim.boundary_violations,
-            "max_border_excursion_m": round(sim.max_border_excursion, 6),
-            "coverage_converged_at_s": primary.converged_at if primary is not None else None,
+            "min_clearance_m": _finite_or_none(info.min_clearance),
+            "boundary_violations": info.boundary_violations,
+            "max_border_excursion_m": round(info.max_border_excursion, 6),
+            "coverage_converged_at_s": info.converged_at,
             "coverage_cost_final": _finite_or_none(final_h),
             "coverage_lower_bound": _finite_or_none(final_bound),
             "coverage_ratio_final": _finite_or_none(final_h / final_bound) if final_bound else None,
-            "metrics": metrics,
+            "metrics": dict(metrics),
         }
         return Result(summary=summary, series=series)
 
 
-def _finite_or_none(x: float) -> float | None:
+def _metadata_arrays(info: RunInfo) -> dict[str, np.ndarray]:
+    """The run's metadata as 0-d arrays (no pickled objects in run.npz); no case is ""."""
+    return {"scenario": np.asarray(info.scenario), "scenario_path": np.asarray(info.scenario_path),
+            "case": np.asarray(info.case or ""), "seed": np.asarray(info.seed), "avoidance": np.asarray(info.avoidance),
+            "duration": np.asarray(info.duration), "ctrl_dt": np.asarray(info.ctrl_dt)}
+
+
+def _finite_or_none(x: float | None) -> float | None:
     return float(x) if x is not None and math.isfinite(x) else None
-
-
-def _use_case_metrics(sim: "Simulation", series: dict[str, np.ndarray]) -> dict[str, Any]:
-    """Metrics computed from the whole run: swept fractions, settling after perturbation."""
-    out: dict[str, Any] = {}
-    t, poses = series["t"], series["poses"]
-    for b in sim.behaviours:
-        if isinstance(b, PairSweepingBehaviour) and b.sweep_started_at is not None:
-            after = t >= b.sweep_started_at
-            fractions = {}
-            for pattern in dict.fromkeys(b.patterns):
-                members = [b.agents[k] for k in range(len(b.agents)) if b.patterns[k] == pattern]
-                paths = [poses[after, i, :2].astype(float) for i in members]
-                # A set's members are of one model; 0.5 mm simplification keeps this fast on long runs.
-                fraction = sweep.swept_fraction(paths, float(sim.world.radii[members[0]]), sim.region,
-                                                tolerance=5e-4)
-                fractions[pattern] = round(fraction, 6)
-            out["swept_fraction"] = fractions
-        if isinstance(b, ObstacleStream) and sim.primary is not None:
-            stop = b.ob.stop_time
-            mask = t >= stop
-            members = sim.primary.agents
-            v = series["v_safe"][:, members]
-            speed = np.linalg.norm(v, axis=2).mean(axis=1)
-            ratio = series["cost"] / series["bound"]
-            at_stop = ratio[np.argmax(mask)] if mask.any() else math.nan
-            last = t >= t[-1] - 5.0 if len(t) else mask
-            out["settling"] = {
-                "cost_ratio_at_stop": _finite_or_none(float(at_stop)),
-                "cost_ratio_final": _finite_or_none(float(ratio[-1])) if len(ratio) else None,
-                "mean_speed_last_5s": round(float(speed[last].mean()), 6) if len(t) else None,
-                "mean_speed_at_stop": round(float(speed[mask][:20].mean()), 6) if mask.any() else None,
-            }
-    return out

@@ -17,12 +17,14 @@ import math
 import sys
 import types
 import typing
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal, Mapping, Union, get_args, get_origin
+from typing import Any, Literal, Mapping, Sequence, Union, get_args, get_origin
 
 from shapely.geometry import Point, Polygon
 
+from covmj.control.behaviours import REGISTRY, Coverage, Crossing, Obstacles, Recharging, Sweeping, TeamSpec
 from covmj.paths import scenarios_dir
 from covmj.specs import SPECS
 
@@ -34,7 +36,7 @@ else:  # pragma: no cover - exercised on Python 3.10 only
 Vec2 = tuple[float, float]
 Pose = tuple[float, float, float]
 
-BEHAVIOURS = ("coverage", "recharging", "pair_sweeping", "crossing", "obstacles", "idle")
+BEHAVIOURS = tuple(REGISTRY)  # the kinds a team's ``behaviour`` may name
 
 
 class ScenarioError(ValueError):
@@ -93,14 +95,6 @@ class Avoidance:
 
 
 @dataclass(frozen=True)
-class Coverage:
-    gain: float = 1.0  # 1/s, k of the coverage law v = k (c - p), saturated at the agent's speed
-    mass_weighted: bool = False  # true: the paper's eq. (2), v = 2 k M (c - p) (k in 1/(m^2 s))
-    converged_distance: float = 0.02  # m, max |c - p| for the team to count as converged
-    converged_hold: float = 1.0  # s the criterion must hold before phase 2 starts
-
-
-@dataclass(frozen=True)
 class Team:
     name: str
     model: str
@@ -112,50 +106,6 @@ class Team:
     start_region: tuple[Vec2, ...] | None = None  # polygon to sample start positions in
     start_poses: tuple[Pose, ...] | None = None  # explicit (x, y, yaw) per agent
     start_yaw: float | None = None  # rad for sampled starts; None = random
-
-
-@dataclass(frozen=True)
-class Recharging:
-    charging_area: tuple[Vec2, ...] = ()  # polygon inside the mission space (m)
-    capacity: float = 1.0  # battery units
-    drain_per_meter: float = 0.1  # units per m travelled
-    drain_per_second: float = 0.005  # units per s spent sensing (running coverage)
-    critical_level: float = 0.3  # units; below it the robot leaves to recharge
-    charge_rate: float = 0.05  # units per s at the charging area
-    initial_levels: tuple[float, ...] = ()  # per robot of the recharging team
-    return_tolerance: float = 0.03  # m; back at the leaving point within it -> rejoin
-    travel_fraction: float = 1.0  # away robots drive at this fraction of their top speed, in (0, 1]
-
-
-@dataclass(frozen=True)
-class Sweeping:
-    pass_spacing: float = 0.1  # m between spiral rings / back-and-forth passes
-    speed: float = 0.15  # m/s along the sweep path
-    waypoint_tolerance: float = 0.03  # m
-    pair_offset: float = 0.2  # m between the two members of a pair while deploying
-    overhang: float = 0.005  # m the footprint reaches past the cell border, so tracking leaves no gaps
-    patterns: tuple[str, ...] = ("spiral", "boustrophedon")  # per pair member
-
-
-@dataclass(frozen=True)
-class Crossing:
-    roadmap_team: str = ""  # team whose Voronoi graph is the roadmap
-    start_time: float | None = None  # s; None = when roadmap_team's coverage converges
-    latest_start: float | None = None  # s; with start_time None: start then even if not converged
-    goals: tuple[Vec2, ...] = ()  # one per crossing robot (m)
-    speed: float = 0.5  # m/s along the roadmap
-    goal_tolerance: float = 0.15  # m
-    waypoint_tolerance: float = 0.15  # m
-    replan_period: float = 1.0  # s between replanning on the current Voronoi graph
-
-
-@dataclass(frozen=True)
-class Obstacles:
-    rate: float = 0.5  # obstacles injected per s
-    speed: float = 0.08  # m/s, bottom to top
-    start_time: float = 0.0  # s
-    stop_time: float = 20.0  # s; injection stops then
-    edge_margin: float = 0.1  # m kept from the side borders at entry
 
 
 @dataclass(frozen=True)
@@ -189,12 +139,6 @@ class Scenario:
     def region(self) -> Polygon:
         return Polygon(self.mission_space.polygon)
 
-    def team(self, name: str) -> Team:
-        for team in self.teams:
-            if team.name == name:
-                return team
-        raise KeyError(name)
-
     def replace(self, **changes: Any) -> "Scenario":
         return dataclasses.replace(self, **changes)
 
@@ -205,12 +149,11 @@ _SECTIONS: dict[str, type] = {
     "mission_space": MissionSpace,
     "sensing": Sensing,
     "avoidance": Avoidance,
-    "coverage": Coverage,
-    "recharging": Recharging,
-    "sweeping": Sweeping,
-    "crossing": Crossing,
-    "obstacles": Obstacles,
+    # the behaviours' own tables, from the registry
+    **{cls.section: cls.config for cls in REGISTRY.values() if cls.section is not None and cls.config is not None},
 }
+# Every behaviour table is a field of Scenario (typed there for users); the registry says which exist.
+assert set(_SECTIONS) <= {f.name for f in dataclasses.fields(Scenario)}, "a registered section lacks a Scenario field"
 
 
 # --------------------------------------------------------------------------------------------
@@ -270,6 +213,7 @@ def scenario_from_dict(raw: Mapping[str, Any], *, where: str = "<scenario>", cas
             if value is not None:
                 data.setdefault("scenario", {})[key] = value
     data = _deep_merge(data, overrides, where, "override")
+    _upgrade(data, where)
 
     allowed = set(_SECTIONS) | {"teams"}
     for key in data:
@@ -309,6 +253,20 @@ def _deep_merge(base: dict, extra: Mapping[str, Any], where: str, label: str) ->
         else:
             out[key] = copy.deepcopy(value)
     return out
+
+
+def _upgrade(data: dict, where: str) -> None:
+    """Read deprecated keys into their new names (with one warning line each)."""
+    coverage = data.get("coverage")
+    if isinstance(coverage, dict) and "mass_weighted" in coverage:
+        value = coverage.pop("mass_weighted")
+        warnings.warn(f"{where}: coverage.mass_weighted is deprecated: write coverage.law = \"gradient\" "
+                      f"(was true) or \"centroid\" (was false)", FutureWarning, stacklevel=4)
+        if not isinstance(value, bool):
+            raise ScenarioError(f"{where}: coverage.mass_weighted: expected true or false, got {_describe(value)}")
+        if "law" in coverage:
+            raise ScenarioError(f"{where}: coverage.mass_weighted: give coverage.law alone (it replaces this key)")
+        coverage["law"] = "gradient" if value else "centroid"
 
 
 # --------------------------------------------------------------------------------------------
@@ -357,7 +315,8 @@ def _convert(value: Any, hint: Any, where: str, key: str) -> Any:
         return value
     if origin is Literal:
         if value not in get_args(hint):
-            raise ScenarioError(f"{where}: {key}: expected one of {get_args(hint)}, got {value!r}")
+            raise ScenarioError(f"{where}: {key}: expected one of {', '.join(map(repr, get_args(hint)))}, "
+                                f"got {_describe(value)}")
         return value
     if origin is tuple:
         args = get_args(hint)
@@ -497,81 +456,36 @@ def _check_starts(s: Scenario, region: Polygon, where: str) -> None:
             placed.append((key, here, r))
 
 
+class _Checks:
+    """The ``Checks`` a behaviour's ``check`` raises through: errors name this file."""
+
+    def __init__(self, where: str) -> None:
+        self.where = where
+
+    def require(self, ok: bool, key: str, message: str) -> None:
+        _require(ok, self.where, key, message)
+
+    def positive(self, value: float, key: str) -> None:
+        _positive(value, self.where, key)
+
+    def non_negative(self, value: float, key: str) -> None:
+        _non_negative(value, self.where, key)
+
+    def polygon(self, vertices: Sequence[tuple[float, float]], key: str) -> Polygon:
+        return convex_polygon(tuple(vertices), self.where, key)
+
+
 def _check_use_cases(s: Scenario, region: Polygon, where: str) -> None:
-    behaviours = {t.behaviour for t in s.teams}
-    needs = {"recharging": "recharging", "pair_sweeping": "sweeping", "crossing": "crossing",
-             "obstacles": "obstacles"}
-    for behaviour, section in needs.items():
-        if behaviour in behaviours:
-            _require(getattr(s, section) is not None, where, section,
-                     f"missing table: teams with behaviour {behaviour!r} need [{section}]")
-    if s.recharging is not None and "recharging" in behaviours:
-        rc = s.recharging
-        area = convex_polygon(rc.charging_area, where, "recharging.charging_area")
-        _require(region.buffer(1e-9).contains(area), where, "recharging.charging_area",
-                 "expected a polygon inside the mission space")
-        for name in ("capacity", "charge_rate"):
-            _positive(getattr(rc, name), where, f"recharging.{name}")
-        for name in ("drain_per_meter", "drain_per_second", "return_tolerance"):
-            _non_negative(getattr(rc, name), where, f"recharging.{name}")
-        _require(0 < rc.travel_fraction <= 1, where, "recharging.travel_fraction",
-                 f"expected a fraction in (0, 1], got {rc.travel_fraction:g}")
-        _require(0 <= rc.critical_level < rc.capacity, where, "recharging.critical_level",
-                 f"expected a level in [0, capacity = {rc.capacity:g}), got {rc.critical_level:g}")
-        count = sum(t.count for t in s.teams if t.behaviour == "recharging")
-        _require(len(rc.initial_levels) == count, where, "recharging.initial_levels",
-                 f"expected {count} levels (one per recharging robot), got {len(rc.initial_levels)}")
-        for m, level in enumerate(rc.initial_levels):
-            _require(0 <= level <= rc.capacity, where, f"recharging.initial_levels[{m}]",
-                     f"expected a level in [0, {rc.capacity:g}], got {level:g}")
-    if s.sweeping is not None and "pair_sweeping" in behaviours:
-        sw = s.sweeping
-        for name in ("pass_spacing", "speed", "waypoint_tolerance", "pair_offset"):
-            _positive(getattr(sw, name), where, f"sweeping.{name}")
-        _non_negative(sw.overhang, where, "sweeping.overhang")
-        for m, pattern in enumerate(sw.patterns):
-            _require(pattern in ("spiral", "boustrophedon"), where, f"sweeping.patterns[{m}]",
-                     f"expected 'spiral' or 'boustrophedon', got {pattern!r}")
-        for k, team in enumerate(s.teams):
-            if team.behaviour == "pair_sweeping":
-                _require(team.count % len(sw.patterns) == 0, where, f"teams[{k}].count",
-                         f"expected a multiple of the group size {len(sw.patterns)}, got {team.count}")
-    if s.crossing is not None and "crossing" in behaviours:
-        cr = s.crossing
-        roadmap = [t for t in s.teams if t.name == cr.roadmap_team]
-        _require(bool(roadmap) and roadmap[0].behaviour in ("coverage", "recharging"), where,
-                 "crossing.roadmap_team", f"expected the name of a coverage team, got {cr.roadmap_team!r}")
-        count = sum(t.count for t in s.teams if t.behaviour == "crossing")
-        _require(len(cr.goals) == count, where, "crossing.goals",
-                 f"expected {count} goals (one per crossing robot), got {len(cr.goals)}")
-        for m, (x, y) in enumerate(cr.goals):
-            _require(region.contains(Point(x, y)), where, f"crossing.goals[{m}]",
-                     f"goal ({x:g}, {y:g}) is not inside the mission space")
-        for name in ("speed", "goal_tolerance", "waypoint_tolerance", "replan_period"):
-            _positive(getattr(cr, name), where, f"crossing.{name}")
-        if cr.start_time is not None:
-            _non_negative(cr.start_time, where, "crossing.start_time")
-        if cr.latest_start is not None:
-            _non_negative(cr.latest_start, where, "crossing.latest_start")
-    if s.obstacles is not None and "obstacles" in behaviours:
-        ob = s.obstacles
-        _non_negative(ob.rate, where, "obstacles.rate")
-        _positive(ob.speed, where, "obstacles.speed")
-        _non_negative(ob.start_time, where, "obstacles.start_time")
-        _non_negative(ob.edge_margin, where, "obstacles.edge_margin")
-        _require(ob.stop_time >= ob.start_time, where, "obstacles.stop_time",
-                 f"expected >= obstacles.start_time = {ob.start_time:g}, got {ob.stop_time:g}")
-        minx, miny, maxx, maxy = region.bounds
-        for k, team in enumerate(s.teams):
-            if team.behaviour != "obstacles":
-                continue
-            r = agent_radius(team)
-            crossing_time = (maxy - miny + 4 * r) / ob.speed
-            # at most this many are on their way at once (injection ends at stop_time)
-            needed = math.ceil(ob.rate * min(crossing_time + 1.0, ob.stop_time - ob.start_time)) + 1
-            _require(team.count >= needed, where, f"teams[{k}].count",
-                     f"a pool of {team.count} obstacles is too small for rate {ob.rate:g}/s and a "
-                     f"{crossing_time:.0f} s crossing; expected >= {needed}")
+    """Each behaviour the teams name checks its own table (the registry says which and how)."""
+    specs = [TeamSpec(index=k, name=t.name, behaviour=t.behaviour, covers=REGISTRY[t.behaviour].covers,
+                      count=t.count, radius=agent_radius(t)) for k, t in enumerate(s.teams)]
+    checks = _Checks(where)
+    for kind in dict.fromkeys(t.behaviour for t in s.teams):
+        cls = REGISTRY[kind]
+        config = getattr(s, cls.section) if cls.section is not None else None
+        _require(cls.section is None or config is not None, where, str(cls.section),
+                 f"missing table: teams with behaviour {kind!r} need [{cls.section}]")
+        cls.check(config, specs, region, checks)
 
 
 def bundled_scenarios() -> list[Path]:

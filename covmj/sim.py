@@ -1,10 +1,12 @@
 """The simulation loop: one scenario, one seed, tick by tick.
 
-``Simulation`` owns the world and every layer above it; ``step()`` advances one control period
-(sense -> behaviours -> responsibilities -> ORCA -> tracking plan -> physics substeps with torque
-control and collision counting -> recording). ``run()`` drives it to the end and returns a
-``Result``. A sweep, a Gymnasium env and a renderer all drive the same ``Simulation``: listeners
-given to ``Simulation(listeners=...)`` are called after every control tick with the simulation.
+``Simulation`` owns the world and every layer above it; ``step()`` advances one control period through
+the pipeline of ``docs/architecture.md``: hooks (``before_tick``) -> sense -> behaviours ->
+responsibilities -> ORCA -> tracking plan -> physics substeps with torques and collision counting ->
+border check -> record. Each stage takes the previous stage's values. ``run()`` drives it to the end
+and returns a ``Result``. A sweep, a Gymnasium env and a renderer all drive the same ``Simulation``:
+hooks given to ``Simulation(hooks=...)`` may move agents before a tick's sensing (``place_agent``), and
+listeners given to ``Simulation(listeners=...)`` receive every tick's ``TickRecord``.
 """
 
 from __future__ import annotations
@@ -12,25 +14,30 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
-from typing import Callable, Iterable
+from typing import Callable, Iterable, Mapping, Protocol
 
 import numpy as np
 from shapely.geometry import Point, Polygon
 
 from covmj.control import coverage, nonholonomic, orca, sensing, taxonomy
-from covmj.control.behaviours import (CoverageBehaviour, CrossingBehaviour, IdleBehaviour, ObstacleStream,
-                              PairSweepingBehaviour, RechargingBehaviour, Tick)
+from covmj.control.behaviours import REGISTRY, Behaviour, RunSeries, Setup, Tick
+from covmj.physics.actuation import Tracker
 from covmj.physics.collisions import CollisionCounter, CollisionEvent
-from covmj.recorder import LabelledEvent, Recorder, Result
+from covmj.physics.world import AgentConfig, World
+from covmj.recorder import Recorder, Result, RunInfo, TickRecord
 from covmj.scenario import Scenario, Team, agent_radius
 from covmj.specs import SPECS
-from covmj.physics.actuation import Tracker
-from covmj.physics.world import WALL, AgentConfig, World
 
-Listener = Callable[["Simulation"], None]
+Listener = Callable[[TickRecord], None]
+
+
+class Hook(Protocol):
+    """Called at the start of every ``step()``, before sensing (like dm_control's ``Task.before_step``)."""
+
+    def before_tick(self, sim: "Simulation") -> None: ...
+
 
 _PARK_DISTANCE = 50.0  # m outside the mission space where obstacle pools wait (beyond any neighbor_dist)
-_COVERAGE_KINDS = ("coverage", "recharging", "pair_sweeping")
 
 
 class StartPlacementError(ValueError):
@@ -105,6 +112,15 @@ class _Avoiders:
     body_polygons: dict[int, orca.ConvexPolygon]  # S_AHV in the body frame, per differential drive (nonholonomic mode)
 
 
+class _Border:
+    """Border bookkeeping: onsets of a centre leaving the mission space, the footprint's largest excursion."""
+
+    def __init__(self, n: int) -> None:
+        self.outside = np.zeros(n, dtype=bool)
+        self.violations = 0
+        self.max_excursion = 0.0
+
+
 class Simulation:
     """One run of a scenario; see the module docstring.
 
@@ -114,85 +130,79 @@ class Simulation:
         avoidance: None = the scenario's ``avoidance.enabled``; False sends preferred velocities straight
             to tracking (the paper's "no collision avoidance" runs).
         duration: simulated seconds (default: the scenario's).
-        listeners: called with the simulation after every control tick.
+        listeners: called with the ``TickRecord`` of every control tick.
+        hooks: objects whose ``before_tick(sim)`` runs at the start of every tick, before sensing (after the
+            behaviours' own hooks, such as the obstacle stream's).
+
+    Public state: ``scenario``, ``seed``, ``avoidance``, ``duration``, ``world``, ``behaviours`` (one per
+    team, in team order), ``listeners``, ``hooks``, ``events`` (``taxonomy.LabelledEvent``), ``last_record``
+    (the ``TickRecord`` of the last tick, None before the first), ``time``, ``done``, ``phase``. ``tracker``,
+    ``avoiders``, ``estimates``, ``cooperates`` and ``parked`` are the avoidance stage's inputs.
     """
 
     def __init__(self, scenario: Scenario, seed: int | None = None, avoidance: bool | None = None,
-                 duration: float | None = None, listeners: Iterable[Listener] = ()) -> None:
-        self.scenario = scenario
+                 duration: float | None = None, listeners: Iterable[Listener] = (),
+                 hooks: Iterable[Hook] = ()) -> None:
         if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0):
             raise ValueError(f"seed: expected an integer >= 0, got {seed!r}")
+        self.scenario = scenario
         self.seed = scenario.scenario.seed if seed is None else int(seed)
         self.avoidance = scenario.avoidance.enabled if avoidance is None else bool(avoidance)
         self.duration = scenario.duration if duration is None else float(duration)
         if not self.duration > 0:
             raise ValueError(f"duration: expected a number > 0, got {duration}")
-        self.rng = np.random.default_rng(self.seed)
-        self.region = scenario.region
-        self.cells_region = coverage.as_region(self.region, "mission_space")  # validated once, reused every tick
-        ph = scenario.physics
-        self.world = World(scenario.mission_space.polygon, place_agents(scenario, self.rng), sim_dt=ph.sim_dt,
-                           ctrl_dt=ph.ctrl_dt, walls=ph.walls, seed=self.seed)
+        self._rng = np.random.default_rng(self.seed)
+        self._cells = coverage.as_region(scenario.region, "mission_space")  # validated once, reused every tick
+        self._unparked = scenario.region.buffer(_PARK_DISTANCE / 2)  # an agent outside it is parked
+        physics = scenario.physics
+        self.world = World(scenario.mission_space.polygon, place_agents(scenario, self._rng), sim_dt=physics.sim_dt,
+                           ctrl_dt=physics.ctrl_dt, walls=physics.walls, seed=self.seed)
         self.tracker = Tracker(self.world, time_to_heading=scenario.avoidance.time_to_heading)
-        self.counter = CollisionCounter(self.world)
-        self.behaviours = self._make_behaviours()
-        self.primary = next((b for b in self.behaviours if b.kind in _COVERAGE_KINDS), None)
+        self.behaviours: list[Behaviour] = self._make_behaviours()
+        self._primary = next((b for b in self.behaviours if b.covers), None)
         self.avoiders = self._avoider_params()
         n = self.world.n
-        self.is_obstacle = np.array([c == "obstacle" for c in self.world.categories], dtype=bool)
-        self.parked = np.zeros(n, dtype=bool)
-        for b in self.behaviours:
-            if isinstance(b, ObstacleStream):
-                self.parked[b.agents] = True
-        self.cooperates = np.ones((n, n), dtype=bool)
-        self.groups: list[str] = list(self.world.teams)
-        self.v_pref = np.zeros((n, 2))
-        self.v_safe = np.zeros((n, 2))
+        self._is_obstacle = np.array([c == "obstacle" for c in self.world.categories], dtype=bool)
+        self.parked = np.array([not self._unparked.contains(Point(x, y)) for x, y in self.world.positions()])
         self.estimates = self.world.poses()[:, :2].copy()
-        self.tick_count = 0
-        self.recorder = Recorder(self)
-        self.events: list[LabelledEvent] = []
-        self.counter.subscribe(self._label_event)
+        self.cooperates = np.ones((n, n), dtype=bool)
+        self._groups: list[str] = list(self.world.teams)
+        self._border = _Border(n)
+        self._counter = CollisionCounter(self.world)
+        self._counter.subscribe(self._label_event)
+        self._recorder = Recorder(self.world.names, self.world.teams, self.world.radii)
+        self.events: list[taxonomy.LabelledEvent] = []
+        self.hooks: list[Hook] = [b for b in self.behaviours if callable(getattr(b, "before_tick", None))]
+        self.hooks.extend(hooks)
         self.listeners = list(listeners)
-        self.wall_time = 0.0
-        self._outside = np.zeros(n, dtype=bool)
-        self.boundary_violations = 0
-        self.max_border_excursion = 0.0
+        self.last_record: TickRecord | None = None
+        self._ticks = 0
+        self._wall_time = 0.0
 
     # ------------------------------------------------------------------ construction
-    def _make_behaviours(self) -> list:
+    def _make_behaviours(self) -> list[Behaviour]:
+        """One behaviour per team, from the registry; a behaviour that needs others' is made after them."""
         s, w = self.scenario, self.world
-        out, by_name, start = [], {}, 0
-        for team in s.teams:
-            agents = np.arange(start, start + team.count)
-            start += team.count
-            speeds = np.full(team.count, _team_speed(team))
-            radii = w.radii[agents]
-            if team.behaviour == "coverage":
-                b = CoverageBehaviour(team.name, agents, speeds, s.coverage)
-            elif team.behaviour == "recharging":
-                b = RechargingBehaviour(team.name, agents, speeds, radii, s.coverage, s.recharging)
-            elif team.behaviour == "pair_sweeping":
-                b = PairSweepingBehaviour(team.name, agents, speeds, radii, s.coverage, s.sweeping)
-            elif team.behaviour == "crossing":
-                b = None  # needs its roadmap team; made below
-            elif team.behaviour == "obstacles":
-                parking = w.poses()[agents, :2]
-                b = ObstacleStream(team.name, agents, agent_radius(team), s.obstacles, self.region, parking)
-            else:
-                b = IdleBehaviour(team.name, agents)
-            by_name[team.name] = (team, agents, b)
-            out.append((team, agents, b))
-        made = []
-        for team, agents, b in out:
-            if b is None:
-                roadmap_agents = by_name[s.crossing.roadmap_team][1]
-                # Plan paths that clear the roadmap team by one of their bodies plus the robot's own.
-                clearance = w.radii[agents] + w.radii[roadmap_agents].max()
-                b = CrossingBehaviour(team.name, agents, s.crossing, by_name[s.crossing.roadmap_team][2], clearance,
-                                      w.radii[agents])
-            made.append(b)
-        return made
+        starts = np.cumsum([0] + [t.count for t in s.teams])
+        poses = w.poses()
+        made: dict[str, Behaviour] = {}
+        waiting = list(s.teams)
+        while waiting:
+            for team in waiting:
+                cls = REGISTRY[team.behaviour]
+                config = getattr(s, cls.section) if cls.section is not None else None
+                if all(name in made for name in cls.requires(config)):
+                    break
+            else:  # the scenario check names only coverage teams as requirements, so this is a bug
+                raise RuntimeError(f"teams {[t.name for t in waiting]}: circular behaviour requirements")
+            k = s.teams.index(team)
+            agents = np.arange(starts[k], starts[k + 1])
+            made[team.name] = cls.build(Setup(
+                name=team.name, agents=agents, max_speeds=np.full(team.count, _team_speed(team)),
+                radius=agent_radius(team), radii=w.radii, poses=poses, region=s.region, coverage=s.coverage,
+                config=config, teams=dict(made)))
+            waiting.remove(team)
+        return [made[t.name] for t in s.teams]
 
     def _avoider_params(self) -> _Avoiders:
         s, w = self.scenario, self.world
@@ -223,57 +233,115 @@ class Simulation:
     @property
     def phase(self) -> int:
         """1 before the primary coverage team first converged, 2 after (paper §2.1)."""
-        if self.primary is None or self.primary.converged_at is None:
+        if self._primary is None or self._primary.converged_at is None:
             return 1
         return 2
 
-    def coverage_generators(self, positions: np.ndarray) -> np.ndarray | None:
-        if self.primary is None:
-            return None
-        return self.primary.generator_positions(positions)
+    @property
+    def tick_count(self) -> int:
+        """Control ticks done so far."""
+        return self._ticks
+
+    @property
+    def wall_time(self) -> float:
+        """Seconds spent in ``step()`` (hooks to recording; listeners excluded)."""
+        return self._wall_time
+
+    def place_agent(self, i: int, x: float, y: float, yaw: float, vx: float, vy: float) -> None:
+        """Move agent ``i`` to pose (x, y, yaw) with velocity (vx, vy); far outside the space it counts as parked.
+
+        Meant for hooks (before a tick's sensing): parked agents are left out of avoidance and border checks.
+        """
+        if isinstance(i, bool) or not isinstance(i, (int, np.integer)) or not 0 <= i < self.world.n:
+            raise ValueError(f"i: expected an agent index in [0, {self.world.n}), got {i!r}")
+        values = (x, y, yaw, vx, vy)
+        if not all(math.isfinite(v) for v in values):
+            raise ValueError(f"x, y, yaw, vx, vy: expected finite numbers, got {values}")
+        self.world.set_pose(int(i), x, y, yaw)
+        self.world.set_velocity(int(i), vx, vy)
+        self.parked[i] = not self._unparked.contains(Point(x, y))
 
     # ------------------------------------------------------------------ one control tick
-    def _teleport(self, i: int, x: float, y: float, yaw: float, vx: float, vy: float) -> None:
-        self.world.set_pose(i, x, y, yaw)
-        self.world.set_velocity(i, vx, vy)
-        self.parked[i] = not self.region.buffer(_PARK_DISTANCE / 2).contains(Point(x, y))
+    def step(self, preferred: Mapping[str, np.ndarray] | None = None) -> TickRecord:
+        """Advance one control period; return its record (also ``last_record``).
 
-    def step(self) -> None:
-        """Advance one control period."""
+        Args:
+            preferred: team name -> (k, 2) velocities that replace that team's behaviour output for this
+                tick (its ``preferred()`` still runs first, so its state advances).
+        """
+        overrides = self._check_overrides(preferred) if preferred else {}
         started = time.perf_counter()
-        s, w = self.scenario, self.world
-        poses = w.poses()
-        self.estimates = sensing.observe(poses[:, :2], self.rng, s.sensing.noise)
-        views = None
-        if not s.sensing.shared_estimates:
-            views = sensing.observe(poses[:, :2], self.rng, s.sensing.noise, shared=False)
-            own = np.arange(w.n)
-            views[own, own] = self.estimates  # an observer's view of itself is its own estimate
-        tick = Tick(t=w.time, dt=w.ctrl_dt, estimates=self.estimates, poses=poses, region=self.cells_region,
-                    rng=self.rng, views=views, teleport=self._teleport)
-        v_pref = np.zeros((w.n, 2))
-        groups: list[str] = [""] * w.n
-        for b in self.behaviours:
+        for hook in self.hooks:
+            hook.before_tick(self)
+        poses = self.world.poses()
+        estimates, views = self._sense(poses)
+        v_pref, groups = self._behave(poses, estimates, views, overrides)
+        cooperates = self._cooperation(groups)
+        self.estimates, self.cooperates, self._groups = estimates, cooperates, groups  # read by _avoid, labels
+        v_safe = self._avoid(poses, v_pref, views) if self.avoidance else v_pref.copy()
+        self.tracker.plan(v_safe, poses)
+        self._physics()
+        poses = self.world.poses()
+        self._check_border(poses[:, :2])
+        record = self._record(poses, v_pref, v_safe)
+        self._wall_time += time.perf_counter() - started  # listeners (e.g. video) are not the loop's time
+        for listener in self.listeners:
+            listener(record)
+        return record
+
+    def _check_overrides(self, preferred: Mapping[str, np.ndarray]) -> dict[int, np.ndarray]:
+        """Map team names to behaviour indices; check each array's shape."""
+        names = [b.name for b in self.behaviours]
+        out = {}
+        for name, v in preferred.items():
+            if name not in names:
+                raise ValueError(f"preferred: unknown team {name!r} (teams: {', '.join(names)})")
+            k = names.index(name)
+            v = np.asarray(v, dtype=float)
+            size = len(self.behaviours[k].agents)
+            if v.shape != (size, 2) or not np.all(np.isfinite(v)):
+                raise ValueError(f"preferred[{name!r}]: expected a finite ({size}, 2) array, got shape {v.shape}")
+            out[k] = v
+        return out
+
+    def _sense(self, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+        """Shared estimates (n, 2) and, without Assumption 3, per-observer views (n, n, 2)."""
+        noise = self.scenario.sensing.noise
+        estimates = sensing.observe(poses[:, :2], self._rng, noise)
+        if self.scenario.sensing.shared_estimates:
+            return estimates, None
+        views = sensing.observe(poses[:, :2], self._rng, noise, shared=False)
+        own = np.arange(self.world.n)
+        views[own, own] = estimates  # an observer's view of itself is its own estimate
+        return estimates, views
+
+    def _behave(self, poses: np.ndarray, estimates: np.ndarray, views: np.ndarray | None,
+                overrides: dict[int, np.ndarray]) -> tuple[np.ndarray, list[str]]:
+        """Every team's preferred velocities (n, 2) and every agent's group now."""
+        tick = Tick(t=self.world.time, dt=self.world.ctrl_dt, estimates=estimates, poses=poses, region=self._cells,
+                    rng=self._rng, views=views)
+        v_pref = np.zeros((self.world.n, 2))
+        groups: list[str] = [""] * self.world.n
+        for k, b in enumerate(self.behaviours):
             v_pref[b.agents] = b.preferred(tick)
+            if k in overrides:
+                v_pref[b.agents] = overrides[k]
             for i, g in zip(b.agents, b.groups()):
                 groups[i] = g
-        self.groups = groups
-        cooperates = np.ones((w.n, w.n), dtype=bool)
+        return v_pref, groups
+
+    def _cooperation(self, groups: list[str]) -> np.ndarray:
+        """The (n, n) matrix: [i, j] true when i takes part in avoiding j."""
+        cooperates = np.ones((self.world.n, self.world.n), dtype=bool)
         for b in self.behaviours:
             b.cooperation(cooperates, groups)
-        self.cooperates = cooperates
-        self.v_pref = v_pref
-        self.v_safe = self._avoid(w.poses(), v_pref, views) if self.avoidance else v_pref.copy()
-        self.tracker.plan(self.v_safe, w.poses())
-        for _ in range(w.n_substeps):
-            w.step(self.tracker.torques())
-            self.counter.update()
-        self._check_border()
-        self.tick_count += 1
-        self.recorder.record()
-        self.wall_time += time.perf_counter() - started  # listeners (e.g. video) are not the loop's time
-        for listener in self.listeners:
-            listener(self)
+        return cooperates
+
+    def _physics(self) -> None:
+        """The control period's physics substeps: torques from the tracking plan, collisions counted."""
+        for _ in range(self.world.n_substeps):
+            self.world.step(self.tracker.torques())
+            self._counter.update()
 
     def _avoid(self, poses: np.ndarray, v_pref: np.ndarray, views: np.ndarray | None) -> np.ndarray:
         s, w, a = self.scenario, self.world, self.avoiders
@@ -299,30 +367,42 @@ class Simulation:
         v[non_reactive] = v_pref[non_reactive]
         return v
 
-    def _check_border(self) -> None:
+    def _check_border(self, positions: np.ndarray) -> None:
         """Count onsets of an agent's centre leaving the mission space; track the footprint's excursion.
 
         Checked once per control period (obstacles, which enter and leave on purpose, are exempt).
         """
-        inside = ~self.parked & ~self.is_obstacle
+        inside = ~self.parked & ~self._is_obstacle
         if not inside.any():
             return
+        border = self._border
         # Distance beyond the farthest-crossed edge line (negative: how far inside the nearest edge).
-        outside_by = -self.cells_region.signed_distances(self.world.positions()).min(axis=1)
+        outside_by = -self._cells.signed_distances(positions).min(axis=1)
         outside = (outside_by > 0) & inside
-        self.boundary_violations += int(np.count_nonzero(outside & ~self._outside))
-        self._outside = outside
+        border.violations += int(np.count_nonzero(outside & ~border.outside))
+        border.outside = outside
         excursion = outside_by + self.world.radii
-        self.max_border_excursion = max(self.max_border_excursion, float(np.max(np.where(inside, excursion, 0.0))))
+        border.max_excursion = max(border.max_excursion, float(np.max(np.where(inside, excursion, 0.0))))
+
+    def _record(self, poses: np.ndarray, v_pref: np.ndarray, v_safe: np.ndarray) -> TickRecord:
+        self._ticks += 1
+        h, bound = self._coverage_cost(poses[:, :2])
+        states: list[str] = [""] * self.world.n
+        batteries = []
+        for b in self.behaviours:
+            for i, label in zip(b.agents, b.states()):
+                states[i] = label
+            if (battery := b.batteries()) is not None:
+                batteries.append(battery)
+        record = TickRecord(tick=self._ticks, t=self.world.time, poses=poses, v_pref=v_pref, v_safe=v_safe, cost=h,
+                            bound=bound, phase=self.phase, states=tuple(states),
+                            battery=np.concatenate(batteries) if batteries else None)
+        self._recorder.record(record)
+        self.last_record = record
+        return record
 
     def _label_event(self, event: CollisionEvent) -> None:
-        i, j = event.agents
-        if j == WALL:
-            relation, cooperative = "agent-wall", False
-        else:
-            relation = taxonomy.relation(self.groups[i], self.groups[j])
-            cooperative = bool(self.cooperates[i, j] and self.cooperates[j, i])
-        self.events.append(LabelledEvent(event=event, phase=self.phase, relation=relation, cooperative=cooperative))
+        self.events.append(taxonomy.label(event, self._groups, self.cooperates, self.phase))
 
     # ------------------------------------------------------------------ the whole run
     def run(self, progress: bool = False) -> Result:
@@ -342,18 +422,38 @@ class Simulation:
         return self.result()
 
     def result(self) -> Result:
-        return self.recorder.result()
+        """The ``Result`` of the run so far: summary (with every behaviour's metrics) and series."""
+        series = self._recorder.series()
+        run = RunSeries(t=series["t"], poses=series["poses"], v_safe=series["v_safe"], cost=series["cost"],
+                        bound=series["bound"], radii=self.world.radii, region=self.scenario.region,
+                        coverage_agents=self._primary.agents if self._primary is not None else None)
+        metrics: dict = {}
+        for b in self.behaviours:
+            metrics.update(b.metrics(run))
+        s = self.scenario
+        info = RunInfo(scenario=s.name, scenario_path=s.path, case=s.case, seed=self.seed, avoidance=self.avoidance,
+                       duration=self.duration, ctrl_dt=self.world.ctrl_dt, sim_time=self.time,
+                       wall_time=self._wall_time, min_clearance=self._counter.min_clearance,
+                       boundary_violations=self._border.violations, max_border_excursion=self._border.max_excursion,
+                       converged_at=self._primary.converged_at if self._primary is not None else None)
+        return self._recorder.result(info, self.events, metrics)
 
     def coverage_cost(self) -> tuple[float, float]:
         """H of the primary team's generators at their true positions, and its hexagon lower bound."""
-        gens = self.coverage_generators(self.world.poses()[:, :2])
-        if gens is None or len(gens) == 0:
+        return self._coverage_cost(self.world.positions())
+
+    def _coverage_cost(self, positions: np.ndarray) -> tuple[float, float]:
+        if self._primary is None:
             return math.nan, math.nan
-        return coverage.cost(gens, self.cells_region), coverage.lower_bound(self.cells_region, len(gens))
+        generators = self._primary.generator_positions(positions)
+        if len(generators) == 0:
+            return math.nan, math.nan
+        return coverage.cost(generators, self._cells), coverage.lower_bound(self._cells, len(generators))
 
 
 def run(scenario: Scenario, seed: int | None = None, avoidance: bool | None = None,
         duration: float | None = None, *, progress: bool = False,
-        listeners: Iterable[Listener] = ()) -> Result:
+        listeners: Iterable[Listener] = (), hooks: Iterable[Hook] = ()) -> Result:
     """Run ``scenario`` headless and return its ``Result`` (see ``covmj.recorder``)."""
-    return Simulation(scenario, seed=seed, avoidance=avoidance, duration=duration, listeners=listeners).run(progress)
+    return Simulation(scenario, seed=seed, avoidance=avoidance, duration=duration, listeners=listeners,
+                      hooks=hooks).run(progress)

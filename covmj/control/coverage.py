@@ -710,7 +710,7 @@ def coverage_velocity(
     gain: float,
     max_speed: float | np.ndarray,
     *,
-    mass_normalized: bool = False,
+    law: str = "gradient",
 ) -> np.ndarray:
     """Preferred velocities of the coverage control law, norm-clipped at each agent's speed.
 
@@ -719,16 +719,18 @@ def coverage_velocity(
     | points          | m                 | (n, 2) positions p_i                                       |
     | centroids       | m                 | (n, 2) cell centroids c_i                                  |
     | masses          | m^2 (rho = 1)     | (n,) cell masses M_i                                       |
-    | gain            | 1/(m^2 s) or 1/s  | k >= 0 (unit depends on ``mass_normalized``)               |
+    | gain            | 1/(m^2 s) or 1/s  | k >= 0 (unit depends on ``law``)                           |
     | max_speed       | m/s               | scalar or (n,) speed limits; the result's norm is <= these |
-    | mass_normalized | -                 | False: paper eq. (2), v = -k dH/dp = 2 k M (c - p);         |
-    |                 |                   | True: Cortés et al. 2004, v = k (c - p)                    |
+    | law             | -                 | "gradient": paper eq. (2), v = -k dH/dp = 2 k M (c - p);   |
+    |                 |                   | "centroid": Cortés et al. 2004, v = k (c - p)              |
 
     The default is the paper's law. Since M is an area, its k has unit 1/(m^2 s) and the speed scales with
     the cell size: choose k so that 2 k A/n is the wanted rate (1/s) for the deployed team; the saturation
-    at ``max_speed`` keeps large early cells from commanding absurd speeds. ``mass_normalized=True`` gives
+    at ``max_speed`` keeps large early cells from commanding absurd speeds. ``law="centroid"`` gives
     a rate k (1/s) independent of the cell size. Both point along c - p, so both descend H.
     """
+    if law not in ("gradient", "centroid"):
+        raise ValueError(f"law: expected 'gradient' or 'centroid', got {law!r}")
     p = _as_points(points, "points")
     c = _as_points(centroids, "centroids")
     if c.shape != p.shape:
@@ -747,7 +749,7 @@ def coverage_velocity(
         raise ValueError(f"max_speed: expected a scalar or shape ({len(p)},), got {vmax.shape}")
     if not np.all(np.isfinite(vmax)) or np.any(vmax < 0):
         raise ValueError("max_speed: must be finite and >= 0")
-    v = gain * (c - p) if mass_normalized else 2.0 * gain * m[:, None] * (c - p)
+    v = gain * (c - p) if law == "centroid" else 2.0 * gain * m[:, None] * (c - p)
     speed = np.linalg.norm(v, axis=1)
     scale = np.where(speed > vmax, vmax / np.where(speed > 0, speed, 1.0), 1.0)
     return v * scale[:, None]

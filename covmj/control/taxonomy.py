@@ -6,12 +6,52 @@
   ignores j: no ORCA half-plane at all).
 - **phase**: 1 during deployment (before the coverage team first converges), 2 after.
 - **relation**: ``intragroup`` when both agents belong to the same team at that moment, else
-  ``intergroup`` (an on-off member away from its team is external to it).
+  ``intergroup`` (an on-off member away from its team is external to it); ``agent-wall`` for a wall.
+
+``label`` turns a physical collision (any object with ``t``, ``agents``, ``names``, ``kind``, ``depth``, such
+as ``covmj.physics.collisions.CollisionEvent``) into a ``LabelledEvent``.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import Any, Protocol, Sequence
+
 import numpy as np
+
+
+class Contact(Protocol):
+    """A collision as the physics reports it: ``agents`` is (i, j), j negative for a wall."""
+
+    t: float
+    agents: tuple[int, int]
+    names: tuple[str, str]
+    kind: str
+    depth: float
+
+
+@dataclass(frozen=True)
+class LabelledEvent:
+    """A collision with the paper's taxonomy: coverage phase, relation, cooperativeness."""
+
+    event: Contact
+    phase: int
+    relation: str  # "intragroup", "intergroup" or "agent-wall"
+    cooperative: bool
+
+    def as_dict(self) -> dict[str, Any]:
+        e = self.event
+        return {"t": round(float(e.t), 6), "agents": list(e.names), "kind": e.kind, "phase": self.phase,
+                "relation": self.relation, "cooperative": self.cooperative, "depth_m": round(float(e.depth), 6)}
+
+
+def label(event: Contact, groups: Sequence[str], cooperates: np.ndarray, phase: int) -> LabelledEvent:
+    """Label ``event`` with the groups and the cooperation matrix of the tick it happened in."""
+    i, j = event.agents
+    if j < 0:  # the physics numbers walls below zero
+        return LabelledEvent(event=event, phase=phase, relation="agent-wall", cooperative=False)
+    return LabelledEvent(event=event, phase=phase, relation=relation(groups[i], groups[j]),
+                         cooperative=bool(cooperates[i, j] and cooperates[j, i]))
 
 
 def responsibility(cooperates: np.ndarray, alpha_cooperative: float = 0.5,

@@ -311,7 +311,7 @@ def test_coverage_velocity_paper_and_normalized_forms():
     assert np.linalg.norm(v[1]) == pytest.approx(0.3)
     np.testing.assert_allclose(v[1] / np.linalg.norm(v[1]), [0.0, -1.0])
     np.testing.assert_allclose(v[2], 0.0)
-    vn = cv.coverage_velocity(p, c, m, gain=2.0, max_speed=10.0, mass_normalized=True)
+    vn = cv.coverage_velocity(p, c, m, gain=2.0, max_speed=10.0, law="centroid")
     np.testing.assert_allclose(vn, 2.0 * (c - p))
 
 

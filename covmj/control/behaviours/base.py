@@ -1,11 +1,20 @@
-"""What every behaviour shares: the tick context and a path follower."""
+"""What every behaviour shares: the tick context, the registry interface and a path follower.
+
+A behaviour class declares what the scenario loader, the simulation and the recorder need from it:
+``kind`` (the scenario's ``behaviour = "..."`` value), ``section`` and ``config`` (the scenario table it
+reads and its frozen dataclass), ``check`` (the table's validation), ``requires`` and ``build`` (how it is
+made from a scenario) and ``metrics`` (its part of the summary). ``covmj.control.behaviours.REGISTRY``
+lists the classes; nothing else names them.
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import Any, ClassVar, Mapping, Protocol, Sequence
 
 import numpy as np
+from shapely.geometry import Polygon
+
 from covmj.control.coverage import ConvexRegion
 
 
@@ -30,21 +39,94 @@ class Tick:
     region: ConvexRegion
     rng: np.random.Generator
     views: np.ndarray | None = None
-    teleport: Callable[[int, float, float, float, float, float], None] | None = None
 
-    def view_of(self, observer: int) -> np.ndarray:
-        """Positions of all agents as ``observer`` sees them."""
-        return self.estimates if self.views is None else self.views[observer]
+
+class Checks(Protocol):
+    """One-line scenario errors naming the file (bound by the loader) and the key."""
+
+    def require(self, ok: bool, key: str, message: str) -> None: ...
+
+    def positive(self, value: float, key: str) -> None: ...
+
+    def non_negative(self, value: float, key: str) -> None: ...
+
+    def polygon(self, vertices: Sequence[tuple[float, float]], key: str) -> Polygon: ...
+
+
+@dataclass(frozen=True)
+class TeamSpec:
+    """What a scenario says about one team, as a behaviour's ``check`` sees it."""
+
+    index: int  # position in the scenario's [[teams]]
+    name: str
+    behaviour: str  # its kind
+    covers: bool  # its behaviour is a coverage team's (it has generators)
+    count: int
+    radius: float  # footprint radius of one agent (m)
+
+
+@dataclass(frozen=True)
+class Setup:
+    """What ``Behaviour.build`` gets: the team's agents and what the world knows about everybody.
+
+    | field      | shape  | meaning                                                                |
+    |------------|--------|------------------------------------------------------------------------|
+    | name       | -      | the team's name                                                        |
+    | agents     | (k,)   | global indices of its agents                                           |
+    | max_speeds | (k,)   | speed limits of its agents (m/s)                                       |
+    | radius     | -      | footprint radius of one of its agents (m)                              |
+    | radii      | (n,)   | avoidance radii of all agents (m)                                      |
+    | poses      | (n, 3) | start poses of all agents                                              |
+    | region     | -      | the mission space (shapely)                                            |
+    | coverage   | -      | the scenario's ``[coverage]`` table                                    |
+    | config     | -      | the behaviour's own table (``section``), or None                       |
+    | teams      | -      | behaviours already made, by team name (those ``requires`` named first) |
+    """
+
+    name: str
+    agents: np.ndarray
+    max_speeds: np.ndarray
+    radius: float
+    radii: np.ndarray
+    poses: np.ndarray
+    region: Polygon
+    coverage: Any
+    config: Any
+    teams: Mapping[str, "Behaviour"]
+
+
+@dataclass(frozen=True)
+class RunSeries:
+    """The whole run as recorded, for metrics computed at the end (swept area, settling).
+
+    ``t`` (T,), ``poses`` (T, n, 3), ``v_safe`` (T, n, 2), ``cost`` and ``bound`` (T,) of the coverage team,
+    ``radii`` (n,) footprint radii, ``region`` the mission space, ``coverage_agents`` the agents of the
+    primary coverage team (None without one).
+    """
+
+    t: np.ndarray
+    poses: np.ndarray
+    v_safe: np.ndarray
+    cost: np.ndarray
+    bound: np.ndarray
+    radii: np.ndarray
+    region: Polygon
+    coverage_agents: np.ndarray | None
 
 
 class Behaviour:
     """What every team's behaviour provides; the defaults suit a team that always cooperates.
 
-    Subclasses set ``kind`` and implement ``preferred``; they override ``groups`` for on-off members
-    and ``cooperation`` for agents that ignore others.
+    Subclasses set ``kind`` (and ``section``/``config`` when they read a scenario table), implement
+    ``build`` and ``preferred``; they override ``groups`` for on-off members, ``cooperation`` for agents
+    that ignore others, ``states`` to label what each member is doing, and ``metrics``.
     """
 
-    kind = "behaviour"
+    kind: ClassVar[str] = "behaviour"
+    section: ClassVar[str | None] = None  # the scenario table this behaviour reads, e.g. "recharging"
+    config: ClassVar[type | None] = None  # the frozen dataclass of that table
+    covers: ClassVar[bool] = False  # a coverage team: its generators define the run's coverage cost and phase
+    state: ClassVar[str] = "idle"  # the label of every member when ``states`` is not overridden
     converged_at: float | None = None  # coverage teams: when they first converged (phase 1 -> 2)
 
     def __init__(self, name: str, agents: np.ndarray) -> None:
@@ -62,8 +144,35 @@ class Behaviour:
     def cooperation(self, cooperates: np.ndarray, groups: list[str]) -> None:
         """Edit the (n, n) matrix ``cooperates[i, j]`` (i takes part in avoiding j); default: all cooperate."""
 
-    def metrics(self) -> dict:
-        """Use-case metrics for the summary."""
+    @classmethod
+    def requires(cls, config: Any) -> tuple[str, ...]:
+        """Names of the teams whose behaviours ``build`` needs made first."""
+        return ()
+
+    @classmethod
+    def check(cls, config: Any, teams: Sequence[TeamSpec], region: Polygon, checks: Checks) -> None:
+        """Validate the behaviour's table, given all the scenario's ``teams``; raise through ``checks``."""
+
+    @classmethod
+    def build(cls, setup: Setup) -> "Behaviour":
+        """Make the team's behaviour from the scenario."""
+        return cls(setup.name, setup.agents)
+
+    @classmethod
+    def own(cls, teams: Sequence[TeamSpec]) -> list[TeamSpec]:
+        """The teams among ``teams`` that run this behaviour."""
+        return [t for t in teams if t.behaviour == cls.kind]
+
+    def states(self) -> list[str]:
+        """What each member is doing now (recorded per tick, e.g. "covering", "charging")."""
+        return [self.state] * len(self.agents)
+
+    def batteries(self) -> np.ndarray | None:
+        """Battery levels of the members (recorded per tick), or None for a team without batteries."""
+        return None
+
+    def metrics(self, run: RunSeries) -> dict:
+        """Use-case metrics for the summary, from the behaviour's state and the recorded run."""
         return {}
 
 

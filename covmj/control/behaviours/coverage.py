@@ -2,11 +2,24 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import Literal
+
 import numpy as np
 
 from covmj.control import coverage
-from covmj.control.behaviours.base import Behaviour, Tick
-from covmj.scenario import Coverage
+from covmj.control.behaviours.base import Behaviour, Setup, Tick
+
+
+@dataclass(frozen=True)
+class Coverage:
+    """The scenario's ``[coverage]`` table (every coverage-based behaviour reads it)."""
+
+    gain: float = 1.0  # k of the coverage law, saturated at the agent's speed
+    law: Literal["centroid", "gradient"] = "centroid"  # centroid: v = k (c - p), k in 1/s; gradient: the
+    # paper's eq. (2), v = 2 k M (c - p), k in 1/(m^2 s)
+    converged_distance: float = 0.02  # m, max |c - p| for the team to count as converged
+    converged_hold: float = 1.0  # s the criterion must hold before phase 2 starts
 
 
 class ConvergenceClock:
@@ -32,6 +45,13 @@ class CoverageBehaviour(Behaviour):
     """A coverage team. Subclasses choose who the generators are (``covering``, ``generator_positions``)."""
 
     kind = "coverage"
+    section, config = "coverage", Coverage
+    covers = True
+    state = "covering"
+
+    @classmethod
+    def build(cls, setup: Setup) -> "CoverageBehaviour":
+        return cls(setup.name, setup.agents, setup.max_speeds, setup.coverage)
 
     def __init__(self, name: str, agents: np.ndarray, max_speeds: np.ndarray, params: Coverage) -> None:
         super().__init__(name, agents)
@@ -73,7 +93,7 @@ class CoverageBehaviour(Behaviour):
                 centroids[k], masses[k], points[k] = state.centroids[k], state.masses[k], state.points[k]
         v[members] = coverage.coverage_velocity(points, centroids, masses, self.params.gain,
                                                 self.max_speeds[members],
-                                                mass_normalized=not self.params.mass_weighted)
+                                                law=self.params.law)
         self.clock.update(tick.t, np.linalg.norm(centroids - points, axis=1))
         return v
 

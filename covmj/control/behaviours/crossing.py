@@ -7,18 +7,65 @@ from where they stand to their goal, and follow it, running ORCA like everybody 
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import Sequence
+
 import numpy as np
+from shapely.geometry import Point, Polygon
 
 from covmj.control import coverage, roadmap
-from covmj.control.behaviours.base import Behaviour, PathFollower, Tick
+from covmj.control.behaviours.base import Behaviour, Checks, PathFollower, RunSeries, Setup, TeamSpec, Tick
 from covmj.control.behaviours.coverage import CoverageBehaviour
-from covmj.scenario import Crossing
+
+
+@dataclass(frozen=True)
+class Crossing:
+    """The scenario's ``[crossing]`` table."""
+
+    roadmap_team: str = ""  # team whose Voronoi graph is the roadmap
+    start_time: float | None = None  # s; None = when roadmap_team's coverage converges
+    latest_start: float | None = None  # s; with start_time None: start then even if not converged
+    goals: tuple[tuple[float, float], ...] = ()  # one per crossing robot (m)
+    speed: float = 0.5  # m/s along the roadmap
+    goal_tolerance: float = 0.15  # m
+    waypoint_tolerance: float = 0.15  # m
+    replan_period: float = 1.0  # s between replanning on the current Voronoi graph
 
 
 class CrossingBehaviour(Behaviour):
     """Crossing robots cooperate with everybody (α = 0.5 for all, paper §4.2)."""
 
     kind = "crossing"
+    section, config = "crossing", Crossing
+    state = "crossing"
+
+    @classmethod
+    def requires(cls, config: Crossing) -> tuple[str, ...]:
+        return (config.roadmap_team,)
+
+    @classmethod
+    def check(cls, config: Crossing, teams: Sequence[TeamSpec], region: Polygon, checks: Checks) -> None:
+        roadmap_team = [t for t in teams if t.name == config.roadmap_team]
+        checks.require(bool(roadmap_team) and roadmap_team[0].covers, "crossing.roadmap_team",
+                       f"expected the name of a coverage team, got {config.roadmap_team!r}")
+        count = sum(t.count for t in cls.own(teams))
+        checks.require(len(config.goals) == count, "crossing.goals",
+                       f"expected {count} goals (one per crossing robot), got {len(config.goals)}")
+        for m, (x, y) in enumerate(config.goals):
+            checks.require(region.contains(Point(x, y)), f"crossing.goals[{m}]",
+                           f"goal ({x:g}, {y:g}) is not inside the mission space")
+        for name in ("speed", "goal_tolerance", "waypoint_tolerance", "replan_period"):
+            checks.positive(getattr(config, name), f"crossing.{name}")
+        for name in ("start_time", "latest_start"):
+            if getattr(config, name) is not None:
+                checks.non_negative(getattr(config, name), f"crossing.{name}")
+
+    @classmethod
+    def build(cls, setup: Setup) -> "CrossingBehaviour":
+        roadmap_team = setup.teams[setup.config.roadmap_team]
+        # Plan paths that clear the roadmap team by one of their bodies plus the robot's own.
+        clearance = setup.radii[setup.agents] + setup.radii[roadmap_team.agents].max()
+        return cls(setup.name, setup.agents, setup.config, roadmap_team, clearance, setup.radii[setup.agents])
 
     def __init__(self, name: str, agents: np.ndarray, crossing: Crossing, roadmap_team: CoverageBehaviour,
                  clearance: np.ndarray, radii: np.ndarray) -> None:
@@ -26,7 +73,7 @@ class CrossingBehaviour(Behaviour):
         self.clearance = np.asarray(clearance, dtype=float)  # wanted path clearance from the generators, per robot
         self.radii = np.asarray(radii, dtype=float)
         self.path_clearance: list[float] = []
-        self.cr = crossing
+        self.crossing = crossing
         self.roadmap_team = roadmap_team
         self.goals = np.array(crossing.goals, dtype=float)
         self.followers: list[PathFollower] | None = None
@@ -37,9 +84,9 @@ class CrossingBehaviour(Behaviour):
         self.reached_at: list[float | None] = [None] * len(self.agents)
 
     def _ready(self, t: float) -> bool:
-        if self.cr.start_time is not None:
-            return t >= self.cr.start_time - 1e-9
-        if self.cr.latest_start is not None and t >= self.cr.latest_start - 1e-9:
+        if self.crossing.start_time is not None:
+            return t >= self.crossing.start_time - 1e-9
+        if self.crossing.latest_start is not None and t >= self.crossing.latest_start - 1e-9:
             return True  # a crowd kept from converging by the robots themselves must not stall the crossing
         return self.roadmap_team.converged_at is not None
 
@@ -51,7 +98,7 @@ class CrossingBehaviour(Behaviour):
         if self.followers is None or tick.t >= self._next_plan - 1e-9:
             self._replan(tick, estimates)
         for k, follower in enumerate(self.followers):
-            if not self.reached[k] and np.hypot(*(self.goals[k] - estimates[k])) < self.cr.goal_tolerance:
+            if not self.reached[k] and np.hypot(*(self.goals[k] - estimates[k])) < self.crossing.goal_tolerance:
                 self.reached[k], self.reached_at[k] = True, tick.t
             v[k] = 0.0 if self.reached[k] else follower.velocity(estimates[k])
         return v
@@ -70,8 +117,8 @@ class CrossingBehaviour(Behaviour):
         if self.followers is None:
             self.started_at = tick.t
             self.path_clearance = [round(roadmap.polyline_clearance(p, generators), 4) for p in self.paths]
-        self.followers = [PathFollower(p, self.cr.speed, self.cr.waypoint_tolerance, dt=tick.dt) for p in self.paths]
-        self._next_plan = tick.t + self.cr.replan_period
+        self.followers = [PathFollower(p, self.crossing.speed, self.crossing.waypoint_tolerance, dt=tick.dt) for p in self.paths]
+        self._next_plan = tick.t + self.crossing.replan_period
 
     @staticmethod
     def _inside(path: np.ndarray, region, radius: float) -> np.ndarray:
@@ -92,6 +139,11 @@ class CrossingBehaviour(Behaviour):
                 clearance /= 2
         return roadmap.shortest_path(graph, start, goal)
 
-    def metrics(self) -> dict:
+    def states(self) -> list[str]:
+        if self.followers is None:
+            return ["waiting"] * len(self.agents)
+        return ["arrived" if reached else "crossing" for reached in self.reached]
+
+    def metrics(self, run: RunSeries) -> dict:
         return {"reached_goal": self.reached.tolist(), "reached_at": self.reached_at,
                 "crossing_started_at": self.started_at, "path_clearance_m": self.path_clearance}

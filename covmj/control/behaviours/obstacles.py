@@ -1,30 +1,78 @@
 """External dynamic obstacles (paper §4.4): discs crossing the mission space from bottom to top.
 
 A pool of obstacle bodies waits, parked far outside the mission space. Every 1 / ``rate`` seconds
-between ``start_time`` and ``stop_time`` one is teleported just below the bottom border, at a random
-x, and drives straight up at ``speed``; past the top border it is parked again. Obstacles are
+between ``start_time`` and ``stop_time`` one is scheduled at a random x just below the bottom border
+and drives straight up at ``speed``; past the top border it is parked again. Obstacles are
 non-cooperative: they ignore everybody, and everybody avoids them fully (α = 1).
+
+Moving bodies is the simulation's business, not a behaviour's: ``preferred`` only decides (it draws the
+entry x from the tick's generator, after sensing), and ``before_tick``, a hook the simulation calls at
+the start of the next tick before sensing, places the decided obstacles one control period along their
+path (where they would be had they entered at the scheduled time) and parks those that left.
 """
 
 from __future__ import annotations
 
 import math
 
+from dataclasses import dataclass
+from typing import Any, Protocol, Sequence
+
 import numpy as np
 from shapely.geometry import Polygon
 
-from covmj.control.behaviours.base import Behaviour, Tick
-from covmj.scenario import Obstacles
+from covmj.control.behaviours.base import Behaviour, Checks, RunSeries, Setup, TeamSpec, Tick
+
+
+@dataclass(frozen=True)
+class Obstacles:
+    """The scenario's ``[obstacles]`` table."""
+
+    rate: float = 0.5  # obstacles injected per s
+    speed: float = 0.08  # m/s, bottom to top
+    start_time: float = 0.0  # s
+    stop_time: float = 20.0  # s; injection stops then
+    edge_margin: float = 0.1  # m kept from the side borders at entry
+
+
+class Placer(Protocol):
+    """What ``before_tick`` needs of the simulation (``covmj.sim.Simulation`` is one)."""
+
+    world: Any  # has poses() -> (n, 3)
+
+    def place_agent(self, i: int, x: float, y: float, yaw: float, vx: float, vy: float) -> None: ...
 
 
 class ObstacleStream(Behaviour):
     kind = "obstacles"
+    section, config = "obstacles", Obstacles
+
+    @classmethod
+    def check(cls, config: Obstacles, teams: Sequence[TeamSpec], region: Polygon, checks: Checks) -> None:
+        checks.non_negative(config.rate, "obstacles.rate")
+        checks.positive(config.speed, "obstacles.speed")
+        checks.non_negative(config.start_time, "obstacles.start_time")
+        checks.non_negative(config.edge_margin, "obstacles.edge_margin")
+        checks.require(config.stop_time >= config.start_time, "obstacles.stop_time",
+                       f"expected >= obstacles.start_time = {config.start_time:g}, got {config.stop_time:g}")
+        minx, miny, maxx, maxy = region.bounds
+        for team in cls.own(teams):
+            crossing_time = (maxy - miny + 4 * team.radius) / config.speed
+            # at most this many are on their way at once (injection ends at stop_time)
+            needed = math.ceil(config.rate * min(crossing_time + 1.0, config.stop_time - config.start_time)) + 1
+            checks.require(team.count >= needed, f"teams[{team.index}].count",
+                           f"a pool of {team.count} obstacles is too small for rate {config.rate:g}/s and a "
+                           f"{crossing_time:.0f} s crossing; expected >= {needed}")
+
+    @classmethod
+    def build(cls, setup: Setup) -> "ObstacleStream":
+        return cls(setup.name, setup.agents, setup.radius, setup.config, setup.region, setup.poses[setup.agents, :2])
 
     def __init__(self, name: str, agents: np.ndarray, radius: float, params: Obstacles, region: Polygon,
                  parking: np.ndarray) -> None:
         super().__init__(name, agents)
         self.radius = radius
-        self.ob = params
+        self.params = params
         self.parking = np.asarray(parking, dtype=float)
         minx, miny, maxx, maxy = region.bounds
         self.x_range = (minx + params.edge_margin + radius, maxx - params.edge_margin - radius)
@@ -33,6 +81,7 @@ class ObstacleStream(Behaviour):
         self.active = np.zeros(len(self.agents), dtype=bool)
         self.injected = 0
         self.next_time = params.start_time
+        self.pending: list[tuple[int, float, float]] = []  # (member, x, y) decided, to be placed next tick
 
     def groups(self) -> list[str]:
         return [f"{self.name}/{k}" for k in range(len(self.agents))]
@@ -45,8 +94,7 @@ class ObstacleStream(Behaviour):
         if len(free) == 0:  # the scenario check sizes the pool; this only guards a too-long stop_time
             raise RuntimeError(f"teams.{self.name}: obstacle pool exhausted at t = {tick.t:.2f} s")
         k = int(free[0])
-        x = self._entry_x(tick)
-        tick.teleport(int(self.agents[k]), x, self.entry_y, math.pi / 2, 0.0, self.ob.speed)
+        self.pending.append((k, self._entry_x(tick), self.entry_y + self.params.speed * tick.dt))
         self.active[k] = True
         self.injected += 1
 
@@ -64,28 +112,50 @@ class ObstacleStream(Behaviour):
         raise RuntimeError(f"teams.{self.name}: no free entry position at t = {tick.t:.2f} s; "
                            "lower obstacles.rate or raise obstacles.speed")
 
-    def preferred(self, tick: Tick) -> np.ndarray:
-        if self.ob.rate > 0:
-            while tick.t >= self.next_time - 1e-9 and self.next_time < self.ob.stop_time - 1e-9:
-                self._inject(tick)
-                self.next_time += 1.0 / self.ob.rate
-        ys = tick.poses[self.agents, 1]
+    def before_tick(self, sim: Placer) -> None:
+        """Place the obstacles decided last tick; park those past the top border."""
+        for k, x, y in self.pending:
+            sim.place_agent(int(self.agents[k]), x, y, math.pi / 2, 0.0, self.params.speed)
+        self.pending = []
+        ys = sim.world.poses()[self.agents, 1]
         for k in np.flatnonzero(self.active & (ys > self.exit_y)):
             px, py = self.parking[k]
-            tick.teleport(int(self.agents[k]), px, py, 0.0, 0.0, 0.0)
+            sim.place_agent(int(self.agents[k]), px, py, 0.0, 0.0, 0.0)
             self.active[k] = False
-        v = np.zeros((len(self.agents), 2))
-        v[self.active, 1] = self.ob.speed
-        return v
-
-    def metrics(self) -> dict:
-        return {"obstacles_injected": self.injected}
-
-
-class IdleBehaviour(Behaviour):
-    """Agents that stand still (and still avoid others: they cooperate)."""
-
-    kind = "idle"
 
     def preferred(self, tick: Tick) -> np.ndarray:
-        return np.zeros((len(self.agents), 2))
+        if self.params.rate > 0:
+            while tick.t >= self.next_time - 1e-9 and self.next_time < self.params.stop_time - 1e-9:
+                self._inject(tick)
+                self.next_time += 1.0 / self.params.rate
+        v = np.zeros((len(self.agents), 2))
+        v[self.active, 1] = self.params.speed
+        return v
+
+    def states(self) -> list[str]:
+        return ["obstacle" if active else "parked" for active in self.active]
+
+    def metrics(self, run: RunSeries) -> dict:
+        out: dict = {"obstacles_injected": self.injected}
+        if run.coverage_agents is not None:
+            out["settling"] = self._settling(run)
+        return out
+
+    def _settling(self, run: RunSeries) -> dict:
+        """How the coverage team settles once injection stops: cost ratio and mean speed."""
+        t = run.t
+        mask = t >= self.params.stop_time
+        speed = np.linalg.norm(run.v_safe[:, run.coverage_agents], axis=2).mean(axis=1)
+        ratio = run.cost / run.bound
+        at_stop = ratio[np.argmax(mask)] if mask.any() else math.nan
+        last = t >= t[-1] - 5.0 if len(t) else mask
+        return {
+            "cost_ratio_at_stop": _finite_or_none(float(at_stop)),
+            "cost_ratio_final": _finite_or_none(float(ratio[-1])) if len(ratio) else None,
+            "mean_speed_last_5s": round(float(speed[last].mean()), 6) if len(t) else None,
+            "mean_speed_at_stop": round(float(speed[mask][:20].mean()), 6) if mask.any() else None,
+        }
+
+
+def _finite_or_none(x: float) -> float | None:
+    return float(x) if math.isfinite(x) else None

@@ -9,24 +9,68 @@ avoid each other reciprocally (α = 0.5).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import Sequence
+
 import numpy as np
 from shapely.geometry import Point, Polygon
 from shapely.ops import nearest_points
 
-from covmj.control.behaviours.base import Tick, go_to
-from covmj.control.behaviours.coverage import CoverageBehaviour
-from covmj.scenario import Coverage, Recharging
+from covmj.control.behaviours.base import Checks, RunSeries, Setup, TeamSpec, Tick, go_to
+from covmj.control.behaviours.coverage import Coverage, CoverageBehaviour
 
 COVERING, TO_CHARGER, CHARGING, RETURNING = "covering", "to_charger", "charging", "returning"
+_STATES = {COVERING: "covering", TO_CHARGER: "away", CHARGING: "charging", RETURNING: "away"}
+
+
+@dataclass(frozen=True)
+class Recharging:
+    """The scenario's ``[recharging]`` table."""
+
+    charging_area: tuple[tuple[float, float], ...] = ()  # polygon inside the mission space (m)
+    capacity: float = 1.0  # battery units
+    drain_per_meter: float = 0.1  # units per m travelled
+    drain_per_second: float = 0.005  # units per s spent sensing (running coverage)
+    critical_level: float = 0.3  # units; below it the robot leaves to recharge
+    charge_rate: float = 0.05  # units per s at the charging area
+    initial_levels: tuple[float, ...] = ()  # per robot of the recharging team
+    return_tolerance: float = 0.03  # m; back at the leaving point within it -> rejoin
+    travel_fraction: float = 1.0  # away robots drive at this fraction of their top speed, in (0, 1]
 
 
 class RechargingBehaviour(CoverageBehaviour):
     kind = "recharging"
+    section, config = "recharging", Recharging
+
+    @classmethod
+    def check(cls, config: Recharging, teams: Sequence[TeamSpec], region: Polygon, checks: Checks) -> None:
+        area = checks.polygon(config.charging_area, "recharging.charging_area")
+        checks.require(region.buffer(1e-9).contains(area), "recharging.charging_area",
+                       "expected a polygon inside the mission space")
+        for name in ("capacity", "charge_rate"):
+            checks.positive(getattr(config, name), f"recharging.{name}")
+        for name in ("drain_per_meter", "drain_per_second", "return_tolerance"):
+            checks.non_negative(getattr(config, name), f"recharging.{name}")
+        checks.require(0 < config.travel_fraction <= 1, "recharging.travel_fraction",
+                       f"expected a fraction in (0, 1], got {config.travel_fraction:g}")
+        checks.require(0 <= config.critical_level < config.capacity, "recharging.critical_level",
+                       f"expected a level in [0, capacity = {config.capacity:g}), got {config.critical_level:g}")
+        count = sum(t.count for t in cls.own(teams))
+        checks.require(len(config.initial_levels) == count, "recharging.initial_levels",
+                       f"expected {count} levels (one per recharging robot), got {len(config.initial_levels)}")
+        for m, level in enumerate(config.initial_levels):
+            checks.require(0 <= level <= config.capacity, f"recharging.initial_levels[{m}]",
+                           f"expected a level in [0, {config.capacity:g}], got {level:g}")
+
+    @classmethod
+    def build(cls, setup: Setup) -> "RechargingBehaviour":
+        return cls(setup.name, setup.agents, setup.max_speeds, setup.radii[setup.agents], setup.coverage,
+                   setup.config)
 
     def __init__(self, name: str, agents: np.ndarray, max_speeds: np.ndarray, radii: np.ndarray,
                  params: Coverage, recharging: Recharging) -> None:
         super().__init__(name, agents, max_speeds, params)
-        self.rc = recharging
+        self.recharging = recharging
         self.area = Polygon(recharging.charging_area)
         self.radii = np.asarray(radii, dtype=float)
         self.battery = np.array(recharging.initial_levels, dtype=float)
@@ -58,32 +102,32 @@ class RechargingBehaviour(CoverageBehaviour):
         true_xy = tick.poses[self.agents, :2]
         if self.last_true is not None:
             travelled = np.linalg.norm(true_xy - self.last_true, axis=1)
-            self.battery -= self.rc.drain_per_meter * travelled
+            self.battery -= self.recharging.drain_per_meter * travelled
         self.last_true = true_xy.copy()
         sensing = self.covering()
-        self.battery[sensing] -= self.rc.drain_per_second * tick.dt
+        self.battery[sensing] -= self.recharging.drain_per_second * tick.dt
         np.maximum(self.battery, 0.0, out=self.battery)  # an empty battery is flat, not negative
 
         estimates = tick.estimates[self.agents]
         for k in range(len(self.agents)):
             mode = self.mode[k]
-            if mode == COVERING and self.battery[k] < self.rc.critical_level:
+            if mode == COVERING and self.battery[k] < self.recharging.critical_level:
                 self.mode[k] = TO_CHARGER
                 self.left_at[k] = estimates[k]
                 self.dock[k] = self._dock_point(estimates[k], self.radii[k])
             elif mode == TO_CHARGER and self.area.contains(Point(estimates[k])) and \
-                    np.hypot(*(self.dock[k] - estimates[k])) < self.rc.return_tolerance:
+                    np.hypot(*(self.dock[k] - estimates[k])) < self.recharging.return_tolerance:
                 self.mode[k] = CHARGING
             elif mode == CHARGING:
-                self.battery[k] = min(self.rc.capacity, self.battery[k] + self.rc.charge_rate * tick.dt)
-                if self.battery[k] >= self.rc.capacity - 1e-12:
+                self.battery[k] = min(self.recharging.capacity, self.battery[k] + self.recharging.charge_rate * tick.dt)
+                if self.battery[k] >= self.recharging.capacity - 1e-12:
                     self.mode[k] = RETURNING
                     self.recharges[k] += 1
-            elif mode == RETURNING and np.hypot(*(self.left_at[k] - estimates[k])) < self.rc.return_tolerance:
+            elif mode == RETURNING and np.hypot(*(self.left_at[k] - estimates[k])) < self.recharging.return_tolerance:
                 self.mode[k] = COVERING
 
         v = self.coverage_velocities(tick)
-        travel = self.rc.travel_fraction * self.max_speeds
+        travel = self.recharging.travel_fraction * self.max_speeds
         for k in range(len(self.agents)):
             if self.mode[k] == TO_CHARGER:
                 v[k] = go_to(estimates[k], self.dock[k], travel[k])
@@ -93,5 +137,11 @@ class RechargingBehaviour(CoverageBehaviour):
                 v[k] = go_to(estimates[k], self.left_at[k], travel[k])
         return v
 
-    def metrics(self) -> dict:
+    def batteries(self) -> np.ndarray:
+        return self.battery
+
+    def states(self) -> list[str]:
+        return [_STATES[m] for m in self.mode]
+
+    def metrics(self, run: RunSeries) -> dict:
         return {"recharges": self.recharges.tolist(), "battery_final": self.battery.round(4).tolist()}

@@ -8,23 +8,56 @@ an inward spiral and the second back-and-forth passes (``sweeping.patterns``).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import Sequence
+
 import numpy as np
+from shapely.geometry import Polygon
 
 from covmj.control import coverage, sweep
-from covmj.control.behaviours.base import PathFollower, Tick, go_to
-from covmj.control.behaviours.coverage import CoverageBehaviour
-from covmj.scenario import Coverage, Sweeping
+from covmj.control.behaviours.base import Checks, PathFollower, RunSeries, Setup, TeamSpec, Tick, go_to
+from covmj.control.behaviours.coverage import Coverage, CoverageBehaviour
 
 _PATTERNS = {"spiral": sweep.spiral_path, "boustrophedon": sweep.boustrophedon_path}
 
 
+@dataclass(frozen=True)
+class Sweeping:
+    """The scenario's ``[sweeping]`` table."""
+
+    pass_spacing: float = 0.1  # m between spiral rings / back-and-forth passes
+    speed: float = 0.15  # m/s along the sweep path
+    waypoint_tolerance: float = 0.03  # m
+    pair_offset: float = 0.2  # m between the two members of a pair while deploying
+    overhang: float = 0.005  # m the footprint reaches past the cell border, so tracking leaves no gaps
+    patterns: tuple[str, ...] = ("spiral", "boustrophedon")  # per pair member
+
+
 class PairSweepingBehaviour(CoverageBehaviour):
     kind = "pair_sweeping"
+    section, config = "sweeping", Sweeping
+
+    @classmethod
+    def check(cls, config: Sweeping, teams: Sequence[TeamSpec], region: Polygon, checks: Checks) -> None:
+        for name in ("pass_spacing", "speed", "waypoint_tolerance", "pair_offset"):
+            checks.positive(getattr(config, name), f"sweeping.{name}")
+        checks.non_negative(config.overhang, "sweeping.overhang")
+        for m, pattern in enumerate(config.patterns):
+            checks.require(pattern in _PATTERNS, f"sweeping.patterns[{m}]",
+                           f"expected 'spiral' or 'boustrophedon', got {pattern!r}")
+        for team in cls.own(teams):
+            checks.require(team.count % len(config.patterns) == 0, f"teams[{team.index}].count",
+                           f"expected a multiple of the group size {len(config.patterns)}, got {team.count}")
+
+    @classmethod
+    def build(cls, setup: Setup) -> "PairSweepingBehaviour":
+        return cls(setup.name, setup.agents, setup.max_speeds, setup.radii[setup.agents], setup.coverage,
+                   setup.config)
 
     def __init__(self, name: str, agents: np.ndarray, max_speeds: np.ndarray, radii: np.ndarray,
                  params: Coverage, sweeping: Sweeping) -> None:
         super().__init__(name, agents, max_speeds, params)
-        self.sw = sweeping
+        self.sweeping = sweeping
         self.size = len(sweeping.patterns)
         self.pairs = np.arange(len(self.agents)).reshape(-1, self.size)  # member k of pair j: pairs[j, k]
         self.radii = np.asarray(radii, dtype=float)
@@ -47,8 +80,8 @@ class PairSweepingBehaviour(CoverageBehaviour):
         for k in range(len(self.agents)):
             cell = self.cells[k // self.size]
             r = float(self.radii[k])
-            path = _PATTERNS[self.patterns[k]](cell, r, self.sw.pass_spacing, offset=max(r - self.sw.overhang, 0.0))
-            self.followers.append(PathFollower(path, self.sw.speed, self.sw.waypoint_tolerance, dt=tick.dt))
+            path = _PATTERNS[self.patterns[k]](cell, r, self.sweeping.pass_spacing, offset=max(r - self.sweeping.overhang, 0.0))
+            self.followers.append(PathFollower(path, self.sweeping.speed, self.sweeping.waypoint_tolerance, dt=tick.dt))
         self.sweep_started_at = tick.t
 
     def cooperation(self, cooperates: np.ndarray, groups: list[str]) -> None:
@@ -83,6 +116,25 @@ class PairSweepingBehaviour(CoverageBehaviour):
             v[k] = follower.velocity(estimates[k])
         return v
 
-    def metrics(self) -> dict:
-        return {"sweep_started_at": self.sweep_started_at, "sweep_done": self.sweep_done,
-                "patterns": self.patterns}
+    def states(self) -> list[str]:
+        if self.followers is None:
+            return ["covering"] * len(self.agents)
+        return ["done" if f.done else p for f, p in zip(self.followers, self.patterns)]
+
+    def metrics(self, run: RunSeries) -> dict:
+        out = {"sweep_started_at": self.sweep_started_at, "sweep_done": self.sweep_done, "patterns": self.patterns}
+        if self.sweep_started_at is not None:
+            out["swept_fraction"] = self._swept_fractions(run)
+        return out
+
+    def _swept_fractions(self, run: RunSeries) -> dict[str, float]:
+        """Fraction of the mission space each pattern's robots swept with their footprint since the sweep began."""
+        after = run.t >= self.sweep_started_at
+        fractions = {}
+        for pattern in dict.fromkeys(self.patterns):
+            members = [self.agents[k] for k in range(len(self.agents)) if self.patterns[k] == pattern]
+            paths = [run.poses[after, i, :2].astype(float) for i in members]
+            # A set's members are of one model; 0.5 mm simplification keeps this fast on long runs.
+            fraction = sweep.swept_fraction(paths, float(run.radii[members[0]]), run.region, tolerance=5e-4)
+            fractions[pattern] = round(fraction, 6)
+        return fractions
