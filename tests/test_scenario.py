@@ -8,7 +8,13 @@ from pathlib import Path
 
 import pytest
 
-from covmj.scenario import ScenarioError, bundled_scenarios, load_scenario
+from covmj.scenario import BEHAVIOURS, ScenarioError, bundled_scenarios, load_scenario
+from covmj.control.behaviours import REGISTRY
+
+try:
+    import tomllib
+except ModuleNotFoundError:  # pragma: no cover - Python 3.10
+    import tomli as tomllib
 
 BASE = """
 [scenario]
@@ -29,12 +35,36 @@ def write(tmp_path: Path, text: str, name: str = "bad.toml") -> Path:
     return path
 
 
+def _flat(table: dict, prefix: str = "") -> dict:
+    out = {}
+    for key, value in table.items():
+        if isinstance(value, dict):
+            out.update(_flat(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
+
+
+def _as_toml(value):
+    return [_as_toml(v) for v in value] if isinstance(value, tuple) else value
+
+
 @pytest.mark.parametrize("path", bundled_scenarios(), ids=lambda p: p.stem)
-def test_bundled_files_validate_with_every_case(path: Path) -> None:
+def test_bundled_files_validate_and_every_case_applies_its_values(path: Path) -> None:
     scenario = load_scenario(path)
     assert scenario.teams and scenario.region.area > 0
-    for case in scenario.cases:
-        assert load_scenario(path, case=case).case == case
+    raw = tomllib.loads(path.read_text())
+    assert scenario.cases == tuple(raw.get("cases", {}))
+    for case, table in raw.get("cases", {}).items():
+        loaded = load_scenario(path, case=case)
+        for key, value in _flat(table).items():
+            section, *rest = key.split(".")
+            if section == "teams":
+                team_name, field = rest
+                holder = next(t for t in loaded.teams if t.name == team_name)
+            else:
+                holder, field = getattr(loaded, section), rest[0]
+            assert _as_toml(getattr(holder, field)) == value, (case, key)
 
 
 def test_base_file_loads(tmp_path: Path) -> None:
@@ -81,6 +111,10 @@ BAD = [
      r"teams\[0\]\.behaviour: unknown behaviour 'dance'"),
     ("missing use-case table", ('model = "khepera3"', 'model = "khepera3"\nbehaviour = "recharging"'),
      r"recharging: missing table"),
+    ("missing sweeping table", ('model = "khepera3"', 'model = "khepera3"\nbehaviour = "pair_sweeping"'),
+     r"sweeping: missing table: teams with behaviour 'pair_sweeping' need \[sweeping\]"),
+    ("unknown coverage law", ("[scenario]", '[coverage]\nlaw = "lloyd"\n[scenario]'),
+     r"coverage\.law: expected one of 'centroid', 'gradient', got 'lloyd'"),
     ("radius on a robot", ("count = 2", "count = 2\nradius = 0.1"), r"teams\[0\]\.radius: only obstacle teams"),
     ("not TOML", ("[scenario]", "[scenario"), r"not valid TOML"),
     ("evasion horizon", ("[scenario]", "[avoidance]\nevasion_horizon = 0\n[scenario]"),
@@ -117,3 +151,36 @@ def test_recharging_travel_fraction_must_be_a_fraction(fraction: float) -> None:
 def test_obstacle_pool_too_small_is_an_error() -> None:
     with pytest.raises(ScenarioError, match=r"teams\[1\]\.count: a pool of 3 obstacles is too small"):
         load_scenario("perturbation", case="vi", teams={"obstacles": {"count": 3}})
+
+
+def test_the_registry_is_the_list_of_behaviours() -> None:
+    assert BEHAVIOURS == tuple(REGISTRY)
+    assert set(BEHAVIOURS) == {"coverage", "recharging", "pair_sweeping", "crossing", "obstacles", "idle"}
+
+
+def test_coverage_law_key_and_its_deprecated_name(tmp_path: Path) -> None:
+    assert load_scenario(write(tmp_path, BASE, "ok.toml")).coverage.law == "centroid"
+    law = write(tmp_path, BASE.replace("[scenario]", '[coverage]\nlaw = "gradient"\n[scenario]'), "law.toml")
+    assert load_scenario(law).coverage.law == "gradient"
+    for old, new in (("true", "gradient"), ("false", "centroid")):
+        path = write(tmp_path, BASE.replace("[scenario]", f"[coverage]\nmass_weighted = {old}\n[scenario]"), "old.toml")
+        with pytest.warns(FutureWarning, match=r"^old\.toml: coverage\.mass_weighted is deprecated") as seen:
+            assert load_scenario(path).coverage.law == new
+        assert "\n" not in str(seen[0].message)
+    both = write(tmp_path, BASE.replace("[scenario]", '[coverage]\nmass_weighted = true\nlaw = "gradient"\n[scenario]'),
+                 "both.toml")
+    with pytest.warns(FutureWarning), pytest.raises(ScenarioError, match=r"^both\.toml: coverage\.mass_weighted: give"):
+        load_scenario(both)
+
+
+def test_crossing_needs_a_coverage_team_for_its_roadmap() -> None:
+    with pytest.raises(ScenarioError, match=r"^push_through\.toml: crossing\.roadmap_team: expected the name of a "
+                                            r"coverage team, got 'pioneers'$"):
+        load_scenario("push_through", crossing={"roadmap_team": "pioneers"})
+
+
+def test_sweeping_team_count_must_fill_its_groups() -> None:
+    with pytest.raises(ScenarioError, match=r"^sweeping\.toml: teams\[0\]\.count: expected a multiple of the group size 2, "
+                                            r"got 5$"):
+        poses = [list(p) for p in load_scenario("sweeping").teams[0].start_poses[:5]]
+        load_scenario("sweeping", teams={"sweepers": {"count": 5, "start_poses": poses}})

@@ -10,6 +10,7 @@ import pytest
 
 import covmj
 from covmj.cli import main
+from covmj.control.behaviours import REGISTRY, RunSeries
 from covmj.scenario import bundled_scenarios, load_scenario
 from covmj.sim import Simulation
 
@@ -21,18 +22,46 @@ def _scenario_cases():
             yield pytest.param(path, case, id=f"{path.stem}-{case}")
 
 
-@pytest.mark.parametrize("path,case", list(_scenario_cases()))
-def test_every_scenario_runs_two_seconds(path: Path, case: str | None) -> None:
-    result = covmj.run(load_scenario(path, case=case), seed=0, duration=2.0)
-    s = result.summary
-    assert s["sim_time_s"] == pytest.approx(2.0, abs=1e-6)
-    assert s["agents"] == sum(t.count for t in load_scenario(path, case=case).teams)
-    assert result.series["poses"].shape == (40, s["agents"], 3)
-    assert np.isfinite(result.series["poses"]).all()
-
-
 def _without_wall_time(summary: dict) -> dict:
     return {k: v for k, v in summary.items() if k not in ("wall_time_s", "real_time_factor")}
+
+
+@pytest.mark.parametrize("path,case", list(_scenario_cases()))
+def test_every_scenario_runs_two_seconds_and_repeats_itself(path: Path, case: str | None) -> None:
+    scenario = load_scenario(path, case=case)
+    result = covmj.run(scenario, seed=0, duration=2.0)
+    s = result.summary
+    assert s["sim_time_s"] == pytest.approx(2.0, abs=1e-6)
+    assert s["agents"] == sum(t.count for t in scenario.teams)
+    assert result.series["poses"].shape == (40, s["agents"], 3)
+    assert np.isfinite(result.series["poses"]).all()
+    again = covmj.run(scenario, seed=0, duration=2.0)  # same seed, same run
+    assert _without_wall_time(again.summary) == _without_wall_time(s)
+    assert np.array_equal(again.series["poses"], result.series["poses"])
+
+
+@pytest.mark.parametrize("kind", list(REGISTRY))
+def test_every_registered_kind_loads_runs_one_second_and_summarises(kind: str) -> None:
+    path = next((p for p in bundled_scenarios() if any(t.behaviour == kind for t in load_scenario(p).teams)), None)
+    assert path is not None, f"no bundled scenario has a {kind!r} team"
+    scenario = load_scenario(path)
+    sim = Simulation(scenario, seed=0, duration=1.0)
+    team = next(b for b in sim.behaviours if b.kind == kind)
+    assert isinstance(team, REGISTRY[kind])
+    result = sim.run()
+    assert result.summary["sim_time_s"] == pytest.approx(1.0)
+    assert isinstance(team.metrics(_run_series(sim)), dict)
+    assert set(team.metrics(_run_series(sim))) <= set(result.summary["metrics"])
+    states = result.series["states"][:, team.agents]
+    assert states.shape == (20, len(team.agents)) and all(states.ravel())  # every member labelled every tick
+
+
+def _run_series(sim: Simulation) -> RunSeries:
+    series = sim.result().series
+    primary = next((b for b in sim.behaviours if b.covers), None)
+    return RunSeries(t=series["t"], poses=series["poses"], v_safe=series["v_safe"], cost=series["cost"],
+                     bound=series["bound"], radii=sim.world.radii, region=sim.scenario.region,
+                     coverage_agents=None if primary is None else primary.agents)
 
 
 def test_same_seed_same_summary_and_other_seed_differs() -> None:
@@ -45,11 +74,37 @@ def test_same_seed_same_summary_and_other_seed_differs() -> None:
     assert not np.array_equal(a.series["poses"], c.series["poses"])
 
 
-def test_listeners_see_every_tick() -> None:
+def test_listeners_receive_every_tick_record() -> None:
     seen = []
-    sim = Simulation(load_scenario("sweeping"), seed=0, duration=1.0, listeners=[lambda s: seen.append(s.time)])
+    sim = Simulation(load_scenario("sweeping"), seed=0, duration=1.0, listeners=[seen.append])
     sim.run()
-    assert len(seen) == 20 and seen[-1] == pytest.approx(1.0)
+    assert [r.tick for r in seen] == list(range(1, 21)) and seen[-1].t == pytest.approx(1.0)
+    assert seen[-1] is sim.last_record
+    np.testing.assert_array_equal(seen[-1].poses, sim.world.poses())
+    assert len(seen[-1].states) == sim.world.n and seen[0].battery is None
+
+
+def test_preferred_replaces_a_teams_output_for_one_tick() -> None:
+    scenario = load_scenario("push_through")
+    sim = Simulation(scenario, seed=0, duration=1.0, avoidance=False)
+    robots = next(b for b in sim.behaviours if b.name == "pioneers")
+    wanted = np.array([[0.1, 0.0], [0.0, -0.1]])
+    record = sim.step(preferred={"pioneers": wanted})
+    np.testing.assert_array_equal(record.v_pref[robots.agents], wanted)
+    np.testing.assert_array_equal(record.v_safe[robots.agents], wanted)  # no avoidance: sent as given
+    others = np.setdiff1d(np.arange(sim.world.n), robots.agents)
+    assert np.any(record.v_pref[others] != 0)  # the other team still runs its behaviour
+    with pytest.raises(ValueError, match=r"^preferred: unknown team 'nobody'"):
+        sim.step(preferred={"nobody": wanted})
+    with pytest.raises(ValueError, match=r"^preferred\['pioneers'\]: expected a finite \(2, 2\) array, got shape \(3, 2\)$"):
+        sim.step(preferred={"pioneers": np.zeros((3, 2))})
+
+
+def test_recharging_without_avoidance_keeps_the_collision_invariant() -> None:
+    s = covmj.run(load_scenario("recharging"), seed=0, duration=20.0, avoidance=False).summary
+    col = s["collisions"]
+    assert col["total"] > 0
+    assert col["total"] == len(col["events"]) == sum(col["by_kind"].values())
 
 
 def test_result_files_are_written_and_readable(tmp_path: Path) -> None:
@@ -101,9 +156,9 @@ def test_cli_mjcf_writes_a_loadable_world(tmp_path: Path) -> None:
     assert model.nu == 12 * 3 + 2 * 2  # humans: force x, force y, yaw torque; Pioneers: two wheel motors
 
 
-def test_cli_help_lists_commands(capsys) -> None:
-    with pytest.raises(SystemExit) as info:
-        main(["--help"])
-    assert info.value.code == 0
-    out = capsys.readouterr().out
-    assert "run" in out and "mjcf" in out and "list" in out
+def test_cli_list_names_every_bundled_scenario_with_its_cases(capsys) -> None:
+    assert main(["list"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert [line.split()[0] for line in lines] == [p.stem for p in bundled_scenarios()]
+    perturbation = next(line for line in lines if line.startswith("perturbation"))
+    assert perturbation.endswith("cases: i, ii, iii, iv, v, vi")

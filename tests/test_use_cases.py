@@ -57,7 +57,9 @@ def test_recharging_with_avoidance_is_collision_free_and_converges(seed: int) ->
 def test_recharging_without_avoidance_collides(seed: int) -> None:
     s = summary("recharging", seed, avoidance=False)
     assert s["avoidance"] is False
-    assert s["collisions"]["by_kind"].get("robot-robot", 0) > 0
+    col = s["collisions"]
+    assert col["by_kind"].get("robot-robot", 0) > 0
+    assert col["total"] == len(col["events"]) == sum(col["by_kind"].values())
     labels = {(e["relation"], e["cooperative"]) for e in s["collisions"]["events"]}
     assert labels <= {("intragroup", True), ("intergroup", False), ("intergroup", True)}
 

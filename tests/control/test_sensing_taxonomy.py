@@ -53,6 +53,24 @@ def test_responsibility_follows_assumption_4() -> None:
         taxonomy.responsibility(np.ones((2, 3), dtype=bool))
 
 
+def test_events_are_labelled_by_group_cooperation_and_walls() -> None:
+    from covmj.physics.collisions import WALL, CollisionEvent
+
+    groups = ["team", "team", "team:away", "obstacles/0"]
+    coop = np.ones((4, 4), dtype=bool)
+    coop[2, :2] = False  # the away robot ignores the coverers
+    coop[3, :] = False  # the obstacle ignores everybody
+
+    def event(i, j):
+        return CollisionEvent(t=1.0, agents=(i, j), names=("x", "y"), kind="robot-robot", depth=0.0, max_depth=0.0)
+
+    labelled = [taxonomy.label(event(i, j), groups, coop, phase=2) for i, j in [(0, 1), (0, 2), (1, 3), (0, WALL)]]
+    assert [(e.relation, e.cooperative) for e in labelled] == [
+        ("intragroup", True), ("intergroup", False), ("intergroup", False), ("agent-wall", False)]
+    assert {e.phase for e in labelled} == {2}
+    assert labelled[1].as_dict()["relation"] == "intergroup"
+
+
 def test_per_observer_estimates_run_and_differ_from_shared() -> None:
     scenario = covmj.load_scenario("perturbation", case="i")
     shared = covmj.run(scenario, seed=0, duration=3.0)

@@ -1,0 +1,160 @@
+"""Behaviours on their own (no physics): the recharging state machine, path following; and obstacle
+injection through the simulation's before-tick hook, on real MuJoCo physics."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from shapely.geometry import Polygon
+
+import covmj
+from covmj.control import coverage
+from covmj.control.behaviours import (REGISTRY, Coverage, ObstacleStream, PathFollower, Recharging,
+                                      RechargingBehaviour, Tick)
+from covmj.sim import Simulation
+
+SQUARE = ((0.0, 0.0), (1.2, 0.0), (1.2, 1.2), (0.0, 1.2))
+REGION = coverage.as_region(Polygon(SQUARE), "mission_space")
+
+
+def _tick(t: float, positions: np.ndarray, dt: float = 0.05) -> Tick:
+    poses = np.column_stack([positions, np.zeros(len(positions))])
+    return Tick(t=t, dt=dt, estimates=positions.copy(), poses=poses, region=REGION, rng=np.random.default_rng(0))
+
+
+def _recharging(levels=(0.3005, 1.0)) -> RechargingBehaviour:
+    params = Recharging(charging_area=((0.0, 0.0), (1.2, 0.0), (1.2, 0.15), (0.0, 0.15)), drain_per_meter=0.0,
+                        drain_per_second=0.02, critical_level=0.3, charge_rate=0.5, initial_levels=levels,
+                        return_tolerance=0.03)
+    return RechargingBehaviour("team", np.array([0, 1]), np.array([0.2, 0.2]), np.array([0.05, 0.05]),
+                               Coverage(), params)
+
+
+def test_recharging_robot_leaves_charges_returns_and_rejoins() -> None:
+    b = _recharging()
+    p = np.array([[0.6, 0.8], [0.3, 0.5]])
+    # Sensing drains 0.02/s: after one tick robot 0 is below 0.3 and leaves.
+    b.preferred(_tick(0.0, p))
+    assert b.states() == ["away", "covering"]
+    assert b.groups() == ["team:away", "team"]
+    coop = np.ones((2, 2), dtype=bool)
+    b.cooperation(coop, b.groups())
+    assert not coop[0, 1] and coop[1, 0]  # the away robot ignores the coverer; the coverer avoids it fully
+    np.testing.assert_allclose(b.left_at[0], p[0])
+    dock = b.dock[0].copy()
+    assert dock[1] == pytest.approx(0.15 - 0.05)  # nearest point of the strip where the whole body fits
+    # While away it drives toward the dock at travel_fraction of its speed and covers no more.
+    v = b.preferred(_tick(0.05, p))
+    assert v[0, 1] < 0 and np.linalg.norm(v[0]) == pytest.approx(0.2)
+    assert not b.covering()[0]
+    # At the dock it charges (no motion) until full, then returns.
+    p[0] = dock
+    b.preferred(_tick(0.1, p))
+    assert b.states()[0] == "charging"
+    t = 0.15
+    while b.states()[0] == "charging":
+        assert np.all(b.preferred(_tick(t, p))[0] == 0.0) or b.states()[0] != "charging"
+        t += 0.05
+        assert t < 10, "never finished charging"
+    assert b.battery[0] == pytest.approx(1.0)
+    assert b.recharges.tolist() == [1, 0]
+    assert b.states()[0] == "away"  # returning
+    p[0] = b.left_at[0] + 0.01
+    b.preferred(_tick(t, p))
+    assert b.states() == ["covering", "covering"]
+    assert b.metrics(None)["recharges"] == [1, 0]
+
+
+def test_battery_drains_per_metre_and_never_goes_negative() -> None:
+    params = Recharging(charging_area=((0.0, 0.0), (1.2, 0.0), (1.2, 0.15), (0.0, 0.15)), drain_per_meter=1.0,
+                        drain_per_second=0.0, critical_level=0.0, initial_levels=(0.5,))
+    b = RechargingBehaviour("team", np.array([0]), np.array([0.2]), np.array([0.05]), Coverage(), params)
+    b.preferred(_tick(0.0, np.array([[0.5, 0.5]])))
+    b.preferred(_tick(0.05, np.array([[0.5, 0.8]])))  # 0.3 m travelled
+    assert b.battery[0] == pytest.approx(0.2)
+    b.preferred(_tick(0.1, np.array([[0.5, 0.3]])))  # 0.5 m more: would be -0.3
+    assert b.battery[0] == 0.0
+
+
+def test_path_follower_visits_every_point_in_order_and_gives_up_on_a_blocked_one() -> None:
+    path = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]])
+    follower = PathFollower(path, speed=0.5, tolerance=0.1, dt=0.05)
+    position, visited = np.array([0.0, 0.0]), []
+    for _ in range(200):
+        v = follower.velocity(position)
+        visited.append(follower.index)
+        position = position + v * 0.05
+        if follower.done:
+            break
+    assert follower.done and follower.skipped == 0
+    assert visited == sorted(visited)  # never goes back
+    assert np.hypot(*(position - path[-1])) < 0.1
+    # A point the agent cannot get closer to is skipped after stall_time.
+    blocked = PathFollower(np.array([[0.0, 0.0], [0.0, 1.0], [0.0, 2.0]]), speed=0.5, tolerance=0.3, dt=0.5,
+                           stall_time=1.0)
+    start = blocked.index
+    for _ in range(4):
+        blocked.velocity(np.array([5.0, 0.0]))  # stuck far away
+    assert blocked.skipped >= 1 and blocked.index > start
+
+
+def test_obstacles_are_placed_by_the_hook_before_sensing_and_parked_after_leaving() -> None:
+    scenario = covmj.load_scenario("perturbation", case="iv", obstacles={"speed": 0.3},
+                                   teams={"obstacles": {"count": 12}})
+    sim = Simulation(scenario, seed=0, duration=12.0)
+    stream = next(b for b in sim.behaviours if isinstance(b, ObstacleStream))
+    assert stream in sim.hooks  # behaviours that move agents do it through the hook mechanism
+    first = stream.agents[0]
+    record = sim.step()  # t = 0: the first obstacle is decided (and active), not yet moved
+    assert stream.active[0] and len(stream.pending) == 1 and sim.parked[first]
+    assert record.states[first] == "obstacle"
+    sim.step()  # its hook placed it below the border, one control period along its path
+    x, y = sim.last_record.poses[first, :2]
+    assert not sim.parked[first]
+    assert stream.x_range[0] <= x <= stream.x_range[1]
+    dt = scenario.physics.ctrl_dt
+    assert y == pytest.approx(stream.entry_y + 0.3 * dt + 0.3 * dt, abs=0.01)  # placed, then one period of motion
+    while stream.active[0]:
+        sim.step()
+        assert sim.time < 9.0, "the first obstacle never left"
+    # Up 2.15 m at 0.3 m/s: it left at the top after about 7.2 s and was parked again.
+    assert sim.time == pytest.approx(7.2, abs=0.1)
+    assert sim.parked[first] and stream.injected == 8
+    assert sim.last_record.states[first] == "parked"
+    assert np.allclose(sim.world.poses()[first, :2], stream.parking[0], atol=0.05)
+
+
+def test_every_registered_kind_declares_its_table() -> None:
+    for kind, cls in REGISTRY.items():
+        assert cls.kind == kind
+        assert (cls.section is None) == (cls.config is None), kind
+        if cls.section is not None:
+            assert cls.section in {f for f in covmj.Scenario.__dataclass_fields__}, kind
+
+
+def test_a_hook_runs_before_sensing_and_place_agent_parks_far_agents() -> None:
+    scenario = covmj.load_scenario("recharging")
+    seen = []
+
+    class Nudge:
+        def before_tick(self, sim: Simulation) -> None:
+            seen.append(sim.time)
+            if len(seen) == 2:
+                sim.place_agent(0, 0.6, 0.6, 0.0, 0.0, 0.0)
+            if len(seen) == 3:
+                sim.place_agent(1, -45.0, -45.0, 0.0, 0.0, 0.0)
+
+    sim = Simulation(scenario, seed=0, duration=1.0, hooks=[Nudge()])
+    sim.step()
+    sim.step()
+    assert seen == [0.0, pytest.approx(0.05)]
+    # The estimate the behaviours saw this tick is of the placed pose (noise 0.01 m).
+    assert np.hypot(*(sim.estimates[0] - [0.6, 0.6])) <= 0.01 + 1e-12
+    sim.step()
+    assert sim.parked.tolist() == [False, True, False, False]
+    with pytest.raises(ValueError, match=r"^i: expected an agent index in \[0, 4\), got 7$"):
+        sim.place_agent(7, 0.0, 0.0, 0.0, 0.0, 0.0)
+    with pytest.raises(ValueError, match=r"expected finite numbers"):
+        sim.place_agent(0, math.nan, 0.0, 0.0, 0.0, 0.0)
