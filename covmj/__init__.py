@@ -19,7 +19,8 @@ from typing import Any
 from covmj.scenario import Scenario, ScenarioError, load_scenario
 from covmj.specs import SPECS, ModelSpec, spec
 
-__all__ = ["SPECS", "ModelSpec", "Scenario", "ScenarioError", "Simulation", "World", "load_scenario", "run", "spec"]
+__all__ = ["SPECS", "ModelSpec", "Result", "Scenario", "ScenarioError", "Simulation", "World", "load_scenario", "run",
+           "spec"]
 __version__ = "0.1.0"
 
 _LAZY = {"run": "covmj.sim", "Simulation": "covmj.sim", "World": "covmj.physics.world", "Result": "covmj.recorder"}

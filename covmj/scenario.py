@@ -271,6 +271,11 @@ def _upgrade(data: dict, where: str) -> None:
 
 # --------------------------------------------------------------------------------------------
 # Typed construction: keys and types
+#
+# Kept by hand rather than with pydantic 2: TOML gives arrays where the dataclasses hold tuples, which
+# pydantic's strict mode rejects and its lax mode accepts together with "1" for 1.0 and 1 for true; and
+# its errors (several lines, its own wording) would need rewriting into our one-line "FILE: KEY:
+# expected ..." messages. The ~50 lines below do both directly.
 # --------------------------------------------------------------------------------------------
 
 
@@ -369,36 +374,37 @@ def convex_polygon(vertices: tuple[Vec2, ...], where: str, key: str) -> Polygon:
 
 
 def _check(s: Scenario, where: str) -> None:
-    info, ph, av, se, co = s.scenario, s.physics, s.avoidance, s.sensing, s.coverage
+    info, physics, avoidance, coverage = s.scenario, s.physics, s.avoidance, s.coverage
     _positive(info.duration, where, "scenario.duration")
     _require(info.seed >= 0, where, "scenario.seed", f"expected an integer >= 0, got {info.seed}")
-    _positive(ph.sim_dt, where, "physics.sim_dt")
-    _positive(ph.ctrl_dt, where, "physics.ctrl_dt")
-    ratio = ph.ctrl_dt / ph.sim_dt
+    _positive(physics.sim_dt, where, "physics.sim_dt")
+    _positive(physics.ctrl_dt, where, "physics.ctrl_dt")
+    ratio = physics.ctrl_dt / physics.sim_dt
     _require(abs(ratio - round(ratio)) < 1e-6 and round(ratio) >= 1, where, "physics.ctrl_dt",
-             f"expected an integer multiple of physics.sim_dt = {ph.sim_dt:g}, got {ph.ctrl_dt:g}")
+             f"expected an integer multiple of physics.sim_dt = {physics.sim_dt:g}, got {physics.ctrl_dt:g}")
     region = convex_polygon(s.mission_space.polygon, where, "mission_space.polygon")
-    _non_negative(se.noise, where, "sensing.noise")
+    _non_negative(s.sensing.noise, where, "sensing.noise")
     for name in ("time_horizon", "time_horizon_obst", "evasion_horizon", "neighbor_dist",
                  "time_to_heading"):
-        _positive(getattr(av, name), where, f"avoidance.{name}")
+        _positive(getattr(avoidance, name), where, f"avoidance.{name}")
     for name in ("tracking_error", "safety_margin"):
-        _non_negative(getattr(av, name), where, f"avoidance.{name}")
-    _require(av.max_neighbors >= 0, where, "avoidance.max_neighbors", f"expected >= 0, got {av.max_neighbors}")
+        _non_negative(getattr(avoidance, name), where, f"avoidance.{name}")
+    _require(avoidance.max_neighbors >= 0, where, "avoidance.max_neighbors",
+             f"expected >= 0, got {avoidance.max_neighbors}")
     for name in ("alpha_cooperative", "alpha_noncooperative"):
-        value = getattr(av, name)
+        value = getattr(avoidance, name)
         _require(0 <= value <= 1, where, f"avoidance.{name}", f"expected a number in [0, 1], got {value:g}")
-    _positive(co.gain, where, "coverage.gain")
-    _positive(co.converged_distance, where, "coverage.converged_distance")
-    _non_negative(co.converged_hold, where, "coverage.converged_hold")
+    _positive(coverage.gain, where, "coverage.gain")
+    _positive(coverage.converged_distance, where, "coverage.converged_distance")
+    _non_negative(coverage.converged_hold, where, "coverage.converged_hold")
 
     names = [t.name for t in s.teams]
     for k, team in enumerate(s.teams):
         _check_team(team, k, s, region, where)
         _require(names.count(team.name) == 1, where, f"teams[{k}].name", f"duplicate team name {team.name!r}")
     smallest = min(agent_radius(t) for t in s.teams) 
-    _require(av.border_margin > -smallest, where, "avoidance.border_margin",
-             f"expected a number > -{smallest:g} (minus the smallest footprint radius), got {av.border_margin:g}")
+    _require(avoidance.border_margin > -smallest, where, "avoidance.border_margin",
+             f"expected a number > -{smallest:g} (minus the smallest footprint radius), got {avoidance.border_margin:g}")
     _check_starts(s, region, where)
     _check_use_cases(s, region, where)
 

@@ -182,27 +182,27 @@ class Simulation:
     # ------------------------------------------------------------------ construction
     def _make_behaviours(self) -> list[Behaviour]:
         """One behaviour per team, from the registry; a behaviour that needs others' is made after them."""
-        s, w = self.scenario, self.world
-        starts = np.cumsum([0] + [t.count for t in s.teams])
-        poses = w.poses()
+        scenario, world = self.scenario, self.world
+        starts = np.cumsum([0] + [t.count for t in scenario.teams])
+        poses = world.poses()
         made: dict[str, Behaviour] = {}
-        waiting = list(s.teams)
+        waiting = list(scenario.teams)
         while waiting:
             for team in waiting:
                 cls = REGISTRY[team.behaviour]
-                config = getattr(s, cls.section) if cls.section is not None else None
+                config = getattr(scenario, cls.section) if cls.section is not None else None
                 if all(name in made for name in cls.requires(config)):
                     break
             else:  # the scenario check names only coverage teams as requirements, so this is a bug
                 raise RuntimeError(f"teams {[t.name for t in waiting]}: circular behaviour requirements")
-            k = s.teams.index(team)
+            k = scenario.teams.index(team)
             agents = np.arange(starts[k], starts[k + 1])
             made[team.name] = cls.build(Setup(
                 name=team.name, agents=agents, max_speeds=np.full(team.count, _team_speed(team)),
-                radius=agent_radius(team), radii=w.radii, poses=poses, region=s.region, coverage=s.coverage,
+                radius=agent_radius(team), radii=world.radii, poses=poses, region=scenario.region, coverage=scenario.coverage,
                 config=config, teams=dict(made)))
             waiting.remove(team)
-        return [made[t.name] for t in s.teams]
+        return [made[t.name] for t in scenario.teams]
 
     def _avoider_params(self) -> _Avoiders:
         s, w = self.scenario, self.world

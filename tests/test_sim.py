@@ -100,8 +100,9 @@ def test_preferred_replaces_a_teams_output_for_one_tick() -> None:
         sim.step(preferred={"pioneers": np.zeros((3, 2))})
 
 
-def test_recharging_without_avoidance_keeps_the_collision_invariant() -> None:
-    s = covmj.run(load_scenario("recharging"), seed=0, duration=20.0, avoidance=False).summary
+def test_a_run_with_collisions_keeps_the_collision_invariant() -> None:
+    # Without avoidance, the first obstacles run into the deploying robots within 5 s.
+    s = covmj.run(load_scenario("perturbation", case="iv"), seed=0, duration=5.0, avoidance=False).summary
     col = s["collisions"]
     assert col["total"] > 0
     assert col["total"] == len(col["events"]) == sum(col["by_kind"].values())
