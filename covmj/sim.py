@@ -112,10 +112,12 @@ class _Avoiders:
     body_polygons: dict[int, orca.ConvexPolygon]  # S_AHV in the body frame, per differential drive (nonholonomic mode)
 
 
-class _Border:
-    """Border bookkeeping: onsets of a centre leaving the mission space, the footprint's largest excursion."""
+class _Tally:
+    """What the run counts: ticks, loop time, border onsets (a centre leaving the space), largest excursion."""
 
     def __init__(self, n: int) -> None:
+        self.ticks = 0
+        self.wall_time = 0.0  # s spent in step(), listeners excluded
         self.outside = np.zeros(n, dtype=bool)
         self.violations = 0
         self.max_excursion = 0.0
@@ -167,7 +169,7 @@ class Simulation:
         self.estimates = self.world.poses()[:, :2].copy()
         self.cooperates = np.ones((n, n), dtype=bool)
         self._groups: list[str] = list(self.world.teams)
-        self._border = _Border(n)
+        self._tally = _Tally(n)
         self._counter = CollisionCounter(self.world)
         self._counter.subscribe(self._label_event)
         self._recorder = Recorder(self.world.names, self.world.teams, self.world.radii)
@@ -176,8 +178,6 @@ class Simulation:
         self.hooks.extend(hooks)
         self.listeners = list(listeners)
         self.last_record: TickRecord | None = None
-        self._ticks = 0
-        self._wall_time = 0.0
 
     # ------------------------------------------------------------------ construction
     def _make_behaviours(self) -> list[Behaviour]:
@@ -240,12 +240,12 @@ class Simulation:
     @property
     def tick_count(self) -> int:
         """Control ticks done so far."""
-        return self._ticks
+        return self._tally.ticks
 
     @property
     def wall_time(self) -> float:
         """Seconds spent in ``step()`` (hooks to recording; listeners excluded)."""
-        return self._wall_time
+        return self._tally.wall_time
 
     def place_agent(self, i: int, x: float, y: float, yaw: float, vx: float, vy: float) -> None:
         """Move agent ``i`` to pose (x, y, yaw) with velocity (vx, vy); far outside the space it counts as parked.
@@ -284,7 +284,7 @@ class Simulation:
         poses = self.world.poses()
         self._check_border(poses[:, :2])
         record = self._record(poses, v_pref, v_safe)
-        self._wall_time += time.perf_counter() - started  # listeners (e.g. video) are not the loop's time
+        self._tally.wall_time += time.perf_counter() - started  # listeners (e.g. video) are not the loop's time
         for listener in self.listeners:
             listener(record)
         return record
@@ -375,7 +375,7 @@ class Simulation:
         inside = ~self.parked & ~self._is_obstacle
         if not inside.any():
             return
-        border = self._border
+        border = self._tally
         # Distance beyond the farthest-crossed edge line (negative: how far inside the nearest edge).
         outside_by = -self._cells.signed_distances(positions).min(axis=1)
         outside = (outside_by > 0) & inside
@@ -385,7 +385,7 @@ class Simulation:
         border.max_excursion = max(border.max_excursion, float(np.max(np.where(inside, excursion, 0.0))))
 
     def _record(self, poses: np.ndarray, v_pref: np.ndarray, v_safe: np.ndarray) -> TickRecord:
-        self._ticks += 1
+        self._tally.ticks += 1
         h, bound = self._coverage_cost(poses[:, :2])
         states: list[str] = [""] * self.world.n
         batteries = []
@@ -394,7 +394,7 @@ class Simulation:
                 states[i] = label
             if (battery := b.batteries()) is not None:
                 batteries.append(battery)
-        record = TickRecord(tick=self._ticks, t=self.world.time, poses=poses, v_pref=v_pref, v_safe=v_safe, cost=h,
+        record = TickRecord(tick=self._tally.ticks, t=self.world.time, poses=poses, v_pref=v_pref, v_safe=v_safe, cost=h,
                             bound=bound, phase=self.phase, states=tuple(states),
                             battery=np.concatenate(batteries) if batteries else None)
         self._recorder.record(record)
@@ -433,8 +433,8 @@ class Simulation:
         s = self.scenario
         info = RunInfo(scenario=s.name, scenario_path=s.path, case=s.case, seed=self.seed, avoidance=self.avoidance,
                        duration=self.duration, ctrl_dt=self.world.ctrl_dt, sim_time=self.time,
-                       wall_time=self._wall_time, min_clearance=self._counter.min_clearance,
-                       boundary_violations=self._border.violations, max_border_excursion=self._border.max_excursion,
+                       wall_time=self._tally.wall_time, min_clearance=self._counter.min_clearance,
+                       boundary_violations=self._tally.violations, max_border_excursion=self._tally.max_excursion,
                        converged_at=self._primary.converged_at if self._primary is not None else None)
         return self._recorder.result(info, self.events, metrics)
 
