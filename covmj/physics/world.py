@@ -289,9 +289,7 @@ class World:
     """
 
     def __init__(self, mission_space: object, agents: Sequence[AgentConfig], *, sim_dt: float = 0.002,
-                 ctrl_dt: float = 0.05, walls: bool = False, clearance_margin: float = 0.05,
-                 seed: object = None) -> None:
-        # ``seed`` is unused (the physics is deterministic): kept only while covmj.sim passes it.
+                 ctrl_dt: float = 0.05, walls: bool = False, clearance_margin: float = 0.05) -> None:
         self.mission_space: ConvexPolygon = convex_polygon(mission_space, "mission_space")
         self.n_substeps = n_substeps(sim_dt, ctrl_dt)
         self.sim_dt = float(sim_dt)
@@ -348,8 +346,8 @@ class World:
         spec.visual.global_.offheight = 720
         spec.visual.headlight.ambient = [0.3, 0.3, 0.3]
         spec.visual.headlight.diffuse = [0.5, 0.5, 0.5]
-        spec.stat.extent = float(max(np.ptp(self.vertices, axis=0).max(), 0.5))
-        self.arena = add_arena(spec, self.vertices, walls=self.walls, margin=self.clearance_margin)
+        spec.stat.extent = float(max(np.ptp(self.mission_space.vertices, axis=0).max(), 0.5))
+        self.arena = add_arena(spec, self.mission_space.vertices, walls=self.walls, margin=self.clearance_margin)
 
         # attach() takes time in proportion to the parent's size: attaching agents one by one to the world
         # is quadratic in n (1000 Khepera III: 12.8 s). Groups of about √n agents, attached to the world
@@ -474,11 +472,6 @@ class World:
         """Restore the start state (time 0)."""
         mujoco.mj_resetDataKeyframe(self.model, self.data, self._start_key)
         mujoco.mj_forward(self.model, self.data)
-
-    @property
-    def vertices(self) -> np.ndarray:
-        """(m, 2) counter-clockwise mission-space vertices (``mission_space.vertices``)."""
-        return self.mission_space.vertices
 
     @property
     def time(self) -> float:

@@ -245,7 +245,7 @@ def test_empty_world_and_shapely_and_triangle_mission_spaces():
     # clockwise input, a repeated closing vertex and a collinear vertex are normalised away
     w2 = World([[0, 0], [0, 3], [4, 0], [2, 0], [0, 0]], [AgentConfig("epuck", 1.0, 0.5)], walls=True)
     assert (w2.agent_of_geom == WALL).sum() == 3
-    assert Polygon(w2.vertices).exterior.is_ccw
+    assert Polygon(w2.mission_space.vertices).exterior.is_ccw
 
 
 K = AgentConfig("khepera3", 0.0, 0.0)
@@ -304,8 +304,7 @@ def test_mission_space_is_one_validated_polygon_and_categories_come_from_the_spe
 
     w = one_of_each()
     assert isinstance(w.mission_space, ConvexPolygon)
-    assert w.vertices is w.mission_space.vertices  # the compatibility view, not a second copy
-    assert Polygon(w.vertices).equals(Polygon(SQUARE))
+    assert Polygon(w.mission_space.vertices).equals(Polygon(SQUARE))
     assert w.categories == [SPECS[m].category for m in w.models]
     assert {m: s.category for m, s in SPECS.items() if s.category != "robot"} == {"human": "human",
                                                                                  "obstacle": "obstacle"}
