@@ -25,7 +25,7 @@ from typing import Any, Literal, Mapping, Sequence, Union, get_args, get_origin
 from shapely.geometry import Point, Polygon
 
 from covmj.control.behaviours import REGISTRY, Coverage, Crossing, Obstacles, Recharging, Sweeping, TeamSpec
-from covmj.paths import scenarios_dir
+from covmj.paths import model_xml, scenarios_dir
 from covmj.specs import SPECS
 
 if sys.version_info >= (3, 11):
@@ -106,6 +106,7 @@ class Team:
     start_region: tuple[Vec2, ...] | None = None  # polygon to sample start positions in
     start_poses: tuple[Pose, ...] | None = None  # explicit (x, y, yaw) per agent
     start_yaw: float | None = None  # rad for sampled starts; None = random
+    fidelity: str = "full"  # "planar": the diff drive's planar variant (assets/<model>/<model>_planar.xml)
 
 
 @dataclass(frozen=True)
@@ -424,6 +425,13 @@ def _check_team(team: Team, k: int, s: Scenario, region: Polygon, where: str) ->
     if team.radius is not None:
         _require(team.model == "obstacle", where, f"{key}.radius", "only obstacle teams take a radius")
         _positive(team.radius, where, f"{key}.radius")
+    _require(team.fidelity in ("full", "planar"), where, f"{key}.fidelity",
+             f"expected 'full' or 'planar', got {team.fidelity!r}")
+    if team.fidelity == "planar" and team.model in SPECS:
+        planar = model_xml(team.model).with_name(f"{team.model}_planar.xml")
+        _require(not SPECS[team.model].holonomic and planar.is_file(), where, f"{key}.fidelity",
+                 f"model {team.model!r} has no planar variant (a diff drive with assets/{team.model}/"
+                 f"{team.model}_planar.xml)")
     if team.behaviour == "obstacles":
         _require(team.model == "obstacle", where, f"{key}.model", "the obstacles behaviour needs model 'obstacle'")
         return

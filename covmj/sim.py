@@ -49,7 +49,7 @@ def place_agents(scenario: Scenario, rng: np.random.Generator) -> list[AgentConf
     """Return one ``AgentConfig`` per agent: explicit poses first, then non-overlapping random starts."""
     region = scenario.region
     minx, miny, _, _ = region.bounds
-    placed: list[tuple[float, float, float]] = []  # x, y, r of agents inside the mission space
+    placed = _Placed()  # x, y, r of agents inside the mission space
     configs: dict[tuple[int, int], AgentConfig] = {}
     for k, team in enumerate(scenario.teams):
         if team.start_poses is not None:
@@ -73,8 +73,7 @@ def place_agents(scenario: Scenario, rng: np.random.Generator) -> list[AgentConf
         for m in range(team.count):
             for _ in range(20000):
                 x, y = rng.uniform(bx0, bx1), rng.uniform(by0, by1)
-                if area.contains(Point(x, y)) and all(math.hypot(x - px, y - py) >= r + pr + 0.01
-                                                      for px, py, pr in placed):
+                if area.contains(Point(x, y)) and placed.clear(x, y, r):
                     break
             else:
                 raise StartPlacementError(
@@ -84,6 +83,35 @@ def place_agents(scenario: Scenario, rng: np.random.Generator) -> list[AgentConf
             configs[(k, m)] = _config(team, m, x, y, yaw)
             placed.append((x, y, r))
     return [configs[(k, m)] for k, team in enumerate(scenario.teams) for m in range(team.count)]
+
+
+class _Placed:
+    """Discs placed so far, in a grid of cells, so a new start checks only the discs near it.
+
+    The test is the one of a scan over all discs, ``hypot(x - px, y - py) >= r + pr + 0.01`` for each, so the
+    draws and starts are the same; looking in the cells within r + r_max + 0.01 finds every disc it can fail on.
+    """
+
+    _CELL = 0.5  # m
+
+    def __init__(self) -> None:
+        self._cells: dict[tuple[int, int], list[tuple[float, float, float]]] = {}
+        self._r_max = 0.0
+
+    def append(self, disc: tuple[float, float, float]) -> None:
+        x, y, r = disc
+        self._cells.setdefault((math.floor(x / self._CELL), math.floor(y / self._CELL)), []).append(disc)
+        self._r_max = max(self._r_max, r)
+
+    def clear(self, x: float, y: float, r: float) -> bool:
+        reach = r + self._r_max + 0.01
+        c = self._CELL
+        for cx in range(math.floor((x - reach) / c), math.floor((x + reach) / c) + 1):
+            for cy in range(math.floor((y - reach) / c), math.floor((y + reach) / c) + 1):
+                for px, py, pr in self._cells.get((cx, cy), ()):
+                    if not math.hypot(x - px, y - py) >= r + pr + 0.01:
+                        return False
+        return True
 
 
 def _shrink(vertices: tuple, r: float) -> Polygon:
@@ -99,7 +127,7 @@ def _team_speed(team: Team) -> float:
 
 def _config(team: Team, m: int, x: float, y: float, yaw: float, parked: bool = False) -> AgentConfig:
     return AgentConfig(model=team.model, x=float(x), y=float(y), yaw=float(yaw), name=f"{team.name}_{m}",
-                       team=team.name, radius=team.radius, parked=parked)
+                       team=team.name, radius=team.radius, parked=parked, fidelity=team.fidelity)
 
 
 @dataclass(frozen=True)
@@ -166,7 +194,7 @@ class Simulation:
         self._is_obstacle = np.array([c == "obstacle" for c in self.world.categories], dtype=bool)
         self.parked = np.array([not self._unparked.contains(Point(x, y)) for x, y in self.world.positions()])
         self.estimates = self.world.poses()[:, :2].copy()
-        self.cooperates = np.ones((n, n), dtype=bool)
+        self.cooperates = taxonomy.Cooperation(n)
         self._groups: list[str] = list(self.world.teams)
         self._tally = _Tally(n)
         self._counter = CollisionCounter(self.world)
@@ -334,24 +362,28 @@ class Simulation:
                 groups[i] = g
         return v_pref, groups
 
-    def _cooperation(self, groups: list[str]) -> np.ndarray:
-        """The (n, n) matrix: [i, j] true when i takes part in avoiding j."""
-        cooperates = np.ones((self.world.n, self.world.n), dtype=bool)
+    def _cooperation(self, groups: list[str]) -> taxonomy.Cooperation:
+        """[i, j] true when i takes part in avoiding j; no (n, n) array while all cooperate."""
+        cooperates = taxonomy.Cooperation(self.world.n)
         for b in self.behaviours:
             b.cooperation(cooperates, groups)
         return cooperates
 
     def _physics(self) -> None:
-        """The control period's physics substeps: torques from the tracking plan, collisions counted."""
-        for _ in range(self.world.n_substeps):
-            self.world.step(self.tracker.torques())
-            self._counter.update()
+        """The control period's physics substeps: torques from the tracking plan, collisions counted.
+
+        Three calls per step, two of them compiled kernels that read and write MuJoCo's arrays in place.
+        """
+        self.world.substeps(self.tracker.apply, self._counter.update)
 
     def _avoid(self, poses: np.ndarray, v_pref: np.ndarray, views: np.ndarray | None) -> np.ndarray:
         av, n, setup = self.scenario.avoidance, self.world.n, self.avoiders
         velocities = self.world.velocities()[:, :2]
         alpha = taxonomy.responsibility(self.cooperates, av.alpha_cooperative, av.alpha_noncooperative)
-        alpha[:, self.parked] = 0.0  # parked obstacles are out of the game
+        if self.parked.any():
+            if np.ndim(alpha) == 0:
+                alpha = taxonomy.responsibility(self.cooperates.matrix(), av.alpha_cooperative, av.alpha_noncooperative)
+            alpha[:, self.parked] = 0.0  # parked obstacles are out of the game
         polygons: list[ConvexPolygon | None] = [None] * n
         for i, body in setup.body_polygons.items():  # S_AHV turns with the robot's heading
             polygons[i] = body.rotated(poses[i, 2])
@@ -362,7 +394,7 @@ class Simulation:
             v = np.empty_like(v_pref)
             for i in range(n):  # every observer solves with its own view (footnote 2 of the paper)
                 v[i] = orca.new_velocities(p, views[i], velocities, v_pref, alpha, polygons)[i]
-        non_reactive = ~self.cooperates.any(axis=1)  # obstacles: they follow their own velocity
+        non_reactive = self.cooperates.non_reactive()  # obstacles: they follow their own velocity
         v[non_reactive] = v_pref[non_reactive]
         return v
 

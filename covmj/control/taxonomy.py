@@ -45,7 +45,7 @@ class LabelledEvent:
                 "relation": self.relation, "cooperative": self.cooperative, "depth_m": round(float(e.depth), 6)}
 
 
-def label(event: Contact, groups: Sequence[str], cooperates: np.ndarray, phase: int) -> LabelledEvent:
+def label(event: Contact, groups: Sequence[str], cooperates: np.ndarray | Cooperation, phase: int) -> LabelledEvent:
     """Label ``event`` with the groups and the cooperation matrix of the tick it happened in."""
     i, j = event.agents
     if j < 0:  # the physics numbers walls below zero
@@ -54,15 +54,73 @@ def label(event: Contact, groups: Sequence[str], cooperates: np.ndarray, phase: 
                          cooperative=bool(cooperates[i, j] and cooperates[j, i]))
 
 
-def responsibility(cooperates: np.ndarray, alpha_cooperative: float = 0.5,
-                   alpha_noncooperative: float = 1.0) -> np.ndarray:
+class Cooperation:
+    """``cooperates[i, j]`` (i takes part in avoiding j) for n agents, stored as the blocks set to False.
+
+    Every agent cooperates with every other until a behaviour removes cooperation with the (n, n)
+    matrix's indexing, ``coop[rows, cols] = False`` (``rows``/``cols``: an index, an index array, ``:``,
+    or ``np.ix_(rows, cols)``). A team where all cooperate then costs nothing per tick: no (n, n) array
+    exists unless some block does (``matrix()``), and ``responsibility`` is then one number.
+    """
+
+    def __init__(self, n: int) -> None:
+        self.n = int(n)
+        self._blocks: list[tuple[np.ndarray | None, np.ndarray | None]] = []  # (rows, cols); None = all
+
+    def _index(self, key: Any) -> np.ndarray | None:
+        if isinstance(key, slice) and key == slice(None):
+            return None
+        return np.arange(self.n)[key].reshape(-1)
+
+    def _pair(self, key: Any) -> tuple[np.ndarray | None, np.ndarray | None]:
+        if not isinstance(key, tuple) or len(key) != 2:
+            raise ValueError(f"cooperates: expected [rows, cols], got {key!r}")
+        return self._index(key[0]), self._index(key[1])
+
+    def __setitem__(self, key: Any, value: Any) -> None:
+        if np.any(np.asarray(value)):
+            raise ValueError("cooperates: behaviours can only remove cooperation (assign False)")
+        self._blocks.append(self._pair(key))
+
+    def __getitem__(self, key: tuple[int, int]) -> bool:
+        i, j = (int(k) for k in key)
+        return not any((rows is None or i in rows) and (cols is None or j in cols) for rows, cols in self._blocks)
+
+    @property
+    def uniform(self) -> bool:
+        """True when every agent cooperates with every other."""
+        return not self._blocks
+
+    def matrix(self) -> np.ndarray:
+        """The (n, n) bool matrix."""
+        out = np.ones((self.n, self.n), dtype=bool)
+        for rows, cols in self._blocks:
+            out[(slice(None) if rows is None else rows[:, None]), (slice(None) if cols is None else cols)] = False
+        return out
+
+    def non_reactive(self) -> np.ndarray:
+        """(n,) bool: agents that cooperate with nobody (they follow their own velocity)."""
+        if self.uniform:
+            return np.zeros(self.n, dtype=bool)
+        return ~self.matrix().any(axis=1)
+
+
+def responsibility(cooperates: np.ndarray | Cooperation, alpha_cooperative: float = 0.5,
+                   alpha_noncooperative: float = 1.0) -> np.ndarray | float:
     """Return α (n, n) from the cooperation matrix; the diagonal is 0.
 
+    A ``Cooperation`` in which all cooperate gives the number ``alpha_cooperative`` instead of a matrix
+    (ORCA reads α_ij only for neighbours j != i, so the two agree).
+
     Args:
-        cooperates: (n, n) bool, ``[i, j]`` true when i takes part in avoiding j.
+        cooperates: (n, n) bool, ``[i, j]`` true when i takes part in avoiding j, or a ``Cooperation``.
         alpha_cooperative: α_ij when both cooperate with each other (0.5 = reciprocal).
         alpha_noncooperative: α_ij when i cooperates with j but j not with i (1 = full).
     """
+    if isinstance(cooperates, Cooperation):
+        if cooperates.uniform:
+            return float(alpha_cooperative)
+        cooperates = cooperates.matrix()
     cooperates = np.asarray(cooperates, dtype=bool)
     if cooperates.ndim != 2 or cooperates.shape[0] != cooperates.shape[1]:
         raise ValueError(f"cooperates: expected a square (n, n) matrix, got shape {cooperates.shape}")

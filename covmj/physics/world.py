@@ -36,7 +36,7 @@ import math
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterator, Sequence
+from typing import Callable, Iterator, Sequence
 
 import mujoco
 import numpy as np
@@ -488,6 +488,18 @@ class World:
         if ctrl is not None:
             self.data.ctrl[:] = ctrl
         mujoco.mj_step(self.model, self.data)
+
+    def substeps(self, before: Callable[[], None], after: Callable[[], None]) -> None:
+        """Advance one control period: ``n_substeps`` times ``before()``, ``mj_step``, ``after()``.
+
+        ``before`` writes ``data.ctrl`` (``Tracker.apply``), ``after`` reads the step's contacts
+        (``CollisionCounter.update``); the loop holds no other Python work.
+        """
+        model, data, step = self.model, self.data, mujoco.mj_step
+        for _ in range(self.n_substeps):
+            before()
+            step(model, data)
+            after()
 
     def positions(self) -> np.ndarray:
         """Return the planar positions ``(n, 2)`` (m); cheaper than ``poses()[:, :2]``."""
