@@ -137,6 +137,27 @@ class _AvoidanceSetup:
 
     parameters: orca.Parameters
     body_polygons: dict[int, ConvexPolygon]
+    rotation_groups: tuple[tuple[np.ndarray, ConvexPolygon], ...] = ()  # agents sharing one body polygon
+
+    def rotated(self, n: int, yaw: np.ndarray) -> list[ConvexPolygon | None]:
+        """Every S_AHV turned by its robot's heading: ``ConvexPolygon.rotated`` for a whole group at once.
+
+        Each robot's rotation matrix is the one ``rotated`` builds (``math`` cos/sin), and numpy's stacked
+        matmul rounds as one matmul per robot does, so the vertices are bit for bit ``rotated``'s.
+        """
+        out: list[ConvexPolygon | None] = [None] * n
+        for ids, body in self.rotation_groups:
+            rots = np.empty((len(ids), 2, 2))
+            for k, a in enumerate(yaw[ids].tolist()):
+                c, s = math.cos(a), math.sin(a)
+                rots[k] = ((c, s), (-s, c))
+            verts = np.matmul(body.vertices[None], rots)
+            normals = np.matmul(body.normals[None], rots)
+            centroids = np.matmul(body.centroid[None, None], rots)[:, 0]
+            for k, i in enumerate(ids.tolist()):
+                out[i] = ConvexPolygon(vertices=verts[k], normals=normals[k], offsets=body.offsets, area=body.area,
+                                       diameter=body.diameter, centroid=centroids[k])
+        return out
 
 
 class _Tally:
@@ -251,7 +272,11 @@ class Simulation:
             max_neighbors=av.max_neighbors, time_horizon_obst=av.time_horizon_obst, mission_space=w.mission_space,
             border_radii=border_radii, border_hard=s.physics.walls or not av.soft_border,  # never overstep a wall
             evasion_horizon=av.evasion_horizon if av.evade_noncooperative else None)
-        return _AvoidanceSetup(parameters=parameters, body_polygons=polygons)
+        groups: dict[bytes, list[int]] = {}
+        for i, body in polygons.items():
+            groups.setdefault(body.vertices.tobytes() + body.normals.tobytes(), []).append(i)
+        rotation_groups = tuple((np.array(ids), polygons[ids[0]]) for ids in groups.values())
+        return _AvoidanceSetup(parameters=parameters, body_polygons=polygons, rotation_groups=rotation_groups)
 
     # ------------------------------------------------------------------ state
     @property
@@ -384,9 +409,7 @@ class Simulation:
             if np.ndim(alpha) == 0:
                 alpha = taxonomy.responsibility(self.cooperates.matrix(), av.alpha_cooperative, av.alpha_noncooperative)
             alpha[:, self.parked] = 0.0  # parked obstacles are out of the game
-        polygons: list[ConvexPolygon | None] = [None] * n
-        for i, body in setup.body_polygons.items():  # S_AHV turns with the robot's heading
-            polygons[i] = body.rotated(poses[i, 2])
+        polygons = setup.rotated(n, poses[:, 2])  # S_AHV turns with the robot's heading
         p = setup.parameters
         if views is None:
             v = orca.new_velocities(p, self.estimates, velocities, v_pref, alpha, polygons)

@@ -86,3 +86,42 @@ def clip_cells(sites, region, indptr, indices):
         used += k
         counts[i] = k
     return out[:used], counts
+
+
+@njit(cache=True)
+def exact_moments(verts, start, points):
+    """Masses, centroids and polar moments about the generators of CCW cells (rho = 1), per cell.
+
+    The arithmetic of ``covmj.control.voronoi``'s numpy version term by term, summed vertex by vertex in
+    the same order (as ``np.bincount`` does), so the results are the same to the last bit.
+    """
+    n = points.shape[0]
+    area = np.zeros(n)
+    cent = points.copy()
+    polar = np.zeros(n)
+    for i in range(n):
+        a, b = start[i], start[i + 1]
+        px, py = points[i, 0], points[i, 1]
+        sc = 0.0
+        sx = 0.0
+        sy = 0.0
+        sp = 0.0
+        for v in range(a, b):
+            w = v + 1 if v + 1 < b else a
+            x = verts[v, 0] - px
+            y = verts[v, 1] - py
+            xn = verts[w, 0] - px
+            yn = verts[w, 1] - py
+            c = x * yn - xn * y
+            sc += c
+            sx += (x + xn) * c
+            sy += (y + yn) * c
+            sp += (x * x + x * xn + xn * xn + y * y + y * yn + yn * yn) * c
+        ar = 0.5 * sc
+        if ar > 0:
+            cent[i, 0] += (sx / 6.0) / ar
+            cent[i, 1] += (sy / 6.0) / ar
+        area[i] = ar if ar >= 0.0 else 0.0
+        pm = sp / 12.0
+        polar[i] = pm if pm >= 0.0 else 0.0
+    return area, cent, polar

@@ -18,6 +18,7 @@ Moments are exact for rho = 1 and a subdivided 7-point degree-5 Gauss rule for a
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 from itertools import chain
 from typing import Callable, Sequence
 
@@ -28,7 +29,7 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import Delaunay, QhullError, Voronoi, cKDTree
 from shapely.geometry import Polygon
 
-from covmj.control.clipped_cells import clip_cells
+from covmj.control.clipped_cells import clip_cells, exact_moments
 from covmj.geometry import ConvexPolygon, PolygonLike, clip_halfplane, convex_polygon
 
 Density = Callable[[np.ndarray, np.ndarray], np.ndarray]
@@ -141,13 +142,22 @@ def tessellate(points: np.ndarray, reg: ConvexPolygon, ridges: bool = True) -> C
     return Cells(verts, start, ridges, lengths)
 
 
+_ALL_PAIRS = 32  # up to this many sites, each cell is clipped by all the others (u² clips of a few vertices)
+
+
+@lru_cache(maxsize=64)
+def _all_pairs(u: int) -> tuple[np.ndarray, np.ndarray]:
+    """CSR neighbour lists in which every one of u sites neighbours every other."""
+    others = np.array([j for i in range(u) for j in range(u) if j != i], dtype=np.int32)
+    return np.arange(0, u * (u - 1) + 1, u - 1, dtype=np.int32), others
+
+
 def _clipped_voronoi(sites: np.ndarray, reg: ConvexPolygon) -> tuple[np.ndarray, np.ndarray] | None:
     """Cells of distinct interior sites by clipping with Delaunay neighbours (ragged verts, start), or None
     when qhull cannot triangulate them (collinear sites): the mirror trick handles those."""
     u = len(sites)
-    if u <= 3:  # every site is a neighbour of every other (three collinear sites would not triangulate)
-        indptr = np.arange(0, u * (u - 1) + 1, u - 1)
-        indices = np.array([j for i in range(u) for j in range(u) if j != i], dtype=np.int32)
+    if u <= _ALL_PAIRS:  # clipping by every other site is cheaper than triangulating (and needs no qhull)
+        indptr, indices = _all_pairs(u)
     else:
         try:
             indptr, indices = Delaunay(sites).vertex_neighbor_vertices
@@ -236,6 +246,12 @@ def _coincident_groups(points: np.ndarray, tol: float) -> tuple[np.ndarray, list
     rep = np.arange(n)
     if n < 2:
         return rep, []
+    if n <= 64:  # small teams: all pairs in numpy beat building a kd-tree; only a near pair goes on to it
+        diff = points[:, None, :] - points[None, :, :]
+        d2 = np.einsum("ijk,ijk->ij", diff, diff)
+        np.fill_diagonal(d2, np.inf)
+        if d2.min() > (1.01 * tol) ** 2:
+            return rep, []
     pairs = cKDTree(points).query_pairs(tol, output_type="ndarray")
     if len(pairs) == 0:
         return rep, []
@@ -268,7 +284,16 @@ def cell_polygons(cells: Cells) -> list[Polygon]:
 
 # ------------------------------------------------------------------------------------------ moments
 def _exact_moments(cells: Cells, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Masses, centroids and costs for rho = 1, all cells at once (vertices taken relative to p_i)."""
+    """Masses, centroids and costs for rho = 1, all cells at once (vertices taken relative to p_i).
+
+    Compiled (``clipped_cells.exact_moments``): the numpy version's arithmetic in the same order.
+    """
+    return exact_moments(np.ascontiguousarray(cells.verts, dtype=float), np.ascontiguousarray(cells.start),
+                         np.ascontiguousarray(points, dtype=float))
+
+
+def _exact_moments_numpy(cells: Cells, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The reference of ``_exact_moments`` (tests compare the two bit for bit)."""
     n = len(points)
     counts = np.diff(cells.start)
     ids = np.repeat(np.arange(n), counts)

@@ -44,3 +44,13 @@ def test_clipped_cells_handle_border_collinear_and_coincident_generators():
         (ma, ca, _), (mb, cb, _), reg = _moments_both_ways(pts, SQUARE)
         np.testing.assert_allclose(mb, ma, atol=1e-12)
         np.testing.assert_allclose(cb, ca, atol=1e-12)
+
+
+def test_compiled_moments_equal_the_numpy_reference_bit_for_bit():
+    rng = np.random.default_rng(7)
+    for n in (1, 2, 5, 12, 300):
+        reg = convex_polygon(HEXAGON, "region")
+        pts = reg.clamp(rng.uniform(-1, 1, (n, 2)))
+        for cells in (voronoi.tessellate(pts, reg, ridges=True), voronoi.tessellate(pts, reg, ridges=False)):
+            for got, want in zip(voronoi._exact_moments(cells, pts), voronoi._exact_moments_numpy(cells, pts)):
+                np.testing.assert_array_equal(got, want)
