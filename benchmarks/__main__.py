@@ -91,18 +91,19 @@ def bench_orca(sizes, repeats: int, tiny: bool) -> tuple[Series, Series]:
 # ---------------------------------------------------------------------------------------------- coverage
 def bench_coverage(sizes, repeats: int) -> Series:
     from covmj.control import coverage
+    from covmj.geometry import convex_polygon
 
     out = Series("coverage: one step", "ms")
     rng = np.random.default_rng(0)
     for n in sizes:
         side = math.sqrt(AREA_PER_ROBOT * n)
-        region = coverage.as_region([[0, 0], [side, 0], [side, side], [0, side]])
+        region = convex_polygon([[0, 0], [side, 0], [side, side], [0, side]], "region")
         pts = rng.uniform(0.0, side, (n, 2))
 
         def one() -> float:
             t = time.perf_counter()
             st = coverage.coverage_state(pts, region)
-            coverage.coverage_velocity(st.points, st.centroids, st.masses, 1.0, 0.3, mass_normalized=True)
+            coverage.coverage_velocity(st.points, st.centroids, st.masses, 1.0, 0.3)
             return time.perf_counter() - t
 
         one()

@@ -320,6 +320,9 @@ class World:
         self.walls = walls
 
         self.spec = self._compose(agents)
+        # The start keyframe is compiled now (qpos0) and filled in once the start state is known, in the
+        # model and in the spec alike: one compile instead of two (half a second at 1000 robots).
+        self._key = self.spec.add_key(name="start")
         with _grouped():
             self.model = self.spec.compile()
         self.data = mujoco.MjData(self.model)
@@ -459,12 +462,10 @@ class World:
         self._slide_offset = slide_offset
         self._root_quat_qpos = self.root_qpos[:, None] + np.arange(3, 7)
         self._root_qvel6 = self.root_qvel[:, None] + np.arange(6)
-        # Recompile with the start keyframe so that model, to_xml() and the viewer all know it (same ids).
-        self.spec.add_key(name="start", qpos=qpos)
-        with _grouped():
-            self.model = self.spec.compile()
-        self.data = mujoco.MjData(self.model)
+        # The start keyframe, so that model, to_xml() and the viewer all know the start state.
         self._start_key = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_KEY, "start")
+        self.model.key_qpos[self._start_key] = qpos
+        self._key.qpos = qpos
         self.reset()
 
     # ------------------------------------------------------------------ state
