@@ -291,6 +291,8 @@ class Tracker:
                 damping=m.dof_damping[world.base_qvel[:, 0]],
                 time_constant=1.0 / self.bandwidth, yaw_bandwidth=self.bandwidth)
         self._holo_max_speed = np.array([specs[k].max_speed for k in ho])
+        self._yaw_qpos = np.ascontiguousarray(world.base_qpos[:, 2])
+        self._yaw_buffers = tuple(np.empty(len(ho)) for _ in range(3))
         self.velocity_reference = np.zeros((len(ho), 2))
         self.yaw_reference = world.poses()[ho, 2].copy()
 
@@ -342,7 +344,12 @@ class Tracker:
                                  w.planar_actuators)
         h = self._holo
         if h is not None:
-            kernels.holonomic_control(self.velocity_reference, self.yaw_reference, w.holonomic_yaws(), d.qvel,
+            # world.holonomic_yaws() into preallocated buffers (numpy's sin/cos: the bits the reference used)
+            yaw, sin, cos = self._yaw_buffers
+            np.take(d.qpos, self._yaw_qpos, out=yaw)
+            np.add(yaw, w._yaw_offset, out=yaw)
+            np.arctan2(np.sin(yaw, out=sin), np.cos(yaw, out=cos), out=yaw)
+            kernels.holonomic_control(self.velocity_reference, self.yaw_reference, yaw, d.qvel,
                                       w.base_qvel, h.mass, h.yaw_inertia, h.max_force, h.max_yaw_torque, h.damping,
                                       h.time_constant, h.yaw_bandwidth ** 2, 2 * h.yaw_bandwidth, d.ctrl,
                                       w.base_actuators)
