@@ -9,8 +9,9 @@ What it measures, each as a ratio or a cost per n within this one run (the machi
   counting, recording) against bare ``mujoco.mj_step`` on the same compiled world, zero controls, ms per
   simulated second, on ``scenarios/large_coverage.toml`` scaled to n robots at the same area per robot;
 - **build**: building that simulation (world composition and compile, tracker, counter), s;
-- **memory**: peak resident memory of a fresh process that builds and steps the 5000-agent case scaled
-  to n agents, minus that process's memory after its imports (MB); each n in its own subprocess.
+- **memory**: resident memory of a fresh process after it built and stepped the 5000-agent case scaled
+  to n agents, minus its memory after a 4-agent warm-up run (MB; the process peak is noted); each n in its
+  own subprocess.
 
 Each cost is the best of ``--repeats``; every series gets the fitted growth exponent b of cost ∝ n^b
 (least squares on log cost over log n). The table is printed and written into docs/performance.md
@@ -169,25 +170,30 @@ def bench_loop(sizes, repeats: int, seconds: float) -> tuple[Series, Series, Ser
 
 # ---------------------------------------------------------------------------------------------- memory
 def _memory_child(n: int, case: str | None) -> None:
-    """In a fresh process: build and step n agents; print JSON with the RSS after imports and the peak."""
+    """In a fresh process: build and step n agents; print JSON with the RSS after a warm-up and after the run.
+
+    The warm-up (a 4-agent run of the same case) loads every compiled kernel first, so that numba's and
+    LLVM's memory is in the baseline and what remains is the agents' (world, tick state, recording).
+    """
     import resource
 
-    import covmj  # noqa: F401  (imports belong to the baseline)
     from covmj.sim import Simulation
 
     def rss_mb() -> float:
         with open("/proc/self/statm") as f:
             return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
 
+    Simulation(scaled_scenario(4, case=case, duration=0.25), seed=0).run()
     before = rss_mb()
     sim = Simulation(scaled_scenario(n, case=case, duration=0.25), seed=0)
     sim.run()
+    after = rss_mb()
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # kB on Linux
-    print(json.dumps({"before_mb": before, "peak_mb": peak}))
+    print(json.dumps({"before_mb": before, "after_mb": after, "peak_mb": peak}))
 
 
 def bench_memory(sizes, case: str | None) -> Series:
-    out = Series(f"memory: {case or 'large_coverage'} peak RSS", "MB above imports")
+    out = Series(f"memory: {case or 'large_coverage'} RSS", "MB above warm-up")
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
     for n in sizes:
         args = [sys.executable, "-m", "benchmarks", "--memory-child", str(n)] + (["--case", case] if case else [])
@@ -195,7 +201,7 @@ def bench_memory(sizes, case: str | None) -> Series:
         if p.returncode != 0:
             raise RuntimeError(f"memory child n={n} failed: {(p.stderr or p.stdout).strip()[-400:]}")
         r = json.loads(p.stdout.strip().splitlines()[-1])
-        out.rows.append((n, r["peak_mb"] - r["before_mb"], f"peak {r['peak_mb']:.0f} MB"))
+        out.rows.append((n, r["after_mb"] - r["before_mb"], f"process peak {r['peak_mb']:.0f} MB"))
     return out
 
 
@@ -215,7 +221,7 @@ def ratios(series: dict[str, Series]) -> list[str]:
     out = []
     mem = {n: c for n, c, _ in series["memory"].rows} if "memory" in series else {}
     if 1000 in mem and 5000 in mem:
-        out.append(f"- peak memory 1000 -> 5000 agents: {mem[5000] / mem[1000]:.2f}x (target <= 5.5x)")
+        out.append(f"- memory 1000 -> 5000 agents: {mem[5000] / mem[1000]:.2f}x (target <= 5.5x)")
     if "loop" in series and series["loop"].rows:
         n, c, note = series["loop"].rows[-1]
         out.append(f"- whole loop at {n} robots: {note}")

@@ -19,7 +19,7 @@ def test_tiny_suite_prints_one_table_and_replaces_only_its_block(tmp_path, capsy
     assert main(["--tiny", "--docs", str(doc)]) == 0
     out = capsys.readouterr().out
     for name in ("orca: covmj solve", "orca: RVO2 do_step", "coverage: one step", "loop: whole loop",
-                 "loop: bare mj_step", "build: Simulation(...)", "memory: holonomic5000 peak RSS"):
+                 "loop: bare mj_step", "build: Simulation(...)", "memory: holonomic5000 RSS"):
         assert f"| {name} |" in out
     text = doc.read_text()
     assert text.startswith("# Performance\n\nbefore\n\n") and text.endswith("\n\nafter\n")
