@@ -147,16 +147,21 @@ class _AvoidanceSetup:
         """
         out: list[ConvexPolygon | None] = [None] * n
         for ids, body in self.rotation_groups:
+            angles = yaw[ids].tolist()
+            c = np.array([math.cos(a) for a in angles])
+            s = np.array([math.sin(a) for a in angles])
             rots = np.empty((len(ids), 2, 2))
-            for k, a in enumerate(yaw[ids].tolist()):
-                c, s = math.cos(a), math.sin(a)
-                rots[k] = ((c, s), (-s, c))
+            rots[:, 0, 0], rots[:, 0, 1], rots[:, 1, 0], rots[:, 1, 1] = c, s, -s, c
             verts = np.matmul(body.vertices[None], rots)
             normals = np.matmul(body.normals[None], rots)
             centroids = np.matmul(body.centroid[None, None], rots)[:, 0]
+            shared = {"offsets": body.offsets, "area": body.area, "diameter": body.diameter}
             for k, i in enumerate(ids.tolist()):
-                out[i] = ConvexPolygon(vertices=verts[k], normals=normals[k], offsets=body.offsets, area=body.area,
-                                       diameter=body.diameter, centroid=centroids[k])
+                # the frozen dataclass's __init__ (six object.__setattr__ calls) is a third of this loop at
+                # 1000 robots; the fields are those ConvexPolygon.rotated sets
+                polygon = object.__new__(ConvexPolygon)
+                polygon.__dict__.update(shared, vertices=verts[k], normals=normals[k], centroid=centroids[k])
+                out[i] = polygon
         return out
 
 
