@@ -187,17 +187,27 @@ class PerturbationTask:
             return False
         slot = int(free[np.argmin(np.abs(self.slot_radius[free] - wanted) + 1e-9 * free)])
         stream = self.streams[self.slot_level[slot]]
-        x0, x1 = stream.x_range
-        x, y, r = x0 + (where + 1) / 2 * (x1 - x0), stream.entry_y, self.slot_radius[slot]
+        x, y, r = self.entry_x(where, self.slot_radius[slot]), stream.entry_y, self.slot_radius[slot]
         others = np.flatnonzero(self.active)
-        if len(others):
-            xy = self.sim.world.positions()[self.slot_agent[others]]
-            gap = np.hypot(xy[:, 0] - x, xy[:, 1] - y) - r - self.slot_radius[others]
-            if np.any(gap < _ENTRY_GAP * np.minimum(r, self.slot_radius[others])):
-                return False  # it would overlap one still entering: obstacles never collide by our hand
+        if not self.entry_clear(x, r, self.sim.world.positions()[self.slot_agent[others]], self.slot_radius[others]):
+            return False  # it would overlap one still entering: obstacles never collide by our hand
         self.sim.place_agent(int(self.slot_agent[slot]), x, y, math.pi / 2, 0.0, self.speed)
         self.active[slot] = True
         return True
+
+    def entry_x(self, where: float, radius: float) -> float:
+        """Entry x (m) of ``where`` in [-1, 1] for an obstacle of ``radius``: the scenario's entry range."""
+        minx, _, maxx, _ = self.scenario.region.bounds
+        margin = self.scenario.obstacles.edge_margin + radius
+        x0, x1 = minx + margin, maxx - margin
+        return x0 + (float(where) + 1) / 2 * (x1 - x0)
+
+    def entry_clear(self, x: float, radius: float, xy: np.ndarray, radii: np.ndarray) -> bool:
+        """Whether a new obstacle at entry x is clear of active ones at ``xy`` (m) with ``radii``."""
+        _, miny, _, _ = self.scenario.region.bounds
+        y = miny - 2.0 * radius  # the scenario's entry line (ObstacleStream.entry_y)
+        gap = np.hypot(xy[:, 0] - x, xy[:, 1] - y) - radius - radii
+        return bool(np.all(gap >= _ENTRY_GAP * np.minimum(radius, radii)))
 
     def _park_exited(self) -> None:
         if not self.active.any():

@@ -1,0 +1,121 @@
+"""Baseline policies: the paper's perturbation cases (i)-(vi) inside Perturbation-v0, and a random one.
+
+``PaperCase(env, "iv")`` replays case (iv) of ``scenarios/perturbation.toml`` through the env's action:
+the case's sensing noise, and obstacles of the case's size entering at the case's rate from
+``obstacles.start_time`` until ``obstacles.stop_time``, at random x (the policy's own generator), so a
+learned experimenter has something to beat. The cases' numbers are read from the scenario file.
+Entries happen at decision steps, so a rate whose period is not a multiple of ``decision_period``
+is rounded to the next step; the entry x comes from the policy's generator, not the simulation's, so
+an env episode is the case's perturbation process, not a bitwise replay of ``covmj run``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Callable
+
+import numpy as np
+
+from covmj.envs.perturbation import NOISE_RANGE, _base_scenario_dict
+
+Policy = Callable[[np.ndarray], np.ndarray]
+
+
+@dataclass(frozen=True)
+class CaseParams:
+    noise: float  # m
+    rate: float  # obstacles per s
+    radius: float  # m
+    start_time: float  # s
+    stop_time: float  # s
+
+
+def paper_cases() -> dict[str, CaseParams]:
+    """The cases of ``scenarios/perturbation.toml`` as policy parameters."""
+    raw, _ = _base_scenario_dict()
+    template = next(t for t in raw["teams"] if t["behaviour"] == "obstacles")
+    ob = raw["obstacles"]
+    out = {}
+    for name, case in raw["cases"].items():
+        out[name] = CaseParams(
+            noise=float(case.get("sensing", {}).get("noise", raw["sensing"]["noise"])),
+            rate=float(case.get("obstacles", {}).get("rate", ob["rate"])),
+            radius=float(case.get("teams", {}).get(template["name"], {}).get("radius", template["radius"])),
+            start_time=float(ob["start_time"]), stop_time=float(ob["stop_time"]))
+    return out
+
+
+class PaperCase:
+    """The fixed policy of one paper case; call ``reset(seed)`` at each episode start."""
+
+    def __init__(self, env: Any, case: str, seed: int = 0) -> None:
+        cases = paper_cases()
+        if case not in cases:
+            raise ValueError(f"case: expected one of {', '.join(cases)}, got {case!r}")
+        self.task = env.unwrapped.task
+        self.params = cases[case]
+        self.case = case
+        self.reset(seed)
+
+    def reset(self, seed: int = 0) -> None:
+        self.rng = np.random.default_rng(seed)
+        self.next_time = self.params.start_time
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        t, p, L = self.task, self.params, self.task.layout
+        now = (1.0 - float(obs[L.time_left])) * t.episode_seconds
+        lo, hi = NOISE_RANGE
+        size = 2 * (p.radius - t.r_small) / (t.r_large - t.r_small) - 1 if t.r_large > t.r_small else 1.0
+        action = np.zeros(t.action_size, dtype=np.float32)
+        action[0] = -1.0
+        action[2] = np.clip(size, -1, 1)
+        if t.control_noise:
+            action[3] = np.clip(2 * (p.noise - lo) / (hi - lo) - 1, -1, 1)
+        if p.rate > 0 and now >= self.next_time - 1e-6 and self.next_time < p.stop_time - 1e-9:
+            action[0], action[1] = 1.0, self._free_entry(obs, p.radius)
+            while self.next_time <= now + 1e-6:  # at most one entry per decision step
+                self.next_time += 1.0 / p.rate
+        return action
+
+    def _free_entry(self, obs: np.ndarray, radius: float) -> float:
+        """A random entry (in [-1, 1]) clear of the obstacles still entering, as the scenario's stream draws it."""
+        t = self.task
+        ob = obs[t.layout.obstacles].reshape(-1, 4)
+        active = ob[:, 3] > 0
+        xy = ob[active, :2] * t.frame.half + t.frame.centre
+        radii = ob[active, 2] * t.r_large
+        u = 0.0
+        for _ in range(1000):
+            u = float(self.rng.uniform(-1, 1))
+            if t.entry_clear(t.entry_x(u, radius), radius, xy, radii):
+                break
+        return u
+
+
+class RandomPolicy:
+    """Uniform random actions from the env's action space (seeded)."""
+
+    def __init__(self, env: Any, seed: int = 0) -> None:
+        self.space = env.action_space
+        self.reset(seed)
+
+    def reset(self, seed: int = 0) -> None:
+        self.space.seed(seed)
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        return self.space.sample()
+
+
+def episode(env: Any, policy: Any, seed: int) -> dict[str, float]:
+    """Run one episode; return its return, final H / bound, collisions and steps."""
+    obs, _ = env.reset(seed=seed)
+    policy.reset(seed)
+    total, steps, info = 0.0, 0, {}
+    while True:
+        obs, reward, terminated, truncated, info = env.step(policy(obs))
+        total += reward
+        steps += 1
+        if terminated or truncated:
+            break
+    return {"return": total, "final_ratio": float(info["coverage_ratio"]), "collisions": float(info["collisions"]),
+            "steps": steps}
