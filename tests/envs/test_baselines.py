@@ -1,0 +1,41 @@
+"""The baseline policies reproduce the paper's perturbation cases inside Perturbation-v0."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from covmj.envs.baselines import PaperCase, RandomPolicy, episode, paper_cases
+from covmj.envs.perturbation import NOISE_RANGE, PerturbationEnv
+
+
+def test_cases_come_from_the_scenario_file() -> None:
+    cases = paper_cases()
+    assert list(cases) == ["i", "ii", "iii", "iv", "v", "vi"]
+    assert cases["ii"].noise == NOISE_RANGE[1] and cases["ii"].rate == 0
+    assert cases["vi"].rate == 1.0 and cases["vi"].radius == pytest.approx(2 * cases["iii"].radius)
+
+
+@pytest.mark.parametrize("case, entries, large", [("i", 0, False), ("iv", 4, False), ("v", 2, True)])
+def test_a_case_policy_sends_the_case_obstacles(case: str, entries: int, large: bool) -> None:
+    env = PerturbationEnv(episode_seconds=4.0)
+    policy = PaperCase(env, case)
+    obs, _ = env.reset(seed=0)
+    policy.reset(0)
+    entered = 0
+    for _ in range(4):
+        obs, _, _, _, info = env.step(policy(obs))
+        entered += info["obstacle_entered"]
+        assert not info["obstacle_rejected"]
+    assert entered == entries
+    rows = obs[env.task.layout.obstacles].reshape(-1, 4)
+    assert np.all(rows[rows[:, 3] > 0, 2] == pytest.approx(1.0 if large else env.task.r_small / env.task.r_large))
+    assert info["sensing_noise"] == pytest.approx(paper_cases()[case].noise)
+
+
+def test_episode_runs_a_policy_to_truncation() -> None:
+    env = PerturbationEnv(episode_seconds=2.0)
+    out = episode(env, RandomPolicy(env, seed=1), seed=1)
+    assert out["steps"] == 2 and np.isfinite(out["return"]) and out["final_ratio"] > 1.0
+    with pytest.raises(ValueError, match="case: expected one of"):
+        PaperCase(env, "vii")
