@@ -6,11 +6,13 @@ Baselines: for the paper's cases (i)-(vi) replayed as fixed policies inside the 
 (``covmj.envs.baselines.PaperCase``) and a random policy, the mean (and standard deviation) of the
 return, the final H / lower bound and the collisions over seeds 0..N-1 (40 s episodes).
 
-Speed, all in this process on one core: a 40 s episode of the env under case (i) against a bare
+Speed, all in this process on one core, in CPU seconds (``time.process_time``, robust to a shared
+machine): a 40 s episode of the env under case (i) against a bare
 ``Simulation.run`` of the very scenario the env composes (same robots, same obstacle pool, no
-obstacle entering: the same work, so the difference is the env's own cost), best of three,
+obstacle entering: the same work, so the difference is the env's own cost), best of five,
 interleaved; then env steps per second and simulated seconds per wall second of the env alone
-(case (iii) and random actions) and in ``gymnasium.vector.AsyncVectorEnv`` with 2 workers.
+(case (iii) and random actions) and, in wall seconds, in ``gymnasium.vector.AsyncVectorEnv`` with
+2 workers.
 """
 
 from __future__ import annotations
@@ -50,22 +52,22 @@ def speed() -> None:
     task = env.unwrapped.task
     policy = PaperCase(env, "i")
     bare, wrapped = [], []
-    for rep in range(3):
-        start = time.perf_counter()
+    for rep in range(5):  # CPU time, best of five: the machine may be shared, and the loop is single-threaded
+        start = time.process_time()
         Driver(task.scenario, seed=rep, duration=task.episode_seconds).run()  # the loop alone, same scenario
-        bare.append(time.perf_counter() - start)
-        start = time.perf_counter()
+        bare.append(time.process_time() - start)
+        start = time.process_time()
         episode(env, policy, rep)
-        wrapped.append(time.perf_counter() - start)
+        wrapped.append(time.process_time() - start)
     b, w = min(bare), min(wrapped)
-    print(f"40 s episode, case (i): bare Simulation.run {b:.2f} s, env (reset + 40 steps) {w:.2f} s, "
+    print(f"40 s episode, case (i), CPU s: bare Simulation.run {b:.2f}, env (reset + 40 steps) {w:.2f}, "
           f"env overhead {100 * (w / b - 1):+.1f} %")
     for label, policy in (("case (iii)", PaperCase(env, "iii")), ("random", RandomPolicy(env))):
-        start = time.perf_counter()
+        start = time.process_time()
         out = episode(env, policy, 0)
-        wall = time.perf_counter() - start
+        wall = time.process_time() - start
         print(f"env alone, {label}: {out['steps'] / wall:.1f} steps/s, {task.episode_seconds / wall:.1f} sim s / "
-              f"wall s ({wall:.2f} s per 40 s episode)")
+              f"CPU s ({wall:.2f} CPU s per 40 s episode)")
     env.close()
     venv = gymnasium.vector.AsyncVectorEnv([lambda: gymnasium.make("covmj/Perturbation-v0")] * 2)
     venv.reset(seed=[0, 1])
@@ -75,7 +77,7 @@ def speed() -> None:
         venv.step(venv.action_space.sample())
         steps += 2
     wall = time.perf_counter() - start
-    print(f"AsyncVectorEnv, 2 workers, random: {steps / wall:.1f} env steps/s, "
+    print(f"AsyncVectorEnv, 2 workers, random, wall: {steps / wall:.1f} env steps/s, "
           f"{steps * task.decision_period / wall:.1f} sim s / wall s")
     venv.close()
 
