@@ -22,7 +22,6 @@ import statistics
 import time
 
 import gymnasium
-import numpy as np
 
 import covmj  # noqa: F401  (registers the ids)
 from covmj.envs._driver import Driver

@@ -9,6 +9,8 @@ import numpy as np
 
 from covmj.scenario import Scenario, ScenarioError, load_scenario
 
+POS_LIMIT, VEL_LIMIT = 1.5, 2.0  # observation clips: entering obstacles and overshooting robots sit past ±1
+
 
 def positive(value: Any, name: str) -> float:
     """``value`` as a float, or a one-line ValueError naming ``name``."""
@@ -90,3 +92,23 @@ def check_render_mode(render_mode: Any, allowed: tuple[str, ...] = ("rgb_array",
     if render_mode is not None and render_mode not in allowed:
         raise ValueError(f"render_mode: expected None or one of {allowed}, got {render_mode!r}")
     return render_mode
+
+
+class TaskEnv:
+    """What the Gymnasium envs share over their task: episode seeds, rendering, closing (a mixin)."""
+
+    task: Any
+    render_mode: str | None
+    _camera: TopCamera
+
+    def _episode_seed(self, seed: int | None) -> int:
+        """The Simulation's seed: the env seed itself, or one drawn from the env's generator."""
+        return seed if seed is not None else int(self.np_random.integers(2**31 - 1))
+
+    def render(self):
+        if self.render_mode == "rgb_array":
+            return self._camera.render(self.task.sim.world)
+        return None
+
+    def close(self) -> None:
+        self._camera.close()

@@ -18,7 +18,6 @@ from covmj.control import coverage
 from covmj.control.behaviours.base import saturate
 from covmj.envs import _common
 
-_POS_LIMIT, _VEL_LIMIT = 1.5, 2.0
 _STEERABLE = ("coverage", "recharging", "pair_sweeping", "crossing", "idle")  # not the non-reactive obstacles
 
 
@@ -66,7 +65,8 @@ class CoverageTask:
 
     # ------------------------------------------------------------------ bounds
     def observation_bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        per = np.array([_POS_LIMIT, _POS_LIMIT, _VEL_LIMIT, _VEL_LIMIT, _POS_LIMIT, _POS_LIMIT])
+        pos, vel = _common.POS_LIMIT, _common.VEL_LIMIT
+        per = np.array([pos, pos, vel, vel, pos, pos])
         high = np.concatenate([np.tile(per, self.count), [1.0]])
         low = -high
         low[-1] = 0.0
@@ -126,7 +126,7 @@ class CoverageTask:
         return np.clip(flat, *self._bounds)
 
 
-class CoverageEnv(gymnasium.Env):
+class CoverageEnv(_common.TaskEnv, gymnasium.Env):
     """``covmj/Coverage-v0``; arguments and spaces in ``docs/envs.md``.
 
     | argument          | unit | default      | meaning                                                         |
@@ -161,18 +161,10 @@ class CoverageEnv(gymnasium.Env):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        sim_seed = seed if seed is not None else int(self.np_random.integers(2**31 - 1))
+        sim_seed = self._episode_seed(seed)
         obs = self.task.reset(sim_seed)
         return obs, {"coverage_ratio": float(self.task.state.cost / self.task.bound), "seed": sim_seed}
 
     def step(self, action):
         obs, reward, info, truncated, _ = self.task.step(action)
         return obs, reward, False, truncated, info
-
-    def render(self):
-        if self.render_mode == "rgb_array":
-            return self._camera.render(self.task.sim.world)
-        return None
-
-    def close(self) -> None:
-        self._camera.close()

@@ -17,10 +17,10 @@ from pettingzoo import ParallelEnv
 from covmj.envs import _common
 from covmj.envs.coverage import CoverageTask
 
-_POS_LIMIT, _REL_LIMIT, _VEL_LIMIT = 1.5, 2.5, 5.0
+_REL_LIMIT, _SPEED_RATIO_LIMIT = 2.5, 5.0  # neighbours: up to a diagonal away, faster than the agent
 
 
-class CoverageParallelEnv(ParallelEnv):
+class CoverageParallelEnv(_common.TaskEnv, ParallelEnv):
     """PettingZoo parallel Coverage; arguments as ``covmj/Coverage-v0`` plus ``neighbours`` (k, default 3).
 
     Observation of one agent (float64): x, y, cx, cy (mission space -> [-1, 1]); then per neighbour,
@@ -44,8 +44,8 @@ class CoverageParallelEnv(ParallelEnv):
         self.k = int(neighbours)
         self.possible_agents = [f"{self.task.team}_{m}" for m in range(self.task.count)]  # World's agent names
         self.agents: list[str] = []
-        per = np.array([_REL_LIMIT, _REL_LIMIT, _VEL_LIMIT, _VEL_LIMIT, 1.0])
-        high = np.concatenate([np.full(4, _POS_LIMIT), np.tile(per, self.k)])
+        per = np.array([_REL_LIMIT, _REL_LIMIT, _SPEED_RATIO_LIMIT, _SPEED_RATIO_LIMIT, 1.0])
+        high = np.concatenate([np.full(4, _common.POS_LIMIT), np.tile(per, self.k)])
         low = -high
         low[4 + 4::5] = 0.0  # masks
         self._obs_space = spaces.Box(low, high, dtype=np.float64)
@@ -108,11 +108,3 @@ class CoverageParallelEnv(ParallelEnv):
                 o[4:4 + 5 * len(nearest)] = rows.reshape(-1)
             out[name] = np.clip(o, self._obs_space.low, self._obs_space.high)
         return out
-
-    def render(self):
-        if self.render_mode == "rgb_array":
-            return self._camera.render(self.task.sim.world)
-        return None
-
-    def close(self) -> None:
-        self._camera.close()

@@ -32,7 +32,6 @@ else:  # pragma: no cover - exercised on Python 3.10 only
 ROBOT_MODELS = ("epuck_holonomic", "epuck")  # holonomic or differential-drive e-pucks
 NOISE_RANGE = (0.01, 0.05)  # m, the paper's cases (i) and (ii)
 ROBOT_TEAM = "robots"
-_POS_LIMIT, _VEL_LIMIT = 1.5, 2.0  # observation clip: entering obstacles sit just outside [-1, 1]
 _ENTRY_GAP = 0.5  # of the smaller radius, kept between a new obstacle and one still near the entry line
 _RATIO_LIMIT = 1000.0  # H / bound is clipped here (a finite Box bound); deployed teams are near 1
 
@@ -122,10 +121,11 @@ class PerturbationTask:
     def observation_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         L = self.layout
         low, high = np.zeros(L.size), np.ones(L.size)
-        robots = np.tile([_POS_LIMIT, _POS_LIMIT, _VEL_LIMIT, _VEL_LIMIT], L.n_robots)
+        pos, vel = _common.POS_LIMIT, _common.VEL_LIMIT
+        robots = np.tile([pos, pos, vel, vel], L.n_robots)
         low[L.robots], high[L.robots] = -robots, robots
-        obstacles = np.tile([_POS_LIMIT, _POS_LIMIT, 1.0, 1.0], L.pool)
-        low[L.obstacles] = np.tile([-_POS_LIMIT, -_POS_LIMIT, 0.0, 0.0], L.pool)
+        obstacles = np.tile([pos, pos, 1.0, 1.0], L.pool)
+        low[L.obstacles] = np.tile([-pos, -pos, 0.0, 0.0], L.pool)
         high[L.obstacles] = obstacles
         high[L.ratio] = _RATIO_LIMIT
         return low, high
@@ -253,7 +253,7 @@ class PerturbationTask:
         return self._bounds
 
 
-class PerturbationEnv(gymnasium.Env):
+class PerturbationEnv(_common.TaskEnv, gymnasium.Env):
     """``covmj/Perturbation-v0``; arguments and spaces in ``docs/envs.md``.
 
     | argument          | unit | default             | meaning                                                  |
@@ -288,18 +288,10 @@ class PerturbationEnv(gymnasium.Env):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        sim_seed = seed if seed is not None else int(self.np_random.integers(2**31 - 1))
+        sim_seed = self._episode_seed(seed)
         obs = self.task.reset(sim_seed)
         return obs.astype(np.float32), {"coverage_ratio": float(self.task.ratio), "seed": sim_seed}
 
     def step(self, action):
         obs, reward, info, truncated = self.task.step(action)
         return obs.astype(np.float32), reward, False, truncated, info
-
-    def render(self):
-        if self.render_mode == "rgb_array":
-            return self._camera.render(self.task.sim.world)
-        return None
-
-    def close(self) -> None:
-        self._camera.close()
