@@ -33,12 +33,7 @@ def __getattr__(name: str) -> Any:
     raise AttributeError(f"module 'covmj' has no attribute {name!r}")
 
 
-# Gymnasium ids covmj/Perturbation-v0 and covmj/Coverage-v0 (string entry points: no MuJoCo import here).
-try:
-    import gymnasium as _gymnasium  # noqa: F401  (a dependency; guarded so a broken install still imports)
-except ImportError:  # pragma: no cover
-    pass
-else:
-    from covmj.envs import register_envs as _register_envs
+# Gymnasium ids covmj/Perturbation-v0 and covmj/Coverage-v0 (string entry points: MuJoCo is not imported here).
+from covmj.envs import register_envs as _register_envs  # noqa: E402
 
-    _register_envs()
+_register_envs()
