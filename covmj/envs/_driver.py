@@ -12,8 +12,10 @@ drives a ``Driver``; nothing else in the package imports ``covmj.sim``.
 | ``place_agent(i, x, y, yaw, vx, vy)`` | teleport an agent; updates which agents are parked             |
 | ``last_record``                  | the last tick's recorded row (``t``, ``poses``, ``cost``, ``bound``…) |
 | ``set_sensing_noise(level)``     | change the noise amplitude between ticks (and ORCA's noise margin)    |
+| ``behaviour_of[team]``           | the team's behaviour object (its agents, its streams' entry lines)    |
 | ``collisions()``                 | ``(total, by_kind)`` so far, every kind present (zeros included)       |
 | ``collision_events(start)``      | the labelled collision events from the ``start``-th on                |
+| ``top_speeds(team)``, ``mission_region`` | the team's speed limits; the mission space for tessellations |
 | ``in_game()``                    | mask of the agents not parked outside the mission space               |
 """
 
@@ -42,7 +44,7 @@ class Driver(Simulation):
         self.hooks = list(hooks)
         self.last_record: dict[str, Any] | None = None
         self._override: Mapping[str, np.ndarray] | None = None
-        self.teams = {b.name: b for b in self.behaviours}
+        self.behaviour_of = {b.name: b for b in self.behaviours}  # team name -> its behaviour
         for b in self.behaviours:
             b.preferred = self._replacing(b)  # instance attribute: shadows the class method for this run only
         inflation = scenario.sensing.noise if scenario.avoidance.inflate_by_noise else 0.0
@@ -62,9 +64,9 @@ class Driver(Simulation):
         """Advance one control period; ``preferred`` replaces those teams' preferred velocities."""
         if preferred:
             for name, v in preferred.items():
-                if name not in self.teams:
-                    raise ValueError(f"preferred: unknown team {name!r} (teams: {', '.join(self.teams)})")
-                k = len(self.teams[name].agents)
+                if name not in self.behaviour_of:
+                    raise ValueError(f"preferred: unknown team {name!r} (teams: {', '.join(self.behaviour_of)})")
+                k = len(self.behaviour_of[name].agents)
                 if np.shape(v) != (k, 2):
                     raise ValueError(f"preferred[{name!r}]: expected shape ({k}, 2), got {np.shape(v)}")
         for hook in self.hooks:
@@ -93,6 +95,15 @@ class Driver(Simulation):
     def collision_events(self, start: int = 0) -> list:
         """The labelled collisions (``covmj.recorder.LabelledEvent``) from the ``start``-th on."""
         return self.events[start:]
+
+    def top_speeds(self, team: str) -> np.ndarray:
+        """Speed limits (k,) m/s of the team's agents, as ORCA caps them."""
+        return self.avoiders.max_speeds[self.behaviour_of[team].agents].copy()
+
+    @property
+    def mission_region(self):
+        """The mission space as a validated ``covmj.control.coverage.ConvexRegion`` (for tessellations)."""
+        return self.cells_region
 
     def in_game(self) -> np.ndarray:
         """Mask (n,) of the agents in the game: not parked far outside the mission space."""

@@ -76,12 +76,12 @@ class CoverageTask:
     def reset(self, seed: int) -> np.ndarray:
         self.sim = sim = self._driver(self.scenario, seed=seed, avoidance=self.avoidance,
                                       duration=self.episode_seconds)
-        behaviour = sim.teams[self.team]
+        behaviour = sim.behaviour_of[self.team]
         self.agents = behaviour.agents
-        self.speed = np.array([sim.avoiders.max_speeds[i] for i in self.agents])
-        self.bound = coverage.lower_bound(sim.cells_region, self.count)
+        self.speed = sim.top_speeds(self.team)
+        self.bound = coverage.lower_bound(sim.mission_region, self.count)
         self._bounds = self.observation_bounds()
-        self.state = coverage.coverage_state(sim.world.positions()[self.agents], sim.cells_region)
+        self.state = coverage.coverage_state(sim.world.positions()[self.agents], sim.mission_region)
         return self.observation()
 
     def velocities(self, action: np.ndarray) -> np.ndarray:
@@ -99,7 +99,7 @@ class CoverageTask:
             if sim.done:
                 break
             sim.step(preferred={self.team: v})
-        self.state = coverage.coverage_state(sim.world.positions()[self.agents], sim.cells_region)
+        self.state = coverage.coverage_state(sim.world.positions()[self.agents], sim.mission_region)
         onsets = np.zeros(self.count, dtype=int)
         index = {int(i): k for k, i in enumerate(self.agents)}
         for e in sim.collision_events(before_events):

@@ -133,10 +133,10 @@ class PerturbationTask:
     # ------------------------------------------------------------------ episode
     def reset(self, seed: int) -> np.ndarray:
         self.sim = sim = self._driver(self.scenario, seed=seed, duration=self.episode_seconds)
-        robots = sim.teams[ROBOT_TEAM]
+        robots = sim.behaviour_of[ROBOT_TEAM]
         self.robot_agents = robots.agents
-        self.robot_speed = robots.max_speeds
-        streams = [sim.teams[f"obstacles_{k}"] for k in range(len(self.radii))]
+        self.robot_speed = sim.top_speeds(ROBOT_TEAM)
+        streams = [sim.behaviour_of[f"obstacles_{k}"] for k in range(len(self.radii))]
         self.streams = streams
         self.slot_level = np.repeat(np.arange(len(streams)), self.pool_size)
         self.slot_agent = np.concatenate([s.agents for s in streams])

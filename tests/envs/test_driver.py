@@ -30,7 +30,7 @@ def test_hooks_run_before_each_tick_and_last_record_is_the_tick(sim: Driver) -> 
 
 
 def test_preferred_replaces_a_team_output_and_is_checked(sim: Driver) -> None:
-    robots = sim.teams["robots"]
+    robots = sim.behaviour_of["robots"]
     v = np.tile([0.05, 0.0], (len(robots.agents), 1))
     sim.step(preferred={"robots": v})
     assert np.allclose(sim.v_pref[robots.agents], v)
@@ -42,7 +42,7 @@ def test_preferred_replaces_a_team_output_and_is_checked(sim: Driver) -> None:
 
 
 def test_place_agent_moves_and_parks(sim: Driver) -> None:
-    i = int(sim.teams["obstacles"].agents[0])
+    i = int(sim.behaviour_of["obstacles"].agents[0])
     assert not sim.in_game()[i]
     sim.place_agent(i, 1.0, -0.1, np.pi / 2, 0.0, 0.12)
     assert sim.in_game()[i] and np.allclose(sim.world.positions()[i], [1.0, -0.1])
