@@ -242,6 +242,15 @@ class Simulation:
         return 2
 
     @property
+    def mission_space(self) -> ConvexPolygon:
+        """The mission space, validated once (``geometry.ConvexPolygon``)."""
+        return self._cells
+
+    def collision_counts(self) -> dict[str, int]:
+        """Collisions so far by kind, every kind present (zeros included)."""
+        return self._counter.by_kind()
+
+    @property
     def tick_count(self) -> int:
         """Control ticks done so far."""
         return self._tally.ticks

@@ -15,10 +15,10 @@ import numpy as np
 from gymnasium import spaces
 
 from covmj.control import coverage
+from covmj.control.behaviours import REGISTRY
 from covmj.control.behaviours.base import saturate
 from covmj.envs import _common
 
-_STEERABLE = ("coverage", "recharging", "pair_sweeping", "crossing", "idle")  # not the non-reactive obstacles
 
 
 class CoverageTask:
@@ -48,9 +48,9 @@ class CoverageTask:
             raise ValueError(f"avoidance: expected None, True or False, got {avoidance!r}")
         self.avoidance = avoidance
         self.collision_penalty = _common.non_negative(collision_penalty, "collision_penalty")
-        steerable = [t.name for t in self.scenario.teams if t.behaviour in _STEERABLE]
+        steerable = [t.name for t in self.scenario.teams if REGISTRY[t.behaviour].reactive]
         if team is None:
-            first = [t.name for t in self.scenario.teams if t.behaviour in ("coverage", "recharging", "pair_sweeping")]
+            first = [t.name for t in self.scenario.teams if REGISTRY[t.behaviour].covers]
             if not first:
                 raise ValueError(f"team: {self.scenario.name} has no coverage team; name one of {steerable}")
             team = first[0]
@@ -59,7 +59,7 @@ class CoverageTask:
             why = "an obstacles team follows its own velocity" if team in names else "unknown team"
             raise ValueError(f"team: expected one of {steerable}, got {team!r} ({why})")
         self.team = team
-        self.count = self.scenario.team(team).count
+        self.count = next(t.count for t in self.scenario.teams if t.name == team)
         self.frame = _common.Frame(self.scenario.region.bounds)
         self.sim = None
 

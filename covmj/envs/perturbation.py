@@ -109,7 +109,7 @@ class PerturbationTask:
         except ScenarioError as err:
             raise ValueError(str(err)) from None
         self.frame = _common.Frame(self.scenario.region.bounds)
-        n_robots = self.scenario.team(ROBOT_TEAM).count
+        n_robots = next(t.count for t in self.scenario.teams if t.name == ROBOT_TEAM)
         pool = self.pool_size * len(self.radii)
         r_end = 4 * n_robots + 4 * pool
         self.layout = Layout(robots=slice(0, 4 * n_robots), obstacles=slice(4 * n_robots, r_end), ratio=r_end,
@@ -169,11 +169,11 @@ class PerturbationTask:
             self._park_exited()
             sim.step(preferred=self._obstacle_velocities())
         rec = sim.last_record
-        self.ratio = float(rec["cost"] / rec["bound"])
+        self.ratio = float(rec.cost / rec.bound)
         onsets = len(sim.collision_events(events_before))
         total, by_kind = sim.collisions()
         terms = {"reward_coverage": ratio_before - self.ratio, "reward_collisions": -self.collision_penalty * onsets}
-        info = {**terms, "coverage_ratio": self.ratio, "coverage_cost": float(rec["cost"]), "time": sim.time,
+        info = {**terms, "coverage_ratio": self.ratio, "coverage_cost": float(rec.cost), "time": sim.time,
                 "sensing_noise": float(self.noise), "obstacles_active": int(self.active.sum()),
                 "obstacle_entered": entered, "obstacle_rejected": rejected, "collisions_step": onsets,
                 "collisions": total, "collisions_by_kind": by_kind}

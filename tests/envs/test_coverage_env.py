@@ -31,7 +31,7 @@ def coverage_law(env: CoverageEnv, obs: np.ndarray) -> np.ndarray:
     state = coverage.coverage_state(positions, task.sim.mission_region)
     co = task.scenario.coverage
     v = coverage.coverage_velocity(state.points, state.centroids, state.masses, co.gain, task.speed,
-                                   mass_normalized=not co.mass_weighted)
+                                   law=co.law)
     return v / task.speed[:, None]
 
 

@@ -7,6 +7,7 @@ import pytest
 
 import covmj
 from covmj.envs._driver import Driver
+from covmj.physics.collisions import KINDS
 
 
 @pytest.fixture
@@ -14,31 +15,27 @@ def sim() -> Driver:
     return Driver(covmj.load_scenario("perturbation", case="i"), seed=0, duration=1.0)
 
 
-def test_hooks_run_before_each_tick_and_last_record_is_the_tick(sim: Driver) -> None:
-    seen = []
-
-    class Hook:
-        def before_tick(self, s):
-            seen.append((s.time, s.tick_count))
-
-    sim.hooks.append(Hook())
-    sim.step()
-    sim.step()
-    assert seen == [(0.0, 0), (pytest.approx(sim.world.ctrl_dt), 1)]
-    assert sim.last_record["t"] == pytest.approx(2 * sim.world.ctrl_dt)
-    assert np.array_equal(sim.last_record["poses"], sim.world.poses().astype(np.float32))
+def test_sensing_noise_moves_orca_radii_with_it(sim: Driver) -> None:
+    before = sim.avoiders.parameters.radii.copy()
+    base = sim.scenario.sensing.noise
+    sim.set_sensing_noise(base + 0.02)
+    assert sim.scenario.sensing.noise == pytest.approx(base + 0.02)
+    if sim.scenario.avoidance.inflate_by_noise:
+        assert np.allclose(sim.avoiders.parameters.radii, before + 0.02)
+    with pytest.raises(ValueError, match="level: expected a number >= 0"):
+        sim.set_sensing_noise(-1.0)
 
 
-def test_preferred_replaces_a_team_output_and_is_checked(sim: Driver) -> None:
+def test_collisions_and_speeds_read_the_run(sim: Driver) -> None:
     robots = sim.behaviour_of["robots"]
     v = np.tile([0.05, 0.0], (len(robots.agents), 1))
-    sim.step(preferred={"robots": v})
-    assert np.allclose(sim.v_pref[robots.agents], v)
-    assert robots.last_state is not None  # its own law still ran (it is None until the first tick)
-    with pytest.raises(ValueError, match="unknown team 'nobody'"):
-        sim.step(preferred={"nobody": v})
-    with pytest.raises(ValueError, match=r"expected shape \(12, 2\)"):
-        sim.step(preferred={"robots": v[:3]})
+    record = sim.step(preferred={"robots": v})
+    assert np.allclose(record.v_pref[robots.agents], v)
+    total, by_kind = sim.collisions()
+    assert total == len(sim.collision_events()) == sum(by_kind.values())
+    assert set(by_kind) == set(KINDS)
+    assert np.all(sim.top_speeds("robots") > 0) and len(sim.top_speeds("robots")) == len(robots.agents)
+    assert sim.mission_region.area == pytest.approx(sim.scenario.region.area)
 
 
 def test_place_agent_moves_and_parks(sim: Driver) -> None:

@@ -126,6 +126,7 @@ class Behaviour:
     section: ClassVar[str | None] = None  # the scenario table this behaviour reads, e.g. "recharging"
     config: ClassVar[type | None] = None  # the frozen dataclass of that table
     covers: ClassVar[bool] = False  # a coverage team: its generators define the run's coverage cost and phase
+    reactive: ClassVar[bool] = True  # false: its agents follow their own velocity whatever others do (obstacles)
     state: ClassVar[str] = "idle"  # the label of every member when ``states`` is not overridden
     converged_at: float | None = None  # coverage teams: when they first converged (phase 1 -> 2)
 

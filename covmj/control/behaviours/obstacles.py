@@ -46,6 +46,7 @@ class Placer(Protocol):
 class ObstacleStream(Behaviour):
     kind = "obstacles"
     section, config = "obstacles", Obstacles
+    reactive = False
 
     @classmethod
     def check(cls, config: Obstacles, teams: Sequence[TeamSpec], region: Polygon, checks: Checks) -> None:
