@@ -36,7 +36,35 @@ def _parser() -> argparse.ArgumentParser:
     mjcf.add_argument("-o", "--output", type=Path, required=True, help="the .xml file to write")
 
     sub.add_parser("list", help="list the bundled scenarios and their cases")
+    _experiment_parsers(sub)
     return parser
+
+
+def _experiment_parsers(sub) -> None:
+    sweep = sub.add_parser("sweep", help="run many seeds, cases, presets and parameter values; resumable",
+                           description="Run one task per (case, preset, avoidance, parameter values, seed) on a "
+                           "local process pool or Ray; write DIR/runs/<id>/, DIR/runs.csv, DIR/manifest.json. "
+                           "The same command again skips finished runs. See docs/experiments.md.")
+    sweep.add_argument("scenario", help="a scenario file, or the name of a bundled one")
+    sweep.add_argument("--case", action="append", default=None, metavar="NAME",
+                       help="a case to run (repeatable), or 'all' (default: the base scenario)")
+    sweep.add_argument("--preset", action="append", default=None, metavar="NAME",
+                       help="paper or covmj (repeatable; default covmj = no overrides)")
+    sweep.add_argument("--runs", type=int, required=True, help="seeds per setting")
+    sweep.add_argument("--seed0", type=int, default=0, help="first seed (default 0)")
+    sweep.add_argument("--avoidance", choices=("on", "off", "both"), default="on")
+    sweep.add_argument("--set", action="append", default=[], metavar="KEY=V1,V2",
+                       help="sweep a scenario key over values (TOML scalars), e.g. sensing.noise=0.01,0.05")
+    sweep.add_argument("--duration", type=float, default=None, help="simulated seconds (default: the file's)")
+    sweep.add_argument("--workers", type=int, default=None, help="parallel runs (default: CPU count)")
+    sweep.add_argument("--ray", nargs="?", const="", default=None, metavar="ADDRESS",
+                       help="run on Ray: a local instance, or a cluster at ADDRESS (auto or HOST:PORT)")
+    sweep.add_argument("--out", type=Path, required=True, help="the sweep folder")
+    sweep.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    report = sub.add_parser("report", help="figures (PNG + SVG) and Markdown tables from a sweep folder")
+    report.add_argument("sweep", type=Path, help="a folder written by covmj sweep")
+    report.add_argument("-o", "--output", type=Path, required=True, help="the folder to write")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -44,6 +72,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if args.command == "list":
             return _list()
+        if args.command in ("sweep", "report"):
+            return _experiment(args)
         scenario = load_scenario(args.scenario, case=args.case)
         if args.command == "mjcf":
             return _mjcf(scenario, args)
@@ -51,6 +81,33 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ScenarioError, ValueError) as err:
         print(f"covmj: error: {err}", file=sys.stderr)
         return 2
+
+
+def _experiment(args) -> int:
+    if args.command == "report":
+        from covmj.experiments.report import make_report
+
+        written = make_report(args.sweep, args.output)
+        print(f"wrote {len(written)} files to {args.output}")
+        return 0
+    import os
+
+    from covmj.experiments import backends, tasks
+    from covmj.experiments.sweep import SweepInterrupted, run_sweep
+
+    todo = tasks.expand(args.scenario, cases=args.case or [None], preset_names=args.preset or ["covmj"],
+                        avoidance=args.avoidance, sets=args.set, runs=args.runs, seed0=args.seed0,
+                        duration=args.duration)
+    workers = args.workers if args.workers is not None else (os.cpu_count() or 1)
+    where = backends.backend(workers, ray=args.ray is not None, address=args.ray or None)
+    try:
+        done = run_sweep(todo, args.out, where, quiet=args.quiet, command=["covmj", *sys.argv[1:]])
+    except SweepInterrupted as err:
+        print(f"covmj: {err}", file=sys.stderr)
+        return 130
+    print(f"{done.total} runs in {args.out}: {done.skipped} already done, {done.ran} ran "
+          f"({done.failed} failed) in {done.wall_s:.1f} s; table {args.out / 'runs.csv'}")
+    return 1 if done.failed else 0
 
 
 def _list() -> int:

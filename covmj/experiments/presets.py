@@ -1,0 +1,41 @@
+"""Presets: named sets of scenario overrides (TOML files in ``presets/``), combinable with any case.
+
+A preset is data, never code: ``presets/<name>.toml`` holds top-level tables merged onto a scenario
+like ``covmj.load_scenario(..., **overrides)``. The registry is the folder: a new preset is one file.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Any
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - Python 3.10 only
+    import tomli as tomllib
+
+_DIR = Path(__file__).with_name("presets")
+
+# Sections a scenario may lack (``Scenario.<section> is None``); a preset's table for one is skipped,
+# since merging it would create the section (e.g. a recharging table with no charging area).
+_OPTIONAL = ("recharging", "sweeping", "crossing", "obstacles")
+
+
+def names() -> list[str]:
+    """Return the bundled preset names, ``covmj`` first."""
+    found = sorted(p.stem for p in _DIR.glob("*.toml"))
+    return sorted(found, key=lambda n: n != "covmj")
+
+
+def load(name: str) -> dict[str, Any]:
+    """Return the overrides of preset ``name`` (nested dicts)."""
+    path = _DIR / f"{name}.toml"
+    if not path.is_file():
+        raise ValueError(f"--preset: unknown preset {name!r} (expected one of {', '.join(names())})")
+    return tomllib.loads(path.read_text())
+
+
+def for_scenario(name: str, scenario: Any) -> dict[str, Any]:
+    """Return preset ``name``'s overrides restricted to the sections ``scenario`` has."""
+    return {k: v for k, v in load(name).items() if not (k in _OPTIONAL and getattr(scenario, k, None) is None)}

@@ -1,0 +1,102 @@
+"""Run a sweep: skip finished runs, run the rest on a backend, store each as it ends, keep the manifest.
+
+Resumable by construction: a run is finished when its folder exists (folders appear complete, see
+``store``), so the same command again runs only what is missing or failed. Ctrl-C stops the workers,
+removes temporary files, rewrites table and manifest from what is complete and raises
+``SweepInterrupted``.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any, Sequence
+
+from covmj.experiments import store, table
+from covmj.experiments.backends import PoolBackend, RayBackend
+from covmj.experiments.tasks import Task
+
+MANIFEST = "manifest.json"
+
+
+class SweepInterrupted(Exception):
+    """Ctrl-C during a sweep; the folder holds only complete runs."""
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    total: int
+    skipped: int  # finished before this invocation
+    ran: int
+    failed: int
+    wall_s: float
+    task_wall_s: float  # sum over this invocation's runs (load + run, inside the workers)
+
+
+def run_sweep(tasks: Sequence[Task], out: Path, backend: PoolBackend | RayBackend, *, quiet: bool = False,
+              command: Sequence[str] = ()) -> SweepResult:
+    """Run every task of ``tasks`` not yet finished in ``out``; return the counts."""
+    out.mkdir(parents=True, exist_ok=True)
+    store.clean_temp(out)
+    pending = [t for t in tasks if not store.is_done(out, t.id)]
+    start = time.perf_counter()
+    ran = failed = 0
+    busy = 0.0
+    invocation = {"command": list(command), "started": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+                  "backend": type(backend).__name__, "workers": backend.workers,
+                  "skipped": len(tasks) - len(pending)}
+    _write_manifest(out, tasks, invocation)
+    bar = None
+    if not quiet:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(tasks), initial=len(tasks) - len(pending), unit="run", desc="sweep",
+                   file=sys.stderr, dynamic_ncols=True)
+    try:
+        if pending:
+            with backend:
+                for outcome in backend.map([t.as_dict() for t in pending]):
+                    store.write_outcome(out, outcome)
+                    ran += 1
+                    failed += outcome.error is not None
+                    busy += outcome.task_wall_s
+                    if bar is not None:
+                        bar.set_postfix(failed=failed, refresh=False)
+                        bar.update(1)
+    except KeyboardInterrupt:
+        store.clean_temp(out)
+        raise SweepInterrupted(f"interrupted: {sum(store.is_done(out, t.id) for t in tasks)} of {len(tasks)} "
+                               "runs complete; the same command again resumes") from None
+    finally:
+        if bar is not None:
+            bar.close()
+        wall = time.perf_counter() - start
+        invocation.update(ran=ran, failed=failed, wall_s=round(wall, 3), task_wall_s=round(busy, 3))
+        table.write(out, store.records(out))
+        _write_manifest(out, tasks, invocation)
+    return SweepResult(len(tasks), len(tasks) - len(pending), ran, failed, wall, busy)
+
+
+def _write_manifest(out: Path, tasks: Sequence[Task], invocation: dict[str, Any]) -> None:
+    """Merge this invocation's tasks and status into ``out/manifest.json`` (earlier tasks are kept)."""
+    import json
+
+    import covmj
+
+    path = out / MANIFEST
+    old = json.loads(path.read_text()) if path.is_file() else {}
+    history = [i for i in old.get("invocations", []) if i.get("started") != invocation["started"]]
+    entries = {t["id"]: t for t in old.get("tasks", [])}
+    stored = {r["task"]["id"]: r for r in store.records(out)}
+    for t in tasks:
+        entries[t.id] = t.as_dict()
+    for task_id, entry in entries.items():
+        rec = stored.get(task_id)
+        entry["status"] = "pending" if rec is None else ("failed" if "error" in rec else "done")
+        entry["error"] = rec.get("error") if rec else None
+        entry["task_wall_s"] = rec.get("task_wall_s") if rec else None
+    store.write_json(path, {"covmj_version": covmj.__version__, "command": list(invocation["command"]),
+                            "invocations": history + [invocation], "tasks": list(entries.values())})
