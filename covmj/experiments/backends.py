@@ -59,6 +59,7 @@ class RayBackend:
         if self.address is None:
             self.ray.init(num_cpus=self.workers, **kwargs)
         else:
+            _probe(self.address)
             try:
                 self.ray.init(address=self.address, **kwargs)
             except ConnectionError as err:
@@ -77,6 +78,19 @@ class RayBackend:
             for ref in self._pending:
                 self.ray.cancel(ref, force=True)
         self.ray.shutdown()
+
+
+def _probe(address: str) -> None:
+    """Fail at once on a HOST:PORT nobody listens on (ray.init would retry for minutes)."""
+    import socket
+
+    host, sep, port = address.rpartition(":")
+    if not sep or address.startswith(("ray://", "auto")):
+        return
+    try:
+        socket.create_connection((host, int(port)), timeout=5).close()
+    except (OSError, ValueError) as err:
+        raise ValueError(f"--ray {address}: no Ray cluster there ({err})") from None
 
 
 def backend(workers: int, ray: bool = False, address: str | None = None) -> PoolBackend | RayBackend:

@@ -1,0 +1,44 @@
+"""Ctrl-C stops a sweep cleanly; the same command resumes it without recomputing; failures are recorded."""
+
+from __future__ import annotations
+
+import csv
+import json
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+
+def test_interrupted_sweep_resumes_to_completion_and_records_the_failed_run(tmp_path: Path, cli, cli_env, summaries) -> None:
+    out = tmp_path / "sweep"
+    # count=400 loads (a valid integer) but cannot be placed: a run that fails at run time, for real.
+    args = cli("sweep", "perturbation", "--case", "i", "--runs", "4", "--duration", "10", "--workers", "2",
+               "--set", "teams.robots.count=12,400", "--out", str(out))
+    p = subprocess.Popen(args, env=cli_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and p.poll() is None and not list(out.glob("runs/*/summary.json")):
+        time.sleep(0.05)
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 130, err
+    assert err.strip().splitlines()[-1].startswith("covmj: interrupted:")
+    assert not [f for f in out.rglob("*") if f.name.startswith(".")], "temporary files left behind"
+    kept = sorted(out.glob("runs/*/summary.json"))
+    assert 1 <= len(kept) < 4, "the interrupt came too late to test anything"
+    for folder in (f.parent for f in kept):
+        assert sorted(f.name for f in folder.iterdir()) == ["run.npz", "summary.json", "task.json"]
+    mtimes = {f: f.stat().st_mtime_ns for f in out.glob("runs/*/*")}
+
+    r = subprocess.run(args + ["--quiet"], env=cli_env, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 1, r.stderr  # finished, with failed runs
+    assert len(summaries(out)) == 4
+    assert {f: f.stat().st_mtime_ns for f in mtimes if f.exists()} == mtimes
+    failed = sorted(out.glob("runs/*.failed.json"))
+    assert len(failed) == 4 and "no room for 400 agents" in json.loads(failed[0].read_text())["error"]
+    with open(out / "runs.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert sorted(r["status"] for r in rows) == ["done"] * 4 + ["failed"] * 4
+    assert all("StartPlacementError" in r["error"] for r in rows if r["status"] == "failed")
+    statuses = [t["status"] for t in json.loads((out / "manifest.json").read_text())["tasks"]]
+    assert sorted(statuses) == ["done"] * 4 + ["failed"] * 4
