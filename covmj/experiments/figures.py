@@ -46,7 +46,8 @@ def _cost_panels(axes, groups: Sequence[Group], start_lines: bool = False) -> No
             if start_lines:
                 ax.axhline(mean[0], color=line.get_color(), ls="-.", lw=0.8)
     axes[0].set_ylabel("coverage cost H (m⁴)")
-    axes[1].set_ylabel("H / lower bound")
+    axes[1].set_ylabel("H / lower bound (log)")
+    axes[1].set_yscale("log")  # the deployment transient spans decades; the settled tail is what differs
     for ax in axes:
         ax.set_xlabel("time (s)")
         ax.grid(alpha=0.3)
@@ -126,13 +127,13 @@ def _per_run_metric(groups: Sequence[Group], out: Path, column: str, ylabel: str
                     values: Callable[[Group], list[float]]) -> list[Path]:
     written = []
     for name, gs in _by_scenario(groups).items():
-        gs = [g for g in gs if any(k.startswith(column) for r in g.runs for k in r.row)]
-        if not gs:
-            continue
+        data = [(g, values(g)) for g in gs if any(k.startswith(column) for r in g.runs for k in r.row)]
+        if not any(ys for _, ys in data):
+            continue  # e.g. a crossing that never reached its goal within the runs' duration
+        gs = [g for g, _ in data]
         fig = Figure(figsize=(max(4.0, 1.2 * len(gs) + 2), 3.6))
         ax = fig.subplots()
-        for k, g in enumerate(gs):
-            ys = values(g)
+        for k, (g, ys) in enumerate(data):
             ax.plot([k] * len(ys), ys, "o", ms=4, alpha=0.7)
             if ys:
                 ax.plot([k - 0.25, k + 0.25], [np.mean(ys)] * 2, "k-", lw=1.5)

@@ -64,7 +64,7 @@ def paper_beside_ours(groups: Sequence[Group]) -> str:
                      f"{claim['value']:g}" + (f" (n={claim['runs']})" if "runs" in claim else ""), *ours])
     if not rows:
         return ""
-    return _md(["§", "setting", "figure", "paper", *[f"ours: {p}" for p in presets]], rows)
+    return _md(["§", "setting", "figure", "paper", *[f"ours, {p} preset" for p in presets]], rows)
 
 
 def per_setting(groups: Sequence[Group]) -> str:
