@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import importlib.util
 import json
 import os
 import shutil
@@ -17,7 +18,8 @@ from covmj.experiments.backends import PoolBackend, RayBackend
 from covmj.experiments.sweep import run_sweep
 from covmj.experiments.tasks import expand
 
-ray = pytest.importorskip("ray", reason="ray is not installed (the covmj[ray] extra)")
+needs_ray = pytest.mark.skipif(importlib.util.find_spec("ray") is None,
+                               reason="ray is not installed (pip install 'covmj[ray]', also in the test extra)")
 
 TASKS = dict(cases=["i"], runs=3, duration=1.5)
 
@@ -57,6 +59,7 @@ def test_rerun_skips_finished_runs_without_rewriting_them(pool_sweep: Path, tmp_
     assert len(summaries(out)) == 4
 
 
+@needs_ray
 def test_ray_local_instance_gives_the_pool_summaries(pool_sweep: Path, tmp_path: Path, summaries) -> None:
     run_sweep(expand("perturbation", **TASKS), tmp_path, RayBackend(2), quiet=True)
     assert summaries(tmp_path) == summaries(pool_sweep)
@@ -68,6 +71,7 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+@needs_ray
 def test_ray_cluster_joined_by_address_gives_the_pool_summaries(pool_sweep: Path, tmp_path: Path, summaries,
                                                                 cli_env) -> None:
     exe = shutil.which("ray", path=os.pathsep.join([str(Path(sys.executable).parent), os.environ["PATH"]]))
@@ -82,7 +86,18 @@ def test_ray_cluster_joined_by_address_gives_the_pool_summaries(pool_sweep: Path
     assert summaries(tmp_path) == summaries(pool_sweep)
 
 
+@needs_ray
 def test_ray_missing_cluster_is_a_one_line_error(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="--ray 127.0.0.1:1: no Ray cluster there"):
         with RayBackend(1, "127.0.0.1:1"):
             pass
+
+
+def test_ray_not_installed_is_a_one_line_error_naming_the_extra(tmp_path: Path, cli_env) -> None:
+    # sys.modules["ray"] = None makes `import ray` fail as if it were not installed.
+    code = ("import sys; sys.modules['ray'] = None; from covmj.cli import main; "
+            f"sys.exit(main(['sweep', 'perturbation', '--case', 'i', '--runs', '1', '--ray', '--out', {str(tmp_path)!r}]))")
+    r = subprocess.run([sys.executable, "-c", code], env=cli_env, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2
+    assert r.stderr.strip() == "covmj: error: --ray: ray is not installed (pip install 'covmj[ray]')"
+    assert not (tmp_path / "runs").exists()
