@@ -101,13 +101,29 @@ def _experiment(args) -> int:
     workers = args.workers if args.workers is not None else (os.cpu_count() or 1)
     where = backends.backend(workers, ray=args.ray is not None, address=args.ray or None)
     try:
-        done = run_sweep(todo, args.out, where, quiet=args.quiet, command=["covmj", *sys.argv[1:]])
+        done = run_sweep(todo, args.out, where, quiet=args.quiet, command=_sweep_command(args))
     except SweepInterrupted as err:
         print(f"covmj: {err}", file=sys.stderr)
         return 130
     print(f"{done.total} runs in {args.out}: {done.skipped} already done, {done.ran} ran "
           f"({done.failed} failed) in {done.wall_s:.1f} s; table {args.out / 'runs.csv'}")
     return 1 if done.failed else 0
+
+
+def _sweep_command(args) -> list[str]:
+    """The sweep as one canonical command line (what to run again to resume), for the manifest."""
+    cmd = ["covmj", "sweep", args.scenario]
+    for flag, values in (("--case", args.case or []), ("--preset", args.preset or []), ("--set", args.set)):
+        for v in values:
+            cmd += [flag, v]
+    cmd += ["--runs", str(args.runs), "--seed0", str(args.seed0), "--avoidance", args.avoidance]
+    if args.duration is not None:
+        cmd += ["--duration", f"{args.duration:g}"]
+    if args.workers is not None:
+        cmd += ["--workers", str(args.workers)]
+    if args.ray is not None:
+        cmd += ["--ray"] + ([args.ray] if args.ray else [])
+    return cmd + ["--out", str(args.out)]
 
 
 def _list() -> int:

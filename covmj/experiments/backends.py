@@ -68,10 +68,14 @@ class RayBackend:
 
     def map(self, tasks: Sequence[dict[str, Any]]) -> Iterator[Outcome]:
         remote = self.ray.remote(num_cpus=1, max_retries=0)(execute)
-        self._pending = [remote.remote(t) for t in tasks]
+        refs = {remote.remote(t): t for t in tasks}
+        self._pending = list(refs)
         while self._pending:
             done, self._pending = self.ray.wait(self._pending, num_returns=1)
-            yield self.ray.get(done[0])
+            try:
+                yield self.ray.get(done[0])
+            except self.ray.exceptions.RayError as err:  # a lost worker or node: that run failed, not the sweep
+                yield Outcome(refs[done[0]], error=f"{type(err).__name__}: {str(err).splitlines()[0]}")
 
     def __exit__(self, exc_type, exc, tb) -> None:
         if exc_type is not None:
