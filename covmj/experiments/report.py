@@ -17,7 +17,8 @@ def make_report(sweep: Path, out: Path) -> list[Path]:
         raise ValueError(f"{sweep}: no complete run to report on")
     written = figures.make_all(groups, out / "figures")
     sections = [
-        ("The paper's numbers beside ours", "Mean [95 % t-interval] over seeds; n = runs.", tables.paper_beside_ours(groups)),
+        ("The paper's numbers beside ours", "Mean [95 % t-interval] over seeds; n = runs.",
+         tables.paper_beside_ours(groups)),
         ("Figures per setting", "Mean [95 % t-interval] over seeds.", tables.per_setting(groups)),
         ("Collisions by kind", "Mean per run [95 % t-interval].", tables.collisions_by(groups, "by_kind")),
         ("Collisions by taxonomy class", "Mean per run [95 % t-interval] (phase × relation × cooperative).",
@@ -30,7 +31,8 @@ def make_report(sweep: Path, out: Path) -> list[Path]:
         if body:
             text += [f"## {title}\n", note + "\n", body]
     if failed:
-        text += ["## Failed runs\n", tables._md(["run", "error"], [[f["task"]["id"], f["error"]] for f in failed])]
+        rows = [[f["task"]["id"], f["error"]] for f in failed]
+        text += ["## Failed runs\n", tables.markdown_table(["run", "error"], rows)]
     text += ["## Figures\n"] + [f"![{p.stem}](figures/{p.name})\n" for p in written if p.suffix == ".png"]
     md = out / "report.md"
     md.write_text("\n".join(text))

@@ -48,14 +48,14 @@ def run_sweep(tasks: Sequence[Task], out: Path, backend: PoolBackend | RayBacken
     invocation = {"command": list(command), "started": datetime.now(timezone.utc).isoformat(timespec="seconds"),
                   "backend": type(backend).__name__, "workers": backend.workers,
                   "skipped": len(tasks) - len(pending)}
-    _write_manifest(out, tasks, invocation)
     bar = None
-    if not quiet:
-        from tqdm import tqdm
-
-        bar = tqdm(total=len(tasks), initial=len(tasks) - len(pending), unit="run", desc="sweep",
-                   file=sys.stderr, dynamic_ncols=True)
     try:
+        _write_manifest(out, tasks, invocation)
+        if not quiet:
+            from tqdm import tqdm
+
+            bar = tqdm(total=len(tasks), initial=len(tasks) - len(pending), unit="run", desc="sweep",
+                       file=sys.stderr, dynamic_ncols=True)
         if pending:
             with backend:
                 for outcome in backend.map([t.as_dict() for t in pending]):

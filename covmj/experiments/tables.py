@@ -38,7 +38,8 @@ def paper_data() -> dict[str, list[dict[str, Any]]]:
     return tomllib.loads(PAPER.read_text())
 
 
-def _md(header: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
+def markdown_table(header: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
+    """Return a GitHub-flavoured Markdown table."""
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     lines += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
     return "\n".join(lines) + "\n"
@@ -64,14 +65,14 @@ def paper_beside_ours(groups: Sequence[Group]) -> str:
                      f"{claim['value']:g}" + (f" (n={claim['runs']})" if "runs" in claim else ""), *ours])
     if not rows:
         return ""
-    return _md(["§", "setting", "figure", "paper", *[f"ours, {p} preset" for p in presets]], rows)
+    return markdown_table(["§", "setting", "figure", "paper", *[f"ours, {p} preset" for p in presets]], rows)
 
 
 def per_setting(groups: Sequence[Group]) -> str:
     """Each figure of each setting: mean and 95 % t-interval over its seeds."""
     cols = [(c, h) for c, h in FIGURES if any(g.values(c) for g in groups)]
     rows = [[g.label, len(g.runs), *[t_interval(g.values(c)).format() for c, _ in cols]] for g in groups]
-    return _md(["setting", "runs", *[h for _, h in cols]], rows)
+    return markdown_table(["setting", "runs", *[h for _, h in cols]], rows)
 
 
 def collisions_by(groups: Sequence[Group], field: str) -> str:
@@ -82,7 +83,7 @@ def collisions_by(groups: Sequence[Group], field: str) -> str:
         return ""
     rows = [[g.label, *[t_interval([r.row.get(prefix + k, 0) for r in g.runs]).format() for k in kinds]]
             for g in groups]
-    return _md(["setting", *kinds], rows)
+    return markdown_table(["setting", *kinds], rows)
 
 
 def _compare(a: Group, b: Group, paper: str) -> list[Any]:
@@ -115,4 +116,4 @@ def who_ends_lower(groups: Sequence[Group]) -> str:
                 rows.append(_compare(g, base[0], expected(g.setting["scenario"], f"{g.setting['case']}")))
     if not rows:
         return ""
-    return _md(["A", "final H of A", "B", "final H of B", "ends lower", "Welch p", "paper"], rows)
+    return markdown_table(["A", "final H of A", "B", "final H of B", "ends lower", "Welch p", "paper"], rows)

@@ -10,7 +10,6 @@ import itertools
 import re
 import sys
 from dataclasses import asdict, dataclass, field
-from pathlib import Path
 from typing import Any, Sequence
 
 from covmj.experiments import presets

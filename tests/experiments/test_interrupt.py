@@ -10,7 +10,8 @@ import time
 from pathlib import Path
 
 
-def test_interrupted_sweep_resumes_to_completion_and_records_the_failed_run(tmp_path: Path, cli, cli_env, summaries) -> None:
+def test_interrupted_sweep_resumes_to_completion_and_records_the_failed_run(tmp_path: Path, cli, cli_env,
+                                                                            summaries) -> None:
     out = tmp_path / "sweep"
     # count=400 loads (a valid integer) but cannot be placed: a run that fails at run time, for real.
     args = cli("sweep", "perturbation", "--case", "i", "--runs", "4", "--duration", "10", "--workers", "2",

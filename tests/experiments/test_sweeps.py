@@ -95,8 +95,8 @@ def test_ray_missing_cluster_is_a_one_line_error(tmp_path: Path) -> None:
 
 def test_ray_not_installed_is_a_one_line_error_naming_the_extra(tmp_path: Path, cli_env) -> None:
     # sys.modules["ray"] = None makes `import ray` fail as if it were not installed.
-    code = ("import sys; sys.modules['ray'] = None; from covmj.cli import main; "
-            f"sys.exit(main(['sweep', 'perturbation', '--case', 'i', '--runs', '1', '--ray', '--out', {str(tmp_path)!r}]))")
+    argv = ["sweep", "perturbation", "--case", "i", "--runs", "1", "--ray", "--out", str(tmp_path)]
+    code = f"import sys; sys.modules['ray'] = None; from covmj.cli import main; sys.exit(main({argv!r}))"
     r = subprocess.run([sys.executable, "-c", code], env=cli_env, capture_output=True, text=True, timeout=120)
     assert r.returncode == 2
     assert r.stderr.strip() == "covmj: error: --ray: ray is not installed (pip install 'covmj[ray]')"
