@@ -6,7 +6,6 @@ t-intervals on the mean over seeds (``covmj.experiments.stats.envelope``).
 
 from __future__ import annotations
 
-
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
@@ -186,6 +185,3 @@ def make_all(groups: Sequence[Group], out: Path) -> list[Path]:
     for make in ALL:
         written += make(groups, out)
     return written
-
-
-
