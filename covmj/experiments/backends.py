@@ -13,6 +13,9 @@ from typing import Any, Iterator, Sequence
 from covmj.experiments.worker import Outcome, execute, init_worker
 
 
+_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
+
+
 class PoolBackend:
     """A ``multiprocessing`` pool (spawn: no forked MuJoCo or numba state); nothing to start."""
 
@@ -22,7 +25,16 @@ class PoolBackend:
 
     def __enter__(self) -> "PoolBackend":
         ctx = multiprocessing.get_context("spawn")
-        self._pool = ctx.Pool(self.workers, initializer=init_worker)
+        # One run per core: BLAS/OpenMP/numba thread pools of K workers would otherwise oversubscribe the
+        # cores (Ray sets OMP_NUM_THREADS=1 for the same reason). Spawned children copy os.environ when
+        # started, so it is set only around the pool's start; a value the user set is kept.
+        added = {k: "1" for k in _THREAD_VARS if k not in os.environ}
+        os.environ.update(added)
+        try:
+            self._pool = ctx.Pool(self.workers, initializer=init_worker)
+        finally:
+            for k in added:
+                del os.environ[k]
         return self
 
     def map(self, tasks: Sequence[dict[str, Any]]) -> Iterator[Outcome]:
