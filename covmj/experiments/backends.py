@@ -69,7 +69,7 @@ class RayBackend:
         if path:
             kwargs["runtime_env"] = {"env_vars": {"PYTHONPATH": path}}
         if self.address is None:
-            self.ray.init(num_cpus=self.workers, **kwargs)
+            self.ray.init(address="local", num_cpus=self.workers, **kwargs)  # never a running cluster
         else:
             _probe(self.address)
             try:

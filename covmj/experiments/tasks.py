@@ -91,8 +91,8 @@ def expand(scenario: str, *, cases: Sequence[str | None] = (None,), preset_names
         raise ValueError(f"--avoidance: expected on, off or both, got {avoidance!r}")
     path = resolve_path(scenario).resolve()
     base = load_scenario(path)
-    if list(cases) == ["all"]:
-        cases = list(base.cases) or [None]
+    if "all" in cases:
+        cases = list(dict.fromkeys([c for c in cases if c != "all"] + list(base.cases))) or [None]
     swept = [parse_set(s) for s in sets]
     keys = [k for k, _ in swept]
     if len(set(keys)) != len(keys):
