@@ -3,11 +3,19 @@
 from __future__ import annotations
 
 import argparse
+import os
+import shutil
+import signal
 import sys
+import tempfile
+import threading
+import warnings
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Sequence
+from typing import Any, Iterator, Sequence
 
-from covmj.scenario import ScenarioError, bundled_scenarios, load_scenario
+from covmj.recorder import check_result_dir, on_grid
+from covmj.scenario import ScenarioError, bundled_scenarios, check_duration, load_scenario
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -40,17 +48,144 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; return the exit status (0 ok, 1 the run failed, 2 bad input, 130/143 interrupted).
+
+    Every failure is one line on stderr, ``covmj: error: ...``; warnings are one line each.
+    """
     args = _parser().parse_args(argv)
+    state = _State()
+    with _one_line_warnings(), _terminate_as_interrupt():
+        try:
+            return _dispatch(args, state)
+        except (KeyboardInterrupt, _Terminated) as err:
+            return _interrupted(state, 143 if isinstance(err, _Terminated) else 130)
+        except (ScenarioError, ValueError) as err:
+            _error(err)
+            return 2
+        except OSError as err:  # e.g. the disk filled while writing
+            _error(f"{err.filename or ''}{': ' if err.filename else ''}{err.strerror or err}")
+            return 1
+        except Exception as err:  # a bug in covmj: still one line, the traceback on request
+            if os.environ.get("COVMJ_TRACEBACK"):
+                raise
+            _error(f"internal error: {type(err).__name__}: {err} (set COVMJ_TRACEBACK=1 to see where; please report)")
+            return 1
+
+
+class _State:
+    """What an interrupt message needs to know: the simulation (for its time) and what was written."""
+
+    sim: Any = None
+    written: Path | None = None
+
+
+class _Terminated(BaseException):
+    """SIGTERM, raised like KeyboardInterrupt so that the same cleanup runs."""
+
+
+@contextmanager
+def _terminate_as_interrupt() -> Iterator[None]:
+    if threading.current_thread() is not threading.main_thread():  # signal handlers live in the main thread
+        yield
+        return
+
+    def handler(signum: int, frame: Any) -> None:
+        raise _Terminated()
+
+    previous = signal.signal(signal.SIGTERM, handler)
     try:
-        if args.command == "list":
-            return _list()
-        scenario = load_scenario(args.scenario, case=args.case)
-        if args.command == "mjcf":
-            return _mjcf(scenario, args)
-        return _run(scenario, args)
-    except (ScenarioError, ValueError) as err:
-        print(f"covmj: error: {err}", file=sys.stderr)
-        return 2
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+@contextmanager
+def _deferred_interrupts() -> Iterator[None]:
+    """Hold SIGINT / SIGTERM until the block ends (they are delivered then)."""
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
+@contextmanager
+def _one_line_warnings() -> Iterator[None]:
+    def show(message, category, filename, lineno, file=None, line=None) -> None:  # noqa: ANN001 (warnings' API)
+        print(f"covmj: warning: {_one_line(str(message))}", file=sys.stderr)
+
+    with warnings.catch_warnings():
+        warnings.showwarning = show
+        yield
+
+
+def _interrupted(state: _State, code: int) -> int:
+    where = f"the result is in {state.written}" if state.written is not None else "nothing written"
+    print(f"covmj: interrupted at t = {_last_t(state.sim):g} s; {where}", file=sys.stderr)
+    return code
+
+
+def _last_t(sim: Any) -> float:
+    """Time of the last completed tick, on the control grid (0 before the first)."""
+    if sim is None or sim.last_record is None:
+        return 0.0
+    return on_grid(sim.last_record.t, sim.world.ctrl_dt)
+
+
+def _error(err: object) -> None:
+    print(f"covmj: error: {_one_line(str(err))}", file=sys.stderr)
+
+
+def _one_line(text: str) -> str:
+    return " / ".join(part.strip() for part in text.strip().splitlines() if part.strip())
+
+
+def _dispatch(args: argparse.Namespace, state: _State) -> int:
+    if args.command == "list":
+        return _list()
+    # Output paths first: a run must never be lost to a place it cannot be written.
+    if args.command == "mjcf":
+        check_output_file(args.output, "-o")
+    elif args.out is not None:
+        check_output_dir(args.out)
+    scenario = load_scenario(args.scenario, case=args.case)
+    if args.command == "mjcf":
+        return _mjcf(scenario, args)
+    return _run(scenario, args, state)
+
+
+def check_output_dir(path: str | Path, what: str = "--out") -> None:
+    """Raise ``ValueError`` (one line naming ``what``) unless a result folder can be written at ``path``.
+
+    It must be absent, an empty folder or an earlier result (it is replaced as a whole), not below a file,
+    and its parent (or nearest existing ancestor) writable. Cheap: call it before any work.
+    """
+    path = Path(path)
+    try:
+        check_result_dir(path)
+    except ValueError as err:
+        raise ValueError(f"{what} {err}") from None
+    _check_writable_place(path, what)
+
+
+def check_output_file(path: str | Path, what: str = "-o") -> None:
+    """Raise ``ValueError`` (one line naming ``what``) unless a file can be written at ``path``."""
+    path = Path(path)
+    if path.is_dir():
+        raise ValueError(f"{what} {path}: is a folder; expected a file name")
+    _check_writable_place(path, what)
+
+
+def _check_writable_place(path: Path, what: str) -> None:
+    ancestor = path.absolute().parent
+    while not ancestor.exists():
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise ValueError(f"{what} {path}: {ancestor} is a file, not a folder")
+    try:  # a real probe: permission bits say nothing to root, read-only mounts or full quotas
+        os.rmdir(tempfile.mkdtemp(dir=ancestor, prefix=".covmj-probe-"))
+    except OSError as err:
+        raise ValueError(f"{what} {path}: cannot write in {ancestor}: {err.strerror or err}") from None
 
 
 def _list() -> int:
@@ -65,33 +200,80 @@ def _mjcf(scenario, args) -> int:
     from covmj.sim import Simulation
 
     sim = Simulation(scenario, seed=args.seed)
-    args.output.parent.mkdir(parents=True, exist_ok=True)
-    args.output.write_text(sim.world.to_xml())
+    write_file_atomically(args.output, sim.world.to_xml().encode())
     print(f"wrote {args.output} ({sim.world.n} agents); view it with: python -m mujoco.viewer --mjcf={args.output}")
     return 0
 
 
-def _run(scenario, args) -> int:
+def write_file_atomically(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` through a temporary file beside it and a rename; the file follows the umask."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+        mask = os.umask(0)
+        os.umask(mask)
+        os.chmod(tmp, 0o666 & ~mask)  # mkstemp makes 0600
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def _run(scenario, args, state: _State) -> int:
+    from covmj.physics.divergence import Diverged, quiet_mujoco
     from covmj.sim import Simulation
 
-    sim = Simulation(scenario, seed=args.seed, avoidance=False if args.no_avoidance else None,
-                     duration=args.duration)
-    label = scenario.name + (f"-{scenario.case}" if scenario.case else "") + f"-s{sim.seed}"
+    duration = None if args.duration is None else check_duration(args.duration, scenario.physics.ctrl_dt, "--duration")
+    if args.video_every < 1:
+        raise ValueError(f"--video-every: expected an integer >= 1, got {args.video_every}")
+    seed = scenario.scenario.seed if args.seed is None else args.seed
+    label = scenario.name + (f"-{scenario.case}" if scenario.case else "") + f"-s{seed}"
     out = args.out if args.out is not None else Path("runs") / label
+    check_output_dir(out)
+    sim = Simulation(scenario, seed=args.seed, avoidance=False if args.no_avoidance else None, duration=duration)
+    state.sim = sim
+    scratch = Path(tempfile.mkdtemp(prefix="covmj-video-")) if args.video else None
     video = None
-    if args.video:
-        from covmj.physics.render import VideoRecorder
-
-        video = VideoRecorder(sim.world, out / "video.mp4", every=args.video_every)
-        sim.listeners.append(video)
     try:
-        result = sim.run(progress=not args.quiet)
+        if scratch is not None:
+            from covmj.physics.render import VideoRecorder
+
+            video = VideoRecorder(sim.world, scratch / "video.mp4", every=args.video_every)
+            sim.listeners.append(video)
+        failure: Exception | None = None
+        with quiet_mujoco():
+            try:
+                result = sim.run(progress=not args.quiet)
+            except Diverged as err:
+                failure, result = err, sim.result("diverged", str(err))
+            except (KeyboardInterrupt, _Terminated):
+                raise
+            except Exception as err:  # write what the run has, then report it
+                if os.environ.get("COVMJ_TRACEBACK"):
+                    raise
+                failure = err
+                result = sim.result("failed", _one_line(f"{type(err).__name__}: {err}")) if sim.tick_count else None
+            finally:
+                if video is not None:
+                    video.close()
+        extra = {"video.mp4": scratch / "video.mp4"} if video is not None and video.frames else None
+        if result is not None:
+            with _deferred_interrupts():  # an interrupt now waits, so that its message says what was written
+                result.write(out, extra=extra)
+                state.written = out
     finally:
-        if video is not None:
-            video.close()
-    result.write(out)
+        if scratch is not None:
+            shutil.rmtree(scratch, ignore_errors=True)
+    if failure is not None:
+        status = result.summary["status"] if result is not None else "failed"
+        where = f"wrote {out} (status \"{status}\")" if result is not None else "nothing written"
+        _error(f"{failure if isinstance(failure, Diverged) else f'run failed at t = {_last_t(sim):g} s: {failure}'}; "
+               f"{where}")
+        return 1
     print(format_summary(result.summary))
-    print(f"wrote {out / 'summary.json'}, {out / 'run.npz'}" + (f", {out / 'video.mp4'}" if video else ""))
+    print(f"wrote {out / 'summary.json'}, {out / 'run.npz'}" + (f", {out / 'video.mp4'}" if extra else ""))
     return 0
 
 

@@ -5,20 +5,24 @@ metadata (``RunInfo``), its labelled collision events and each behaviour's metri
 knows nothing of the simulation. ``Result.summary`` is the stable, documented dictionary written to
 ``summary.json`` (see ``docs/scenarios.md``, "Outputs"); ``Result.series`` holds the time series and
 what a later re-render needs (per-agent state labels per tick, teams, radii, the run's metadata),
-written to ``run.npz`` as plain arrays (it loads with ``allow_pickle=False``). Both files are written
-atomically (temporary file, then rename), so an interrupted run never leaves a half-written result.
+written to ``run.npz`` as plain arrays (it loads with ``allow_pickle=False``). The pair is written as one
+folder swapped in with a rename, so an interrupted run never leaves a half-written or mixed result.
 """
 
 from __future__ import annotations
 
+import ctypes
 import json
 import math
 import os
+import shutil
+import signal
+import sys
 import tempfile
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
@@ -74,35 +78,128 @@ class RunInfo:
     converged_at: float | None  # s, when the coverage team first converged
 
 
+RESULT_FILES = ("summary.json", "run.npz", "video.mp4")  # what a result folder may hold (Result.write replaces it)
+
+
 @dataclass
 class Result:
-    """What a run produced: ``summary`` (JSON-ready dict) and ``series`` (name -> ndarray)."""
+    """What a run produced: ``summary`` (JSON-ready dict) and ``series`` (name -> ndarray).
+
+    ``summary["status"]`` is ``"ok"`` for a completed run, ``"diverged"`` or ``"failed"`` (with
+    ``summary["error"]``) for a run that stopped early; the series then end at the last good tick.
+    """
 
     summary: dict[str, Any]
     series: dict[str, np.ndarray] = field(default_factory=dict)
 
-    def write(self, out_dir: str | Path) -> Path:
-        """Write ``summary.json`` and ``run.npz`` into ``out_dir`` atomically; return the folder."""
+    def write(self, out_dir: str | Path, *, extra: Mapping[str, str | Path] | None = None) -> Path:
+        """Write ``summary.json`` and ``run.npz`` as one folder ``out_dir``; return it.
+
+        The pair is written into a temporary folder beside ``out_dir`` and swapped in with one rename, so
+        at every instant ``out_dir`` holds either the complete earlier pair or the complete new one (an
+        interrupt leaves the earlier one and no temporaries). An existing ``out_dir`` is replaced as a
+        whole; it must hold nothing but an earlier result (``RESULT_FILES``). ``extra`` maps further file
+        names (e.g. ``"video.mp4"``) to files that are moved into the folder with the pair.
+        Files and folder follow the umask. ``summary.json`` is strict JSON (non-finite numbers are null).
+        """
         out = Path(out_dir)
-        out.mkdir(parents=True, exist_ok=True)
-        _atomic_write(out / "run.npz", lambda f: np.savez_compressed(f, **self.series))
-        _atomic_write(out / "summary.json",
-                      lambda f: f.write(json.dumps(self.summary, indent=2, sort_keys=False).encode()))
+        check_result_dir(out)
+        text = json.dumps(strict_json(self.summary), indent=2, allow_nan=False)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp"))
+        try:
+            os.chmod(tmp, 0o777 & ~_umask())  # mkdtemp makes 0700; a result folder follows the umask
+            with open(tmp / "run.npz", "wb") as f:  # open() follows the umask (mkstemp would make 0600)
+                np.savez_compressed(f, **self.series)
+            (tmp / "summary.json").write_text(text + "\n")
+            for name, src in (extra or {}).items():
+                shutil.move(os.fspath(src), tmp / name)  # may come from another file system
+            _swap_in(tmp, out)
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)  # after the swap it holds the earlier result
         return out
 
 
-def _atomic_write(path: Path, write) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+def check_result_dir(out: Path) -> None:
+    """Raise ``ValueError`` unless ``out`` is absent, an empty folder, or a folder holding only a result."""
+    if out.is_symlink() or (out.exists() and not out.is_dir()):
+        raise ValueError(f"{out}: expected a folder, but it is a file")
+    if out.is_dir():
+        others = sorted(p.name for p in out.iterdir() if p.name not in RESULT_FILES)
+        if others:  # replacing the folder as a whole would delete them
+            raise ValueError(f"{out}: holds files that are not a covmj result ({', '.join(others[:3])}"
+                             f"{', ...' if len(others) > 3 else ''}); expected a new folder or an earlier result")
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+_RENAME_EXCHANGE = 2  # renameat2 flag (Linux >= 3.15): swap two paths atomically
+
+
+def _swap_in(new: Path, out: Path) -> None:
+    """Make ``new`` be ``out``; an earlier ``out`` ends up at ``new`` (the caller removes it)."""
+    blocked = {signal.SIGINT, signal.SIGTERM}
+    old_mask = signal.pthread_sigmask(signal.SIG_BLOCK, blocked)  # an interrupt waits for the swap to end
     try:
-        with os.fdopen(fd, "wb") as f:
-            write(f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+        if not out.exists():
+            os.rename(new, out)
+        elif not _exchange(new, out):
+            # No atomic exchange here: rename the old folder aside, the new one in, then restore on failure.
+            aside = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.", suffix=".old.tmp"))
+            os.rmdir(aside)
+            os.rename(out, aside)
+            try:
+                os.rename(new, out)
+            except BaseException:
+                os.rename(aside, out)
+                raise
+            os.rename(aside, new)
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old_mask)
+
+
+def _exchange(a: Path, b: Path) -> bool:
+    """Swap ``a`` and ``b`` with one ``renameat2(RENAME_EXCHANGE)``; False where the system lacks it."""
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        renameat2 = libc.renameat2
+    except (OSError, AttributeError):
+        return False
+    at_fdcwd = -100
+    if renameat2(at_fdcwd, os.fsencode(a), at_fdcwd, os.fsencode(b), _RENAME_EXCHANGE) == 0:
+        return True
+    errno = ctypes.get_errno()
+    if errno in (22, 38, 95):  # EINVAL, ENOSYS, EOPNOTSUPP: the file system cannot exchange
+        return False
+    raise OSError(errno, os.strerror(errno), str(b))
+
+
+def strict_json(value: Any) -> Any:
+    """``value`` with non-finite floats as None and numpy scalars/arrays as Python values (strict JSON)."""
+    if isinstance(value, dict):
+        return {str(k): strict_json(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [strict_json(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return strict_json(value.tolist())
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def on_grid(t: float | None, dt: float) -> float | None:
+    """A time ``t`` (s) reached by adding ``dt`` steps, rounded to the control grid (42.55, not 42.550000000006)."""
+    if t is None or not math.isfinite(t):
+        return None
+    return round(round(t / dt) * dt, 9)
 
 
 _ROWS = ("t", "poses", "v_pref", "v_safe", "cost", "bound", "phase", "states")
@@ -146,14 +243,20 @@ class Recorder:
         out["radii"] = self.radii.copy()
         return out
 
-    def result(self, info: RunInfo, events: Sequence[LabelledEvent], metrics: dict[str, Any]) -> Result:
+    def result(self, info: RunInfo, events: Sequence[LabelledEvent], metrics: dict[str, Any], *,
+               status: str = "ok", error: str | None = None) -> Result:
+        """The ``Result``: ``status`` "ok" for a completed run, "diverged" / "failed" (and ``error``) otherwise."""
+        if status not in STATUSES:
+            raise ValueError(f"status: expected one of {', '.join(STATUSES)}, got {status!r}")
         series = self.series()
         series.update(_metadata_arrays(info))
         counts = Counter(e.event.kind for e in events)
         cost = series["cost"]
         final_h = float(cost[-1]) if len(cost) else math.nan
         final_bound = float(series["bound"][-1]) if len(cost) else math.nan
-        summary = {
+        summary: dict[str, Any] = {
+            "status": status,
+            **({"error": error} if error is not None else {}),
             "scenario": info.scenario,
             "case": info.case,
             "seed": info.seed,
@@ -170,13 +273,28 @@ class Recorder:
             "min_clearance_m": _finite_or_none(info.min_clearance),
             "boundary_violations": info.boundary_violations,
             "max_border_excursion_m": round(info.max_border_excursion, 6),
-            "coverage_converged_at_s": info.converged_at,
+            "coverage_converged_at_s": on_grid(info.converged_at, info.ctrl_dt),
             "coverage_cost_final": _finite_or_none(final_h),
             "coverage_lower_bound": _finite_or_none(final_bound),
             "coverage_ratio_final": _finite_or_none(final_h / final_bound) if final_bound else None,
-            "metrics": dict(metrics),
+            "metrics": _times_on_grid(dict(metrics), info.ctrl_dt),
         }
         return Result(summary=summary, series=series)
+
+
+STATUSES = ("ok", "diverged", "failed")
+
+
+def _times_on_grid(metrics: dict[str, Any], dt: float) -> dict[str, Any]:
+    """Round the metrics that are times (keys ``*_at``: a tick's time, or a list of them) to the control grid."""
+    out = {}
+    for key, value in metrics.items():
+        if key.endswith("_at") and isinstance(value, (list, tuple)):
+            value = [on_grid(v, dt) if isinstance(v, float) else v for v in value]
+        elif key.endswith("_at") and isinstance(value, float):
+            value = on_grid(value, dt)
+        out[key] = value
+    return out
 
 
 def _metadata_arrays(info: RunInfo) -> dict[str, np.ndarray]:

@@ -38,6 +38,16 @@ Pose = tuple[float, float, float]
 
 BEHAVIOURS = tuple(REGISTRY)  # the kinds a team's ``behaviour`` may name
 
+# Limits a scenario is checked against (docs/scenarios.md, "Limits", says how each was chosen).
+MAX_FILE_BYTES = 1 << 20  # a scenario file is at most 1 MiB (the bundled ones are < 4 KiB)
+MAX_NESTING = 32  # tables, arrays and dotted-key parts nested; tomllib recurses (a 200 KB a.a.a... key: ~24 GB)
+MAX_AGENTS = 10_000  # agents in a scenario, all teams together
+SIM_DT_MAX = 0.005  # s: above it, contacts between our models penetrate deeper and bounce (docs/scenarios.md)
+SIM_DT_MIN = 1e-4  # s: below it, one simulated minute takes more than 600 000 physics steps
+MAX_DURATION = 86_400.0  # s of simulated time: one day
+OBSTACLE_RADIUS_MIN = 0.005  # m: smaller discs are below MuJoCo's contact margins
+DISC_PACKING = math.pi / (2 * math.sqrt(3))  # 0.9069: the densest packing of equal discs in the plane
+
 
 class ScenarioError(ValueError):
     """A scenario file (or override) is invalid; the message names the file and the key."""
@@ -185,11 +195,85 @@ def load_scenario(path: str | Path, case: str | None = None, **overrides: Any) -
     """
     file = resolve_path(path)
     where = file.name
+    text = read_text(file, where)
+    depth, line = nesting_depth(text)
+    if depth > MAX_NESTING:  # checked before tomllib, whose recursion on deep input costs gigabytes
+        raise ScenarioError(f"{where}: line {line}: nested {depth} deep (tables, arrays and dotted keys); "
+                            f"expected at most {MAX_NESTING}")
     try:
-        raw = tomllib.loads(file.read_text())
+        raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise ScenarioError(f"{where}: not valid TOML: {err}") from None
+    except RecursionError:
+        raise ScenarioError(f"{where}: nested too deeply to read (expected at most {MAX_NESTING} levels)") from None
     return scenario_from_dict(raw, where=where, case=case, path=str(file), **overrides)
+
+
+def read_text(file: Path, where: str) -> str:
+    """The UTF-8 text of a scenario file, at most ``MAX_FILE_BYTES``; one-line errors naming ``where``."""
+    try:
+        with open(file, "rb") as f:
+            data = f.read(MAX_FILE_BYTES + 1)  # never more, whatever the file claims to be
+    except OSError as err:
+        raise ScenarioError(f"{where}: cannot read the file: {err.strerror or err}") from None
+    if len(data) > MAX_FILE_BYTES:
+        raise ScenarioError(f"{where}: file too large (more than {MAX_FILE_BYTES} bytes = 1 MiB; "
+                            "scenario files are a few KiB)")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as err:
+        line = data[:err.start].count(b"\n") + 1
+        raise ScenarioError(f"{where}: line {line}: not UTF-8 text (byte 0x{data[err.start]:02x} at offset "
+                            f"{err.start}); scenario files are TOML, UTF-8 encoded") from None
+
+
+def nesting_depth(text: str) -> tuple[int, int]:
+    """Return how deep TOML ``text`` nests (brackets, braces and dotted-key parts) and the deepest line.
+
+    A linear scan that skips strings and comments: cheap enough to run before parsing untrusted text.
+    """
+    levels: list[tuple[str, int]] = []  # open brackets, each with the depth inside it
+    dots, in_key, line = 0, True, 1
+    deepest, deepest_line = 0, 1
+    i, n = 0, len(text)
+    while i < n:
+        c = text[i]
+        base = levels[-1][1] if levels else 0
+        if c in "\"'":
+            quote = text[i:i + 3] if text[i:i + 3] in ('"""', "'''") else c
+            i += len(quote)
+            while i < n and text[i:i + len(quote)] != quote and (len(quote) == 3 or text[i] != "\n"):
+                if c == '"' and text[i] == "\\":
+                    i += 1  # skip the escaped character
+                line += text[i] == "\n" if i < n else 0
+                i += 1
+            i += len(quote)
+            continue
+        if c == "#":
+            while i < n and text[i] != "\n":
+                i += 1
+            continue
+        if c == "\n":
+            line += 1
+            if not levels:
+                dots, in_key = 0, True
+        elif c == "." and in_key:
+            dots += 1
+        elif c == "=":
+            in_key = False  # the key's dots stay: a table value nests below them
+        elif c in "[{":
+            levels.append((c, base + dots + 1))
+            dots, in_key = 0, in_key if c == "[" else True  # a table header's brackets hold a key
+        elif c in "]}" and levels:
+            levels.pop()
+            dots, in_key = 0, in_key if c == "]" else False
+        elif c == "," and levels and levels[-1][0] == "{":
+            dots, in_key = 0, True
+        depth = (levels[-1][1] if levels else 0) + dots
+        if depth > deepest:
+            deepest, deepest_line = depth, line
+        i += 1
+    return deepest, deepest_line
 
 
 def scenario_from_dict(raw: Mapping[str, Any], *, where: str = "<scenario>", case: str | None = None,
@@ -231,6 +315,7 @@ def scenario_from_dict(raw: Mapping[str, Any], *, where: str = "<scenario>", cas
     if not isinstance(teams_raw, list) or not teams_raw:
         raise ScenarioError(f"{where}: teams: expected at least one [[teams]] table")
     built["teams"] = tuple(_build(Team, t, where, f"teams[{k}]") for k, t in enumerate(teams_raw))
+    _check_counts(built["teams"], where)  # first: later checks and the world cost time per agent
     scenario = Scenario(**built, cases=tuple(cases), path=path, case=case)
     _check(scenario, where)
     return scenario
@@ -373,13 +458,18 @@ def convex_polygon(vertices: tuple[Vec2, ...], where: str, key: str) -> Polygon:
 
 def _check(s: Scenario, where: str) -> None:
     info, physics, avoidance, coverage = s.scenario, s.physics, s.avoidance, s.coverage
-    _positive(info.duration, where, "scenario.duration")
     _require(info.seed >= 0, where, "scenario.seed", f"expected an integer >= 0, got {info.seed}")
-    _positive(physics.sim_dt, where, "physics.sim_dt")
+    _require(SIM_DT_MIN <= physics.sim_dt <= SIM_DT_MAX, where, "physics.sim_dt",
+             f"expected a physics step in [{SIM_DT_MIN:g}, {SIM_DT_MAX:g}] s (above {SIM_DT_MAX:g} s contacts between "
+             f"our models penetrate and bounce; below {SIM_DT_MIN:g} s a run takes hours), got {physics.sim_dt:g}")
     _positive(physics.ctrl_dt, where, "physics.ctrl_dt")
     ratio = physics.ctrl_dt / physics.sim_dt
     _require(abs(ratio - round(ratio)) < 1e-6 and round(ratio) >= 1, where, "physics.ctrl_dt",
              f"expected an integer multiple of physics.sim_dt = {physics.sim_dt:g}, got {physics.ctrl_dt:g}")
+    try:
+        check_duration(info.duration, physics.ctrl_dt, "scenario.duration")
+    except ValueError as err:
+        raise ScenarioError(f"{where}: {err}") from None
     region = convex_polygon(s.mission_space.polygon, where, "mission_space.polygon")
     _non_negative(s.sensing.noise, where, "sensing.noise")
     for name in ("time_horizon", "time_horizon_obst", "evasion_horizon", "neighbor_dist",
@@ -393,6 +483,7 @@ def _check(s: Scenario, where: str) -> None:
         value = getattr(avoidance, name)
         _require(0 <= value <= 1, where, f"avoidance.{name}", f"expected a number in [0, 1], got {value:g}")
     _positive(coverage.gain, where, "coverage.gain")
+    _check_gain(s, region, where)
     _positive(coverage.converged_distance, where, "coverage.converged_distance")
     _non_negative(coverage.converged_hold, where, "coverage.converged_hold")
 
@@ -403,13 +494,113 @@ def _check(s: Scenario, where: str) -> None:
     smallest = min(agent_radius(t) for t in s.teams) 
     _require(avoidance.border_margin > -smallest, where, "avoidance.border_margin",
              f"expected a number > -{smallest:g} (minus the smallest footprint radius), got {avoidance.border_margin:g}")
+    _check_space(s, region, where)
     _check_starts(s, region, where)
     _check_use_cases(s, region, where)
+
+
+def check_duration(value: Any, ctrl_dt: float, key: str) -> float:
+    """Return ``value`` (s) if it is a whole number (>= 1) of control periods; else raise naming ``key``.
+
+    Refused rather than rounded: a run of 0.07 s with a 0.05 s period would silently be 0.05 or 0.1 s.
+    """
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ValueError(f"{key}: expected a finite number of seconds, got {value!r}")
+    if not value > 0:
+        raise ValueError(f"{key}: expected a number > 0, got {value:g}")
+    if value > MAX_DURATION:
+        raise ValueError(f"{key}: expected at most {MAX_DURATION:g} s (one simulated day), got {value:g}")
+    ticks = round(value / ctrl_dt)
+    if ticks < 1:
+        raise ValueError(f"{key}: expected at least one control period (physics.ctrl_dt = {ctrl_dt:g} s), "
+                         f"got {value:g}")
+    if abs(ticks * ctrl_dt - value) > 1e-9 * max(1.0, value):
+        below, above = math.floor(value / ctrl_dt) * ctrl_dt, math.ceil(value / ctrl_dt) * ctrl_dt
+        raise ValueError(f"{key}: expected a whole number of control periods (physics.ctrl_dt = {ctrl_dt:g} s), "
+                         f"e.g. {max(below, ctrl_dt):.10g} or {above:.10g}, got {value:g}")
+    return float(value)
+
+
+def _check_counts(teams: Sequence[Team], where: str) -> None:
+    total = 0
+    for k, team in enumerate(teams):
+        _require(1 <= team.count <= MAX_AGENTS, where, f"teams[{k}].count",
+                 f"expected an integer in [1, {MAX_AGENTS}], got {team.count}")
+        total += team.count
+    _require(total <= MAX_AGENTS, where, "teams", f"expected at most {MAX_AGENTS} agents in all, got {total}")
+
+
+def _team_speed(team: Team) -> float:
+    return team.max_speed if team.max_speed is not None else SPECS[team.model].max_speed
+
+
+def _check_gain(s: Scenario, region: Polygon, where: str) -> None:
+    """The coverage law's gain must keep a control period's step short of overshooting the centroid twice.
+
+    centroid: v = k (c - p), so a period moves k * ctrl_dt of the way: above 2 the discrete law diverges
+    (and k * diameter overflows long before 1e308). gradient: v = 2 k M (c - p) with M at most the area.
+    """
+    coverage, dt = s.coverage, s.physics.ctrl_dt
+    if coverage.law == "centroid":
+        top, unit, why = 2.0 / dt, "1/s", "k * ctrl_dt"
+    else:
+        top, unit, why = 1.0 / (region.area * dt), "1/(m^2 s)", "2 k * area * ctrl_dt"
+    _require(coverage.gain <= top, where, "coverage.gain",
+             f"expected at most {top:.4g} {unit} ({why} <= 2: a larger gain overshoots the centroid every "
+             f"control period of {dt:g} s), got {coverage.gain:g}")
+
+
+def _check_space(s: Scenario, region: Polygon, where: str) -> None:
+    """Radii, margins and noise against the mission space; the control period against speed and size.
+
+    An area bound: discs of the radius avoidance keeps cannot cover more than ``DISC_PACKING`` of the
+    space left inside the border margin. Each term is added in turn and the first that breaks it is named.
+    """
+    from shapely.ops import polylabel
+
+    av, noise = s.avoidance, s.sensing.noise
+    inradius = region.exterior.distance(polylabel(region, tolerance=1e-4))
+    inside = [(k, t) for k, t in enumerate(s.teams) if t.behaviour != "obstacles"]
+    for k, team in enumerate(s.teams):
+        r = agent_radius(team)
+        key = f"teams[{k}].radius" if team.radius is not None else f"teams[{k}].model"
+        _require(r <= inradius, where, key, f"a footprint of radius {r:g} m does not fit in the mission space "
+                                             f"(its inscribed circle has radius {inradius:.4g} m)")
+        speed = s.obstacles.speed if team.behaviour == "obstacles" and s.obstacles is not None else _team_speed(team)
+        _require(speed * s.physics.ctrl_dt <= r, where, "physics.ctrl_dt",
+                 f"expected at most {r / speed:.4g} s: team {team.name!r} would move more than its radius "
+                 f"{r:g} m per control period at {speed:g} m/s and pass through others between ticks, got "
+                 f"{s.physics.ctrl_dt:g}")
+    diff_drives = [agent_radius(t) for _, t in inside if not SPECS[t.model].holonomic]
+    if diff_drives and av.nonholonomic:
+        _require(av.tracking_error <= min(diff_drives), where, "avoidance.tracking_error",
+                 f"expected at most {min(diff_drives):g} m, the smallest differential drive's radius (ε is added "
+                 f"to its radius and bounds its tracking error), got {av.tracking_error:g}")
+    margin = max(av.border_margin, 0.0)
+    _require(margin < inradius - max((agent_radius(t) for _, t in inside), default=0.0), where,
+             "avoidance.border_margin", f"expected less than {inradius - max((agent_radius(t) for _, t in inside), default=0.0):.4g} m "
+             f"(the mission space's inscribed radius {inradius:.4g} m less the largest footprint), got {av.border_margin:g}")
+    terms = [("teams", "the footprints", lambda t: 0.0),
+             ("avoidance.tracking_error", "ε", lambda t: av.tracking_error
+              if av.nonholonomic and not SPECS[t.model].holonomic else 0.0),
+             ("avoidance.safety_margin", "the safety margin", lambda t: av.safety_margin),
+             ("sensing.noise", "the noise", lambda t: noise if av.inflate_by_noise else 0.0)]
+    room = region.buffer(-margin).area if margin else region.area
+    extra = [0.0] * len(inside)
+    for key, what, term in terms:
+        extra = [e + term(t) for e, (_, t) in zip(extra, inside)]
+        need = sum(math.pi * (agent_radius(t) + e) ** 2 * t.count for e, (_, t) in zip(extra, inside))
+        _require(need <= DISC_PACKING * room, where, key,
+                 f"with {what} the agents need {need:.4g} m^2 of discs, more than {DISC_PACKING:.1%} of the "
+                 f"{room:.4g} m^2 inside the border margin (no packing of discs covers more)")
 
 
 def _check_team(team: Team, k: int, s: Scenario, region: Polygon, where: str) -> None:
     key = f"teams[{k}]"
     _require(bool(team.name), where, f"{key}.name", "expected a non-empty name")
+    _require("/" not in team.name and team.name.isprintable(), where, f"{key}.name",
+             f"expected a name without '/' or control characters (agents are named <team>_<k> inside MuJoCo, "
+             f"which uses '/'), got {team.name!r}")
     _require(team.model in SPECS, where, f"{key}.model",
              f"unknown model {team.model!r} (expected one of {', '.join(sorted(SPECS))})")
     _require(team.behaviour in BEHAVIOURS, where, f"{key}.behaviour",
@@ -423,7 +614,11 @@ def _check_team(team: Team, k: int, s: Scenario, region: Polygon, where: str) ->
                      f"expected at most the {team.model}'s top speed {top:.4g} m/s, got {team.max_speed:g}")
     if team.radius is not None:
         _require(team.model == "obstacle", where, f"{key}.radius", "only obstacle teams take a radius")
-        _positive(team.radius, where, f"{key}.radius")
+        top = _obstacle_radius_max(s, region)
+        _require(OBSTACLE_RADIUS_MIN <= team.radius <= top, where, f"{key}.radius",
+                 f"expected a radius in [{OBSTACLE_RADIUS_MIN:g}, {top:.4g}] m (smaller discs slip through MuJoCo's "
+                 f"contacts; larger ones do not fit across the mission space inside obstacles.edge_margin), "
+                 f"got {team.radius:g}")
     if team.behaviour == "obstacles":
         _require(team.model == "obstacle", where, f"{key}.model", "the obstacles behaviour needs model 'obstacle'")
         return
@@ -433,9 +628,26 @@ def _check_team(team: Team, k: int, s: Scenario, region: Polygon, where: str) ->
         start = convex_polygon(team.start_region, where, f"{key}.start_region")
         _require(region.buffer(1e-9).contains(start), where, f"{key}.start_region",
                  "expected a region inside the mission space")
+        r = agent_radius(team) if team.model in SPECS else 0.0
+        centres = start.buffer(-r)  # where a centre keeps the footprint inside the region
+        _require(not centres.is_empty, where, f"{key}.start_region",
+                 f"too small for one footprint of radius {r:g} m")
+        # Placement keeps 1 cm between footprints: discs of r + 5 mm in the region's footprint reach.
+        room = centres.buffer(r + 0.005).area
+        need = team.count * math.pi * (r + 0.005) ** 2
+        _require(need <= DISC_PACKING * room, where, f"{key}.start_region",
+                 f"too small for {team.count} footprints of radius {r:g} m ({need:.3g} m^2 of discs; at most "
+                 f"{DISC_PACKING:.1%} of its {room:.3g} m^2 can hold them)")
     if team.start_poses is not None:
         _require(len(team.start_poses) == team.count, where, f"{key}.start_poses",
                  f"expected {team.count} poses (one per agent), got {len(team.start_poses)}")
+
+
+def _obstacle_radius_max(s: Scenario, region: Polygon) -> float:
+    """Largest obstacle radius: obstacles enter across the space's width, inside ``obstacles.edge_margin``."""
+    minx, _, maxx, _ = region.bounds
+    edge = s.obstacles.edge_margin if s.obstacles is not None else 0.0
+    return max((maxx - minx - 2 * max(edge, 0.0)) / 2 * 0.999, 0.0)
 
 
 def agent_radius(team: Team) -> float:
@@ -500,6 +712,7 @@ def bundled_scenarios() -> list[Path]:
 __all__ = [
     "Avoidance", "Coverage", "Crossing", "MissionSpace", "Obstacles", "Physics", "Recharging", "Scenario",
     "ScenarioError", "ScenarioInfo", "Sensing", "Sweeping", "Team", "agent_radius", "bundled_scenarios",
-    "convex_polygon", "load_scenario", "resolve_path", "scenario_from_dict",
+    "check_duration", "convex_polygon", "load_scenario", "nesting_depth", "read_text", "resolve_path",
+    "scenario_from_dict", "MAX_AGENTS", "MAX_FILE_BYTES", "MAX_NESTING", "SIM_DT_MAX", "SIM_DT_MIN",
 ]
 

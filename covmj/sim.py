@@ -24,9 +24,10 @@ from covmj.geometry import ConvexPolygon, convex_polygon
 from covmj.control.behaviours import REGISTRY, Behaviour, RunSeries, Setup, Tick
 from covmj.physics.actuation import Tracker
 from covmj.physics.collisions import CollisionCounter, CollisionEvent
+from covmj.physics.divergence import DivergenceCheck
 from covmj.physics.world import AgentConfig, World
-from covmj.recorder import Recorder, Result, RunInfo, TickRecord
-from covmj.scenario import Scenario, Team, agent_radius
+from covmj.recorder import Recorder, Result, RunInfo, TickRecord, on_grid
+from covmj.scenario import Scenario, Team, agent_radius, check_duration
 from covmj.specs import SPECS
 
 Listener = Callable[[TickRecord], None]
@@ -149,9 +150,8 @@ class Simulation:
         self.scenario = scenario
         self.seed = scenario.scenario.seed if seed is None else int(seed)
         self.avoidance = scenario.avoidance.enabled if avoidance is None else bool(avoidance)
-        self.duration = scenario.duration if duration is None else float(duration)
-        if not self.duration > 0:
-            raise ValueError(f"duration: expected a number > 0, got {duration}")
+        self.duration = scenario.duration if duration is None else check_duration(
+            duration, scenario.physics.ctrl_dt, "duration")
         self._rng = np.random.default_rng(self.seed)
         self._cells = convex_polygon(scenario.region, "mission_space")  # validated once, reused every tick
         self._unparked = scenario.region.buffer(_PARK_DISTANCE / 2)  # an agent outside it is parked
@@ -171,6 +171,7 @@ class Simulation:
         self._tally = _Tally(n)
         self._counter = CollisionCounter(self.world)
         self._counter.subscribe(self._label_event)
+        self._divergence = DivergenceCheck(self.world)
         self._recorder = Recorder(self.world.names, self.world.teams, self.world.radii)
         self.events: list[taxonomy.LabelledEvent] = []
         self.hooks: list[Hook] = [b for b in self.behaviours if callable(getattr(b, "before_tick", None))]
@@ -284,7 +285,13 @@ class Simulation:
         self.estimates, self.cooperates, self._groups = estimates, cooperates, groups  # read by _avoid, labels
         v_safe = self._avoid(poses, v_pref, views) if self.avoidance else v_pref.copy()
         self.tracker.plan(v_safe, poses)
-        self._physics()
+        t_end = on_grid(self.world.time + self.world.ctrl_dt, self.world.ctrl_dt)
+        try:
+            self._physics()
+        except ValueError:  # the collision counter sees time go back when MuJoCo reset a diverged state
+            self._divergence(t_end)
+            raise
+        self._divergence(t_end)  # raises covmj.physics.divergence.Diverged; the tick is not recorded
         poses = self.world.poses()
         self._check_border(poses[:, :2])
         record = self._record(poses, v_pref, v_safe)
@@ -420,8 +427,12 @@ class Simulation:
             bar.close()
         return self.result()
 
-    def result(self) -> Result:
-        """The ``Result`` of the run so far: summary (with every behaviour's metrics) and series."""
+    def result(self, status: str = "ok", error: str | None = None) -> Result:
+        """The ``Result`` of the run so far: summary (with every behaviour's metrics) and series.
+
+        After a run stopped early, pass ``status`` ("diverged" or "failed") and the ``error`` message: the
+        result then holds the ticks up to the last good one.
+        """
         series = self._recorder.series()
         run = RunSeries(t=series["t"], poses=series["poses"], v_safe=series["v_safe"], cost=series["cost"],
                         bound=series["bound"], radii=self.world.radii, region=self.scenario.region,
@@ -431,11 +442,12 @@ class Simulation:
             metrics.update(b.metrics(run))
         s = self.scenario
         info = RunInfo(scenario=s.name, scenario_path=s.path, case=s.case, seed=self.seed, avoidance=self.avoidance,
-                       duration=self.duration, ctrl_dt=self.world.ctrl_dt, sim_time=self.time,
+                       duration=self.duration, ctrl_dt=self.world.ctrl_dt,
+                       sim_time=self.time if status == "ok" else float(series["t"][-1]) if len(series["t"]) else 0.0,
                        wall_time=self._tally.wall_time, min_clearance=self._counter.min_clearance,
                        boundary_violations=self._tally.violations, max_border_excursion=self._tally.max_excursion,
                        converged_at=self._primary.converged_at if self._primary is not None else None)
-        return self._recorder.result(info, self.events, metrics)
+        return self._recorder.result(info, self.events, metrics, status=status, error=error)
 
     def coverage_cost(self) -> tuple[float, float]:
         """H of the primary team's generators at their true positions, and its hexagon lower bound."""
