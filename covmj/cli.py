@@ -222,30 +222,56 @@ def write_file_atomically(path: Path, data: bytes) -> None:
 
 
 def _run(scenario, args, state: _State) -> int:
-    from covmj.physics.divergence import Diverged, quiet_mujoco
     from covmj.sim import Simulation
 
-    duration = None if args.duration is None else check_duration(args.duration, scenario.physics.ctrl_dt, "--duration")
+    where = Path(scenario.path).name or scenario.name
+    if args.duration is None:
+        duration = None
+    else:
+        try:
+            duration = check_duration(args.duration, scenario.physics.ctrl_dt, "--duration")
+        except ValueError as err:  # the file's control period is half of the conflict: name the file
+            raise ScenarioError(f"{where}: {err}") from None
     if args.video_every < 1:
         raise ValueError(f"--video-every: expected an integer >= 1, got {args.video_every}")
     seed = scenario.scenario.seed if args.seed is None else args.seed
     label = scenario.name + (f"-{scenario.case}" if scenario.case else "") + f"-s{seed}"
     out = args.out if args.out is not None else Path("runs") / label
     check_output_dir(out)
-    sim = Simulation(scenario, seed=args.seed, avoidance=False if args.no_avoidance else None, duration=duration)
+    try:
+        sim = Simulation(scenario, seed=args.seed, avoidance=False if args.no_avoidance else None, duration=duration)
+    except ValueError as err:  # composing the world checks what only the compiled model knows
+        raise ScenarioError(str(err) if where in str(err) else f"{where}: {err}") from None
+    return run_to_folder(sim, out, progress=not args.quiet, video_every=args.video_every if args.video else None,
+                         state=state)
+
+
+def run_to_folder(sim: Any, out: str | Path, *, progress: bool = False, video_every: int | None = None,
+                  state: _State | None = None) -> int:
+    """Run ``sim`` to its end and write its result folder ``out``; print the table; return the exit status.
+
+    A run that diverges or fails still writes what it has (``summary.json`` with ``status`` "diverged" or
+    "failed", the series up to the last good tick) and prints one ``covmj: error:`` line (status 1).
+    Interrupts propagate (``KeyboardInterrupt``); nothing is written then. ``video_every``: also render
+    ``out/video.mp4``, one frame per that many ticks.
+    """
+    from covmj.physics.divergence import Diverged, quiet_mujoco
+
+    out = Path(out)
+    state = state if state is not None else _State()
     state.sim = sim
-    scratch = Path(tempfile.mkdtemp(prefix="covmj-video-")) if args.video else None
+    scratch = Path(tempfile.mkdtemp(prefix="covmj-video-")) if video_every is not None else None
     video = None
     try:
         if scratch is not None:
             from covmj.physics.render import VideoRecorder
 
-            video = VideoRecorder(sim.world, scratch / "video.mp4", every=args.video_every)
+            video = VideoRecorder(sim.world, scratch / "video.mp4", every=video_every)
             sim.listeners.append(video)
         failure: Exception | None = None
         with quiet_mujoco():
             try:
-                result = sim.run(progress=not args.quiet)
+                result = sim.run(progress=progress)
             except Diverged as err:
                 failure, result = err, sim.result("diverged", str(err))
             except (KeyboardInterrupt, _Terminated):
@@ -269,8 +295,8 @@ def _run(scenario, args, state: _State) -> int:
     if failure is not None:
         status = result.summary["status"] if result is not None else "failed"
         where = f"wrote {out} (status \"{status}\")" if result is not None else "nothing written"
-        _error(f"{failure if isinstance(failure, Diverged) else f'run failed at t = {_last_t(sim):g} s: {failure}'}; "
-               f"{where}")
+        what = failure if isinstance(failure, Diverged) else f"run failed at t = {_last_t(sim):g} s: {failure}"
+        _error(f"{what}; {where}")
         return 1
     print(format_summary(result.summary))
     print(f"wrote {out / 'summary.json'}, {out / 'run.npz'}" + (f", {out / 'video.mp4'}" if extra else ""))

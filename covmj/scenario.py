@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal, Mapping, Sequence, Union, get_args, get_origin
 
+import numpy as np
 from shapely.geometry import Point, Polygon
 
 from covmj.control.behaviours import REGISTRY, Coverage, Crossing, Obstacles, Recharging, Sweeping, TeamSpec
@@ -46,6 +47,7 @@ SIM_DT_MAX = 0.005  # s: above it, contacts between our models penetrate deeper 
 SIM_DT_MIN = 1e-4  # s: below it, one simulated minute takes more than 600 000 physics steps
 MAX_DURATION = 86_400.0  # s of simulated time: one day
 OBSTACLE_RADIUS_MIN = 0.005  # m: smaller discs are below MuJoCo's contact margins
+MAX_EXTENT = 1000.0  # m across the mission space: at 1e6 m, qhull's Voronoi cells fail at robot scale
 DISC_PACKING = math.pi / (2 * math.sqrt(3))  # 0.9069: the densest packing of equal discs in the plane
 
 
@@ -471,14 +473,19 @@ def _check(s: Scenario, where: str) -> None:
     except ValueError as err:
         raise ScenarioError(f"{where}: {err}") from None
     region = convex_polygon(s.mission_space.polygon, where, "mission_space.polygon")
+    minx, miny, maxx, maxy = region.bounds
+    _require(max(maxx - minx, maxy - miny) <= MAX_EXTENT and max(map(abs, region.bounds)) <= 10 * MAX_EXTENT, where,
+             "mission_space.polygon", f"expected a space at most {MAX_EXTENT:g} m across and within "
+             f"{10 * MAX_EXTENT:g} m of the origin (coordinates beyond lose the precision robot-scale Voronoi "
+             f"cells and contacts need), got bounds {tuple(round(b, 3) for b in region.bounds)}")
     _non_negative(s.sensing.noise, where, "sensing.noise")
     for name in ("time_horizon", "time_horizon_obst", "evasion_horizon", "neighbor_dist",
                  "time_to_heading"):
         _positive(getattr(avoidance, name), where, f"avoidance.{name}")
     for name in ("tracking_error", "safety_margin"):
         _non_negative(getattr(avoidance, name), where, f"avoidance.{name}")
-    _require(avoidance.max_neighbors >= 0, where, "avoidance.max_neighbors",
-             f"expected >= 0, got {avoidance.max_neighbors}")
+    _require(0 <= avoidance.max_neighbors <= MAX_AGENTS, where, "avoidance.max_neighbors",
+             f"expected an integer in [0, {MAX_AGENTS}] (the most agents a scenario holds), got {avoidance.max_neighbors}")
     for name in ("alpha_cooperative", "alpha_noncooperative"):
         value = getattr(avoidance, name)
         _require(0 <= value <= 1, where, f"avoidance.{name}", f"expected a number in [0, 1], got {value:g}")
@@ -656,20 +663,32 @@ def agent_radius(team: Team) -> float:
 
 
 def _check_starts(s: Scenario, region: Polygon, where: str) -> None:
-    placed: list[tuple[str, Point, float]] = []
+    keys, xy, radii = [], [], []
     for k, team in enumerate(s.teams):
         if team.start_poses is None:
             continue
         r = agent_radius(team)
         for m, (x, y, _) in enumerate(team.start_poses):
             key = f"teams[{k}].start_poses[{m}]"
-            here = Point(x, y)
-            _require(region.buffer(1e-9).contains(here.buffer(r, quad_segs=16)), where, key,
+            _require(region.buffer(1e-9).contains(Point(x, y).buffer(r, quad_segs=16)), where, key,
                      f"agent at ({x:g}, {y:g}) with radius {r:g} is not inside the mission space")
-            for other_key, other, other_r in placed:
-                _require(here.distance(other) >= r + other_r, where, key,
-                         f"agent at ({x:g}, {y:g}) overlaps {other_key}")
-            placed.append((key, here, r))
+            keys.append(key)
+            xy.append((x, y))
+            radii.append(r)
+    if len(xy) < 2:
+        return
+    from scipy.spatial import cKDTree  # pairs within the largest contact distance: O(n log n) for 10 000 agents
+
+    points, radii_arr = np.asarray(xy), np.asarray(radii)
+    pairs = cKDTree(points).query_pairs(2 * radii_arr.max(), output_type="ndarray")
+    if len(pairs):
+        i, j = pairs.min(axis=1), pairs.max(axis=1)
+        overlap = np.hypot(*(points[i] - points[j]).T) < radii_arr[i] + radii_arr[j]
+        if overlap.any():
+            order = np.lexsort((i[overlap], j[overlap]))  # the first agent (in file order) that overlaps another
+            first, other = j[overlap][order[0]], i[overlap][order[0]]
+            x, y = xy[first]
+            _require(False, where, keys[first], f"agent at ({x:g}, {y:g}) overlaps {keys[other]}")
 
 
 class _Checks:

@@ -11,7 +11,7 @@ when any of these holds since the last tick:
 | a diff-drive base lifted      | more than ``LIFT_LIMIT`` x its wheel radius above its resting height         |
 
 The limits are far from what normal runs show: in every bundled scenario at every physics step up to
-0.05 s, with and without avoidance, the largest tilt is 3.5 deg and no base rises (see docs/scenarios.md).
+0.05 s, with and without avoidance, tilts stay under 4 deg and no base rises 1.1 mm (docs/scenarios.md).
 """
 
 from __future__ import annotations
