@@ -14,7 +14,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Iterator, Sequence
 
-from covmj.recorder import check_result_dir, on_grid
+from covmj.recorder import check_result_dir, deferred_interrupts, on_grid
 from covmj.scenario import ScenarioError, bundled_scenarios, check_duration, load_scenario
 
 
@@ -97,16 +97,6 @@ def _terminate_as_interrupt() -> Iterator[None]:
         yield
     finally:
         signal.signal(signal.SIGTERM, previous)
-
-
-@contextmanager
-def _deferred_interrupts() -> Iterator[None]:
-    """Hold SIGINT / SIGTERM until the block ends (they are delivered then)."""
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
-    try:
-        yield
-    finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
 @contextmanager
@@ -286,7 +276,7 @@ def run_to_folder(sim: Any, out: str | Path, *, progress: bool = False, video_ev
                     video.close()
         extra = {"video.mp4": scratch / "video.mp4"} if video is not None and video.frames else None
         if result is not None:
-            with _deferred_interrupts():  # an interrupt now waits, so that its message says what was written
+            with deferred_interrupts():  # an interrupt now waits, so that its message says what was written
                 result.write(out, extra=extra)
                 state.written = out
     finally:

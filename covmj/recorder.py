@@ -20,9 +20,10 @@ import signal
 import sys
 import tempfile
 from collections import Counter
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any, Iterator, Mapping, Sequence
 
 import numpy as np
 
@@ -122,7 +123,9 @@ class Result:
 
 def check_result_dir(out: Path) -> None:
     """Raise ``ValueError`` unless ``out`` is absent, an empty folder, or a folder holding only a result."""
-    if out.is_symlink() or (out.exists() and not out.is_dir()):
+    if out.is_symlink():  # swapping folders would replace the link, not what it points to
+        raise ValueError(f"{out}: is a symbolic link; expected a folder")
+    if out.exists() and not out.is_dir():
         raise ValueError(f"{out}: expected a folder, but it is a file")
     if out.is_dir():
         others = sorted(p.name for p in out.iterdir() if p.name not in RESULT_FILES)
@@ -140,11 +143,22 @@ def _umask() -> int:
 _RENAME_EXCHANGE = 2  # renameat2 flag (Linux >= 3.15): swap two paths atomically
 
 
+@contextmanager
+def deferred_interrupts() -> Iterator[None]:
+    """Hold SIGINT and SIGTERM until the block ends (they are delivered then); a no-op where unsupported."""
+    if not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
 def _swap_in(new: Path, out: Path) -> None:
     """Make ``new`` be ``out``; an earlier ``out`` ends up at ``new`` (the caller removes it)."""
-    blocked = {signal.SIGINT, signal.SIGTERM}
-    old_mask = signal.pthread_sigmask(signal.SIG_BLOCK, blocked)  # an interrupt waits for the swap to end
-    try:
+    with deferred_interrupts():  # an interrupt waits for the swap to end
         if not out.exists():
             os.rename(new, out)
         elif not _exchange(new, out):
@@ -158,8 +172,6 @@ def _swap_in(new: Path, out: Path) -> None:
                 os.rename(aside, out)
                 raise
             os.rename(aside, new)
-    finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old_mask)
 
 
 def _exchange(a: Path, b: Path) -> bool:

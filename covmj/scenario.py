@@ -14,6 +14,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import math
+import numbers
 import sys
 import types
 import typing
@@ -511,7 +512,7 @@ def check_duration(value: Any, ctrl_dt: float, key: str) -> float:
 
     Refused rather than rounded: a run of 0.07 s with a 0.05 s period would silently be 0.05 or 0.1 s.
     """
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
         raise ValueError(f"{key}: expected a finite number of seconds, got {value!r}")
     if not value > 0:
         raise ValueError(f"{key}: expected a number > 0, got {value:g}")

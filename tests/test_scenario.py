@@ -184,3 +184,24 @@ def test_sweeping_team_count_must_fill_its_groups() -> None:
                                             r"got 5$"):
         poses = [list(p) for p in load_scenario("sweeping").teams[0].start_poses[:5]]
         load_scenario("sweeping", teams={"sweepers": {"count": 5, "start_poses": poses}})
+
+
+@pytest.mark.parametrize("text, depth", [
+    ("a.b.c = 1", 2),
+    ('s = "a.b.c [[[[ {{{ \\" ]]"\nx = 1.5', 0),  # strings and floats do not nest
+    ("s = '''[[[\n]]]'''\n# [[[[[[ a.b.c.d\n", 0),  # nor literal strings and comments
+    ("[a.b]\nx = [[1.0, 2.0], [3.0, 4.0]]", 2),
+    ("x = {a.b = {c.d = 1}}", 4),
+    ("[[teams]]\nname = 'x'", 2),
+])
+def test_nesting_depth_counts_tables_arrays_and_dotted_keys(text: str, depth: int) -> None:
+    from covmj.scenario import nesting_depth
+
+    assert nesting_depth(text)[0] == depth
+
+
+def test_bundled_files_nest_far_below_the_limit() -> None:
+    from covmj.scenario import MAX_NESTING, nesting_depth
+
+    for path in bundled_scenarios():
+        assert nesting_depth(path.read_text())[0] <= 4 < MAX_NESTING

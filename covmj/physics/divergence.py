@@ -31,6 +31,7 @@ LIFT_LIMIT = 0.5  # wheel radii a diff-drive base may rise above its start heigh
 # The warnings after which MuJoCo resets mjData (mj_checkPos/Vel/Acc) or zeroes the controls.
 _RESETS = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL, mujoco.mjtWarning.mjWARN_BADQACC,
            mujoco.mjtWarning.mjWARN_BADCTRL)
+_RESET_INDEX = np.array([int(w) for w in _RESETS])
 _WHAT = {mujoco.mjtWarning.mjWARN_BADQPOS: "position", mujoco.mjtWarning.mjWARN_BADQVEL: "velocity",
          mujoco.mjtWarning.mjWARN_BADQACC: "acceleration", mujoco.mjtWarning.mjWARN_BADCTRL: "control"}
 
@@ -65,7 +66,7 @@ class DivergenceCheck:
             [world.specs[i].wheel_radius for i in dd], dtype=float)
 
     def _warnings(self) -> np.ndarray:
-        return np.array([self.world.data.warning[int(w)].number for w in _RESETS])
+        return self.world.data.warning.number[_RESET_INDEX]  # one read of every counter (a copy)
 
     def __call__(self, t: float) -> None:
         """Raise ``Diverged`` (at time ``t``, s) if the world shows a sign of divergence."""
