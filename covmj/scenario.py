@@ -546,13 +546,15 @@ def _check_gain(s: Scenario, region: Polygon, where: str) -> None:
     """The coverage law's gain must keep a control period's step short of overshooting the centroid twice.
 
     centroid: v = k (c - p), so a period moves k * ctrl_dt of the way: above 2 the discrete law diverges
-    (and k * diameter overflows long before 1e308). gradient: v = 2 k M (c - p) with M at most the area.
+    (and k * diameter overflows long before 1e308). gradient: v = 2 k M (c - p), with M the cell's mass:
+    the mean cell (area / covering agents) sets the bound.
     """
     coverage, dt = s.coverage, s.physics.ctrl_dt
     if coverage.law == "centroid":
         top, unit, why = 2.0 / dt, "1/s", "k * ctrl_dt"
     else:
-        top, unit, why = 1.0 / (region.area * dt), "1/(m^2 s)", "2 k * area * ctrl_dt"
+        covering = sum(t.count for t in s.teams if t.behaviour in REGISTRY and REGISTRY[t.behaviour].covers) or 1
+        top, unit, why = covering / (region.area * dt), "1/(m^2 s)", "2 k * (area / covering agents) * ctrl_dt"
     _require(coverage.gain <= top, where, "coverage.gain",
              f"expected at most {top:.4g} {unit} ({why} <= 2: a larger gain overshoots the centroid every "
              f"control period of {dt:g} s), got {coverage.gain:g}")

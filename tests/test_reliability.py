@@ -109,6 +109,7 @@ ABSURD = [
     ("push_through", r"^ctrl_dt = .*$", "ctrl_dt = 0.5", "physics.ctrl_dt"),
     ("recharging", r"^\[avoidance\]$", "[avoidance]\nborder_margin = 10", "avoidance.border_margin"),
     ("recharging", r"^gain = .*$", "gain = 1e308", "coverage.gain"),
+    ("recharging", r"^gain = .*$", 'gain = 1e4\nlaw = "gradient"', "coverage.gain"),
     ("recharging", r"^noise = .*$", "noise = 5", "sensing.noise"),
     ("recharging", r"^tracking_error = .*$", "tracking_error = 100", "avoidance.tracking_error"),
     ("perturbation", r"^radius = .*$", "radius = 5.0", "teams[1].radius"),
