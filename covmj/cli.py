@@ -54,27 +54,30 @@ def main(argv: Sequence[str] | None = None) -> int:
     """
     args = _parser().parse_args(argv)
     state = _State()
-    with _one_line_warnings(), _terminate_as_interrupt():
+    with _one_line_warnings(), _interrupts(state):
         try:
             return _dispatch(args, state)
-        except (KeyboardInterrupt, _Terminated) as err:
-            return _interrupted(state, 143 if isinstance(err, _Terminated) else 130)
-        except (ScenarioError, ValueError) as err:
-            _error(err)
-            return 2
-        except OSError as err:  # e.g. the disk filled while writing
-            _error(f"{err.filename or ''}{': ' if err.filename else ''}{err.strerror or err}")
-            return 1
-        except Exception as err:  # a bug in covmj: still one line, the traceback on request
-            if os.environ.get("COVMJ_TRACEBACK"):
+        except (KeyboardInterrupt, _Terminated):
+            return _interrupted(state)
+        except Exception as err:
+            if state.signal is not None:  # an interrupt inside an import or a C extension, re-raised as its error
+                return _interrupted(state)
+            if isinstance(err, ValueError):  # ScenarioError included: bad input
+                _error(err)
+                return 2
+            if isinstance(err, OSError):  # e.g. the disk filled while writing
+                _error(f"{err.filename or ''}{': ' if err.filename else ''}{err.strerror or err}")
+                return 1
+            if os.environ.get("COVMJ_TRACEBACK"):  # a bug in covmj: still one line, the traceback on request
                 raise
             _error(f"internal error: {type(err).__name__}: {err} (set COVMJ_TRACEBACK=1 to see where; please report)")
             return 1
 
 
 class _State:
-    """What an interrupt message needs to know: the simulation (for its time) and what was written."""
+    """What an interrupt message needs to know: the signal, the simulation (for its time), what was written."""
 
+    signal: int | None = None
     sim: Any = None
     written: Path | None = None
 
@@ -84,19 +87,24 @@ class _Terminated(BaseException):
 
 
 @contextmanager
-def _terminate_as_interrupt() -> Iterator[None]:
+def _interrupts(state: _State) -> Iterator[None]:
+    """Turn SIGINT / SIGTERM into exceptions, noting the signal in ``state``; a second one is ignored."""
     if threading.current_thread() is not threading.main_thread():  # signal handlers live in the main thread
         yield
         return
 
     def handler(signum: int, frame: Any) -> None:
-        raise _Terminated()
+        if state.signal is not None:
+            return  # already stopping: a second Ctrl-C must not cut the cleanup short
+        state.signal = signum
+        raise KeyboardInterrupt() if signum == signal.SIGINT else _Terminated()
 
-    previous = signal.signal(signal.SIGTERM, handler)
+    previous = {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         yield
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for sig, old in previous.items():
+            signal.signal(sig, old)
 
 
 @contextmanager
@@ -109,10 +117,10 @@ def _one_line_warnings() -> Iterator[None]:
         yield
 
 
-def _interrupted(state: _State, code: int) -> int:
+def _interrupted(state: _State) -> int:
     where = f"the result is in {state.written}" if state.written is not None else "nothing written"
     print(f"covmj: interrupted at t = {_last_t(state.sim):g} s; {where}", file=sys.stderr)
-    return code
+    return 143 if state.signal == signal.SIGTERM else 130
 
 
 def _last_t(sim: Any) -> float:
