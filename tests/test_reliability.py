@@ -232,6 +232,29 @@ def test_a_diverging_agent_stops_the_run_naming_agent_and_time(tmp_path: Path, c
         assert len(data["t"]) == 10 and np.isfinite(data["poses"]).all()  # the good ticks, not the bad one
 
 
+def test_mujoco_warnings_leave_no_log_file_and_no_stdout(tmp_path: Path, capfd, monkeypatch) -> None:
+    monkeypatch.chdir(tmp_path)  # MuJoCo's own handler prints (C stdout) and appends to MUJOCO_LOG.TXT here
+    sim = Simulation(load_scenario("recharging"), duration=1.0, hooks=[_Kick(0, 1e30, at=0.2)])
+    assert run_to_folder(sim, tmp_path / "out") == 1
+    assert "WARNING" not in capfd.readouterr().out
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
+
+
+def test_a_run_that_fails_mid_way_writes_what_it_has(tmp_path: Path, capsys) -> None:
+    class Boom:
+        def before_tick(self, sim: Simulation) -> None:
+            if sim.time >= 0.3 - 1e-9:
+                raise RuntimeError("a hook broke")
+
+    sim = Simulation(load_scenario("smoke_mixed"), duration=1.0, hooks=[Boom()])
+    assert run_to_folder(sim, tmp_path / "out") == 1
+    err = _one_error(capsys)
+    assert err.startswith("covmj: error: run failed at t = 0.3 s: a hook broke;") and 'status "failed"' in err, err
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["status"] == "failed" and summary["error"] == "RuntimeError: a hook broke"
+    assert summary["sim_time_s"] == 0.3
+
+
 def test_a_flipped_base_is_divergence(tmp_path: Path) -> None:
     class Flip:
         def before_tick(self, sim: Simulation) -> None:
@@ -278,6 +301,13 @@ def test_an_interrupted_write_keeps_the_earlier_pair_and_no_temporaries(tmp_path
     with np.load(out / "run.npz") as data:
         assert len(data["t"]) == 3
     assert [p.name for p in tmp_path.iterdir()] == ["out"]
+
+
+def test_write_refuses_a_folder_that_is_not_a_result(tmp_path: Path) -> None:
+    (tmp_path / "notes.txt").write_text("keep")
+    with pytest.raises(ValueError, match="holds files that are not a covmj result \\(notes.txt\\)"):
+        Result(summary={}, series={}).write(tmp_path)
+    assert [p.name for p in tmp_path.iterdir()] == ["notes.txt"]
 
 
 def test_a_result_folder_is_replaced_as_a_whole(tmp_path: Path) -> None:
