@@ -194,10 +194,20 @@ def _list() -> int:
     return 0
 
 
-def _mjcf(scenario, args) -> int:
+def _simulation(scenario, **options: Any):
+    """A ``Simulation`` of ``scenario``; its errors name the scenario file (composing the world checks what
+    only the compiled model knows)."""
     from covmj.sim import Simulation
 
-    sim = Simulation(scenario, seed=args.seed)
+    where = Path(scenario.path).name or scenario.name
+    try:
+        return Simulation(scenario, **options)
+    except ValueError as err:
+        raise ScenarioError(str(err) if where in str(err) else f"{where}: {err}") from None
+
+
+def _mjcf(scenario, args) -> int:
+    sim = _simulation(scenario, seed=args.seed)
     write_file_atomically(args.output, sim.world.to_xml().encode())
     print(f"wrote {args.output} ({sim.world.n} agents); view it with: python -m mujoco.viewer --mjcf={args.output}")
     return 0
@@ -220,8 +230,6 @@ def write_file_atomically(path: Path, data: bytes) -> None:
 
 
 def _run(scenario, args, state: _State) -> int:
-    from covmj.sim import Simulation
-
     where = Path(scenario.path).name or scenario.name
     if args.duration is None:
         duration = None
@@ -236,10 +244,7 @@ def _run(scenario, args, state: _State) -> int:
     label = scenario.name + (f"-{scenario.case}" if scenario.case else "") + f"-s{seed}"
     out = args.out if args.out is not None else Path("runs") / label
     check_output_dir(out)
-    try:
-        sim = Simulation(scenario, seed=args.seed, avoidance=False if args.no_avoidance else None, duration=duration)
-    except ValueError as err:  # composing the world checks what only the compiled model knows
-        raise ScenarioError(str(err) if where in str(err) else f"{where}: {err}") from None
+    sim = _simulation(scenario, seed=args.seed, avoidance=False if args.no_avoidance else None, duration=duration)
     return run_to_folder(sim, out, progress=not args.quiet, video_every=args.video_every if args.video else None,
                          state=state)
 
