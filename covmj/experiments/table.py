@@ -46,7 +46,11 @@ def row(rec: dict[str, Any]) -> dict[str, Any]:
     out.update(task["params"])
     out["task_wall_s"] = rec.get("task_wall_s", "")
     if "summary" in rec:
-        out.update(flatten(rec["summary"]))
+        for key, value in flatten(rec["summary"]).items():
+            if key in ("status", "error"):  # the run's own status ("ok"), beside the task's ("done")
+                out[f"run_{key}"] = value
+            elif key not in out:  # the task's columns already say scenario, case, seed, avoidance
+                out[key] = value
     return out
 
 

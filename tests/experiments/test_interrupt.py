@@ -13,9 +13,10 @@ from pathlib import Path
 def test_interrupted_sweep_resumes_to_completion_and_records_the_failed_run(tmp_path: Path, cli, cli_env,
                                                                             summaries) -> None:
     out = tmp_path / "sweep"
-    # count=400 loads (a valid integer) but cannot be placed: a run that fails at run time, for real.
+    # count=50 passes the load-time area bound but random placement cannot fit it (random sequential
+    # packing jams near 55 % of the area): a run that fails at run time, for real.
     args = cli("sweep", "perturbation", "--case", "i", "--runs", "4", "--duration", "10", "--workers", "2",
-               "--set", "teams.robots.count=12,400", "--out", str(out))
+               "--set", "teams.robots.count=12,50", "--out", str(out))
     p = subprocess.Popen(args, env=cli_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 120
     while time.time() < deadline and p.poll() is None and not list(out.glob("runs/*/summary.json")):
@@ -36,7 +37,7 @@ def test_interrupted_sweep_resumes_to_completion_and_records_the_failed_run(tmp_
     assert len(summaries(out)) == 4
     assert {f: f.stat().st_mtime_ns for f in mtimes if f.exists()} == mtimes
     failed = sorted(out.glob("runs/*.failed.json"))
-    assert len(failed) == 4 and "no room for 400 agents" in json.loads(failed[0].read_text())["error"]
+    assert len(failed) == 4 and "no room for 50 agents" in json.loads(failed[0].read_text())["error"]
     with open(out / "runs.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     assert sorted(r["status"] for r in rows) == ["done"] * 4 + ["failed"] * 4
