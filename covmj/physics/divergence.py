@@ -60,7 +60,7 @@ class DivergenceCheck:
         self._agent_of_qpos = qpos_agent
         self._counts = self._warnings()
         self._cos_tilt = math.cos(math.radians(TILT_LIMIT_DEG))
-        dd = world.diff_drive_index
+        dd = world.wheeled_index  # planar diff drives have no free base that could tilt or lift
         self._dd = dd
         self._z_limit = world.data.qpos[world.root_qpos + 2].copy() + LIFT_LIMIT * np.array(
             [world.specs[i].wheel_radius for i in dd], dtype=float)
