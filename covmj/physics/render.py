@@ -1,63 +1,499 @@
-"""Videos of runs: a listener that renders the world's top-down camera into an MP4.
+"""Videos of runs, always drawn from recorded data: the live listener and ``covmj render`` are one code path.
 
-Rendering needs an OpenGL context: set ``MUJOCO_GL=egl`` (headless, GPU or Mesa on CPU) before the
-first ``import mujoco`` of the process. covmj never sets it for you.
+A video is a view of a run, not part of it. ``Video`` builds the run's world again from the scenario and
+seed (same composition, same model), gives it its own ``MjData``, and for each frame sets every agent's
+recorded pose (x, y, yaw) and calls ``mj_kinematics``; it never reads or writes the running simulation.
+``VideoRecorder`` is a listener fed the tick records as a run makes them; ``render_run`` feeds the same
+rows from ``run.npz`` + ``summary.json``. Both round the records as ``run.npz`` stores them, so their
+frames are the same, and a run's results do not depend on whether it was filmed.
+
+Overlays (``covmj.physics.overlays``, ``covmj.physics.playback``) are switched by name: ``cells``,
+``velocities``, ``trails``, ``states``, ``collisions``, ``caption``.
+
+Rendering needs an OpenGL context: set ``MUJOCO_GL`` (``egl`` headless, ``osmesa`` software, ``glfw`` with
+a display) before the first ``import mujoco`` of the process. covmj never sets it for you; without a
+working backend ``RenderError`` says so in one line.
 """
 
 from __future__ import annotations
 
+import json
+import math
+import os
+import warnings
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import Any, Iterable, Sequence
 
 import mujoco
+import numpy as np
 
-if TYPE_CHECKING:  # pragma: no cover
-    from covmj.sim import Simulation
+from covmj.geometry import yaw_from_quat
+from covmj.physics import overlays as ov
+from covmj.physics.playback import Cast, Playback, Row, collision_of_event, collisions_of_summary, rows_of
+from covmj.physics.world import World
+
+MAX_FPS = 25.0  # frames per second at most: the frame interval is the fewest ticks that keep below it
+CAMERAS = ("top", "perspective")
+_FLOOR_OVERLAYS = frozenset({"cells", "trails", "states", "collisions"})
+_AWAY = 1.0e4  # m: where agents go while the empty scene's depth is taken
 
 
-class VideoRecorder:
-    """Render every ``every``-th control tick from camera ``camera`` and write an MP4 on ``close()``.
+class RenderError(RuntimeError):
+    """No OpenGL backend could start (the message names ``MUJOCO_GL`` and its choices)."""
 
-    | argument | unit | meaning                                                                    |
-    |----------|------|----------------------------------------------------------------------------|
-    | path     | -    | output file (``.mp4``)                                                     |
-    | width    | px   | frame width (at most the model's offscreen width, 1280)                    |
-    | height   | px   | frame height (at most 720)                                                  |
-    | every    | -    | render one frame per ``every`` control ticks                               |
-    | fps      | 1/s  | playback rate; ``fps * every * ctrl_dt`` is the speed-up over real time      |
+
+@dataclass(frozen=True)
+class VideoOptions:
+    """How a video looks.
+
+    | option   | unit | meaning                                                                        |
+    |----------|------|--------------------------------------------------------------------------------|
+    | width    | px   | frame width (even, 16-4096)                                                    |
+    | height   | px   | frame height (even, 16-4096)                                                   |
+    | speed    | -    | playback speed-up over simulated time; frames come every ``every(ctrl_dt)``    |
+    |          |      | ticks at ``fps(ctrl_dt)`` frames per second (at most ``MAX_FPS``)              |
+    | camera   | -    | ``top`` or ``perspective``                                                     |
+    | overlays | -    | names from ``overlays.OVERLAYS`` (``overlays.parse_overlays``)                 |
     """
 
-    def __init__(self, path: str | Path, *, width: int = 640, height: int = 360, every: int = 2,
-                 fps: int = 20, camera: str = "top") -> None:
-        if every < 1:
-            raise ValueError(f"every: expected an integer >= 1, got {every}")
-        self.path = Path(path)
-        self.width, self.height, self.every, self.fps, self.camera = width, height, every, fps, camera
-        self._renderer: mujoco.Renderer | None = None
-        self._writer = None
-        self.frames = 0
+    width: int = 640
+    height: int = 360
+    speed: float = 4.0
+    camera: str = "top"
+    overlays: frozenset[str] = field(default_factory=lambda: frozenset(ov.OVERLAYS))
 
-    def __call__(self, sim: "Simulation") -> None:
-        if (sim.tick_count - 1) % self.every:
+    def __post_init__(self) -> None:
+        for name in ("width", "height"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not 16 <= v <= 4096 or v % 2:
+                raise ValueError(f"{name}: expected an even number of pixels in [16, 4096], got {v!r}")
+        if isinstance(self.speed, bool) or not isinstance(self.speed, (int, float)) or not \
+                (math.isfinite(self.speed) and self.speed > 0):
+            raise ValueError(f"speed: expected a playback speed-up > 0, got {self.speed!r}")
+        if self.camera not in CAMERAS:
+            raise ValueError(f"camera: expected one of {', '.join(CAMERAS)}, got {self.camera!r}")
+        object.__setattr__(self, "overlays", ov.parse_overlays(self.overlays))
+
+    def every(self, ctrl_dt: float) -> int:
+        """Control ticks per frame: the fewest that keep the frame rate at or below ``MAX_FPS``."""
+        return max(1, math.ceil(self.speed / (ctrl_dt * MAX_FPS) - 1e-9))
+
+    def fps(self, ctrl_dt: float) -> float:
+        """Frames per second of playback."""
+        return self.speed / (self.every(ctrl_dt) * ctrl_dt)
+
+
+def render_world(scenario: Any, seed: int) -> World:
+    """The run's world again: the same scenario and seed compose the same model (starts do not matter)."""
+    from covmj.sim import place_agents
+
+    ph = scenario.physics
+    return World(scenario.mission_space.polygon, place_agents(scenario, np.random.default_rng(seed)),
+                 sim_dt=ph.sim_dt, ctrl_dt=ph.ctrl_dt, walls=ph.walls)
+
+
+def _gl_context(width: int, height: int, model: mujoco.MjModel) -> tuple[Any, mujoco.MjrContext]:
+    backend = os.environ.get("MUJOCO_GL", "unset")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # glfw warns on stderr before failing; the error says it all
+            context = mujoco.GLContext(width, height)
+            context.make_current()
+            mjr = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100)
+    except Exception as err:  # each backend fails its own way (FatalError, NullFunctionError, RuntimeError...)
+        cause = str(err).strip().splitlines()[0][:120] if str(err).strip() else type(err).__name__
+        raise RenderError(f"cannot start OpenGL rendering with MUJOCO_GL={backend} ({cause}); set MUJOCO_GL to "
+                          "egl (headless), osmesa (software) or glfw (with a display)") from None
+    mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, mjr)
+    return context, mjr
+
+
+class FrameRenderer:
+    """Render ``Playback`` states of one world into RGB frames (own model copy, own ``MjData``, own GL context).
+
+    Args:
+        world: the run's world rebuilt (``render_world``); only its spec and index arrays are read.
+        cast: who is who (``playback.Cast``).
+        options: ``VideoOptions``.
+    """
+
+    def __init__(self, world: World, cast: Cast, options: VideoOptions) -> None:
+        self.world, self.cast, self.options = world, cast, options
+        self.overlays = options.overlays
+        spec = world.spec.copy()
+        spec.visual.global_.offwidth = max(options.width, spec.visual.global_.offwidth)
+        spec.visual.global_.offheight = max(options.height, spec.visual.global_.offheight)
+        top = next(c for c in spec.cameras if c.name == "top")
+        # Metres per screen pixel on the floor under the top camera: arrow and marker sizes follow.
+        self.pixel = 2 * float(top.pos[2]) * math.tan(math.radians(top.fovy) / 2) / options.height
+        if options.camera == "perspective" and not any(c.name == "perspective" for c in spec.cameras):
+            _add_perspective_camera(spec, world.vertices)
+        self.model = spec.compile()
+        self.data = mujoco.MjData(self.model)
+        self._pose_layout()
+        self._cover_geoms, self.tops = self._agent_geoms()
+        self._rgba = self.model.geom_rgba.copy()
+        self._gl, self._mjr = _gl_context(options.width, options.height, self.model)
+        self.scene = mujoco.MjvScene(self.model, maxgeom=self.model.ngeom + 4 * world.n + 256)
+        self.option = mujoco.MjvOption()
+        self.camera = mujoco.MjvCamera()
+        self.camera.type = mujoco.mjtCamera.mjCAMERA_FIXED
+        self.camera.fixedcamid = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_CAMERA, options.camera)
+        self.viewport = mujoco.MjrRect(0, 0, options.width, options.height)
+        self._rgb = np.empty((options.height, options.width, 3), dtype=np.uint8)
+        self._depth = np.empty((options.height, options.width), dtype=np.float32)
+        self.layer: ov.Layer | None = None
+        if self.overlays & _FLOOR_OVERLAYS:
+            self.layer = ov.Layer(self._camera_model())
+            self._empty_depth, self._bare_floor = self._static_depth()
+        self.arrow_seconds = ov.arrow_scale(cast.diagonal, float(np.max(world.max_speeds)) if world.n else 1.0)
+
+    # ---------------------------------------------------------------------------------------- building
+    def _camera_model(self) -> ov.Camera:
+        mujoco.mj_kinematics(self.model, self.data)
+        mujoco.mj_camlight(self.model, self.data)
+        k = self.camera.fixedcamid
+        return ov.Camera(self.data.cam_xpos[k], self.data.cam_xmat[k], float(self.model.cam_fovy[k]),
+                         self.options.width, self.options.height)
+
+    def _static_depth(self) -> tuple[np.ndarray, np.ndarray]:
+        """Depth of the scene without agents, and where in it the bare floor shows (no border, no wall).
+
+        The camera is fixed, so these hold for every frame: a pixel shows the floor when nothing drawn
+        since is nearer than the empty scene, and the empty scene shows the floor there.
+        """
+        self.set_poses(np.full((self.world.n, 3), _AWAY))
+        empty = self._draw(self.option, depth=True).copy()
+        floor_only = mujoco.MjvOption()
+        floor_only.geomgroup[:] = 0
+        floor_only.geomgroup[0] = 1  # the floor plane; border lines and walls are in group 2
+        bare = self._draw(floor_only, depth=True)
+        return empty, bare == empty
+
+    def _draw(self, option: mujoco.MjvOption, depth: bool = False) -> np.ndarray:
+        """Render the current data with ``option``; return the depth buffer (or the RGB one), bottom row first."""
+        self._gl.make_current()
+        mujoco.mjv_updateScene(self.model, self.data, option, None, self.camera, mujoco.mjtCatBit.mjCAT_ALL,
+                               self.scene)
+        mujoco.mjr_render(self.viewport, self.scene, self._mjr)
+        mujoco.mjr_readPixels(self._rgb, self._depth if depth else None, self.viewport, self._mjr)
+        return self._depth if depth else self._rgb
+
+    def _pose_layout(self) -> None:
+        """Where each agent's pose goes in qpos (the ``World`` layout, read off this model at qpos0)."""
+        w, m, d = self.world, self.model, self.data
+        mujoco.mj_resetData(m, d)
+        mujoco.mj_kinematics(m, d)
+        ho = w.holonomic_index
+        self._ho_offset = d.xpos[w.base_bodies[ho], :2].copy()
+        self._ho_yaw = yaw_from_quat(d.xquat[w.base_bodies[ho]]) if len(ho) else np.zeros(0)
+        self._root_z = m.qpos0[w.root_qpos + 2].copy()
+
+    def _agent_geoms(self) -> tuple[list[np.ndarray], np.ndarray]:
+        """Per agent, the visual geoms that show its colour from above (its top cover), and its top height (m).
+
+        The cover is the highest visual geom of the agent's base body at least half the agent's width (a
+        Khepera's top, a Pioneer's plate, a human's shoulders), with every base geom of the same colour.
+        """
+        m, d, w = self.model, self.data, self.world
+        mujoco.mj_kinematics(m, d)
+        aabb = m.geom_aabb.reshape(-1, 6)
+        covers, tops = [], np.zeros(w.n)
+        for i in range(w.n):
+            base = w.base_bodies[i]
+            geoms = np.flatnonzero((m.body_rootid[m.geom_bodyid] == base) & (m.geom_group == 2))
+            if len(geoms) == 0:
+                covers.append(np.zeros(0, dtype=int))
+                continue
+            rot = d.geom_xmat[geoms].reshape(-1, 3, 3)
+            centre = d.geom_xpos[geoms] + np.einsum("gij,gj->gi", rot, aabb[geoms, :3])
+            half = np.einsum("gij,gj->gi", np.abs(rot), aabb[geoms, 3:])
+            top = centre[:, 2] + half[:, 2]
+            base_z = d.xpos[base, 2]
+            tops[i] = float(top.max() - base_z)
+            wide = (half[:, :2].max(axis=1) >= 0.5 * w.radii[i]) & (m.geom_bodyid[geoms] == base)
+            if not wide.any():
+                covers.append(np.zeros(0, dtype=int))
+                continue
+            best = geoms[wide][np.argmax(top[wide])]
+            same = geoms[wide & np.all(m.geom_rgba[geoms] == m.geom_rgba[best], axis=1)]
+            covers.append(same)
+        return covers, tops
+
+    # ---------------------------------------------------------------------------------------- one frame
+    def set_poses(self, poses: np.ndarray) -> None:
+        """Put every agent at its recorded (x, y, yaw) in this renderer's own data."""
+        w, qpos = self.world, self.data.qpos
+        dd, ho = w.diff_drive_index, w.holonomic_index
+        if len(dd):
+            p = poses[dd]
+            adr = w.root_qpos
+            qpos[adr], qpos[adr + 1], qpos[adr + 2] = p[:, 0], p[:, 1], self._root_z
+            qpos[adr + 3], qpos[adr + 4], qpos[adr + 5], qpos[adr + 6] = \
+                np.cos(p[:, 2] / 2), 0.0, 0.0, np.sin(p[:, 2] / 2)
+        if len(ho):
+            p = poses[ho]
+            adr = w.base_qpos
+            qpos[adr[:, 0]] = p[:, 0] - self._ho_offset[:, 0]
+            qpos[adr[:, 1]] = p[:, 1] - self._ho_offset[:, 1]
+            qpos[adr[:, 2]] = p[:, 2] - self._ho_yaw
+        mujoco.mj_kinematics(self.model, self.data)
+        mujoco.mj_camlight(self.model, self.data)
+
+    def render(self, playback: Playback) -> np.ndarray:
+        """The frame (height, width, 3) uint8 of the playback's current row."""
+        row = playback.row
+        if row is None:
+            raise ValueError("playback: has no row yet")
+        self._gl.make_current()  # several renderers may live in one process
+        self.set_poses(row.poses)
+        if "states" in self.overlays and row.states:
+            for i, geoms in enumerate(self._cover_geoms):
+                self.model.geom_rgba[geoms] = ov.rgba(self.cast.colour(i, row.states[i]))
+        mujoco.mjv_updateScene(self.model, self.data, self.option, None, self.camera, mujoco.mjtCatBit.mjCAT_ALL,
+                               self.scene)
+        if "velocities" in self.overlays:
+            self._arrows(row)
+        if "collisions" in self.overlays:
+            for mk in playback.markers:
+                i, j = mk.agents
+                z = self.tops[i] if j < 0 else min(self.tops[i], self.tops[j])
+                r = 0.6 * (self.cast.radii[i] if j < 0 else min(self.cast.radii[i], self.cast.radii[j]))
+                ov.add_marker(self.scene, np.array([*mk.position, z]), max(r, 3 * self.pixel),
+                              ov.COLLISION_COLOURS.get(mk.kind, (0, 0, 0)))
+        mujoco.mjr_render(self.viewport, self.scene, self._mjr)
+        layer = self.layer
+        mujoco.mjr_readPixels(self._rgb, self._depth if layer is not None else None, self.viewport, self._mjr)
+        frame = np.flipud(self._rgb).copy()
+        if layer is not None:
+            self._paint(playback)
+            box = layer.image.getbbox()  # blend only the drawn part of the frame
+            if box is not None:
+                x0, y0, x1, y1 = box
+                ov.blend(frame[y0:y1, x0:x1], layer.array()[y0:y1, x0:x1], self._floor_shows(y0, y1, x0, x1))
+        if "caption" in self.overlays:
+            frame = ov.draw_caption(frame, caption(self.cast, playback), self.cast.legend(self.overlays))
+        return frame
+
+    def _floor_shows(self, y0: int, y1: int, x0: int, x1: int) -> np.ndarray:
+        """Where the floor shows in rows y0:y1 (top row first), columns x0:x1: the bare floor did in the empty
+        scene and nothing is nearer now (the GL buffers are bottom row first)."""
+        h = self.options.height
+        rows = slice(h - y1, h - y0)
+        shows = self._bare_floor[rows, x0:x1] & (self._depth[rows, x0:x1] >= self._empty_depth[rows, x0:x1])
+        return shows[::-1]
+
+    def _paint(self, pb: Playback) -> None:
+        """Draw this frame's floor shapes into the layer (widths in pixels)."""
+        layer, cast = self.layer, self.cast
+        assert layer is not None and pb.row is not None
+        layer.begin()
+        draw = layer.draw
+        if "trails" in self.overlays:
+            for i, pts in pb.trails():
+                state = pb.row.states[i] if pb.row.states else ""
+                ov.polyline(draw, layer, pts, cast.colour(i, state), 2, alpha=170)
+        if "cells" in self.overlays:
+            cells = pb.cells()
+            if cells is not None:
+                polygons, centroids = cells
+                team = cast.coverage_team
+                sweeping = team is not None and cast.team_kind[team] == "pair_sweeping"
+                for k, cell in enumerate(polygons):
+                    if cell.is_empty:
+                        continue
+                    # Each sweeping pair's cell in its spiral member's colour; coverage cells grey.
+                    colour = cast.base[cast.team_agents[team][k * cast.pair_size]] if sweeping else ov.CELL_EDGE
+                    ov.polyline(draw, layer, np.asarray(cell.exterior.coords), colour, 3 if sweeping else 2)
+                for q in centroids:
+                    ov.cross(draw, layer, q, 4, ov.CENTROID, 1.5)
+            for i, path in pb.planned_paths():
+                colour = ov.mix(cast.colour(i, "crossing"), (0, 0, 0), 0.3)
+                ov.polyline(draw, layer, path, colour, 3)
+                ov.ring(draw, layer, path[-1], 2 * float(cast.radii[i]) / 3, colour, 2)
+        if "collisions" in self.overlays:
+            for mk in pb.markers:
+                ov.ring(draw, layer, mk.position, 1.6 * float(cast.radii[mk.agents[0]]),
+                        ov.COLLISION_COLOURS.get(mk.kind, (0, 0, 0)), 3)
+
+    def _arrows(self, row: Row) -> None:
+        scale, px = self.arrow_seconds, self.pixel
+        far = 2 * self.cast.diagonal  # parked agents wait far outside: no arrows for them
+        centre = self.world.vertices.mean(axis=0)
+        for i in range(self.world.n):
+            p = row.poses[i, :2]
+            if np.hypot(*(p - centre)) > far:
+                continue
+            z = self.tops[i] + 2 * px
+            # The paper's look: a thick red ORCA arrow, a thin blue preferred one on top (both show if equal).
+            for v, colour, width in ((row.v_safe[i], ov.V_SAFE, 2.5 * px), (row.v_pref[i], ov.V_PREF, 1.2 * px)):
+                if np.hypot(*v) * scale >= 2 * px:  # standing still: no arrow
+                    ov.add_arrow(self.scene, np.array([p[0], p[1], z]),
+                                 np.array([p[0] + v[0] * scale, p[1] + v[1] * scale, z]), colour, width)
+                z += 2 * px
+
+    def close(self) -> None:
+        if self._mjr is not None:
+            self._mjr.free()
+            self._mjr = None
+        if self._gl is not None:
+            self._gl.free()
+            self._gl = None
+
+
+def _add_perspective_camera(spec: mujoco.MjSpec, vertices: np.ndarray) -> None:
+    """A camera in front of the space (from -y), looking down at 45° on its centre."""
+    lo, hi = vertices.min(axis=0), vertices.max(axis=0)
+    centre, size = (lo + hi) / 2, float(np.max(hi - lo))
+    d = 1.25 * size
+    spec.worldbody.add_camera(name="perspective", pos=[float(centre[0]), float(centre[1] - d), d],
+                              xyaxes=[1, 0, 0, 0, 1, 1], fovy=45.0)
+
+
+def caption(cast: Cast, pb: Playback) -> str:
+    """The caption line: scenario and case, simulated time, H / bound, collisions so far by kind."""
+    s = cast.scenario
+    row = pb.row
+    ratio = pb.ratio()
+    total = sum(pb.counts.values())
+    kinds = ", ".join(f"{k} {v}" for k, v in sorted(pb.counts.items()))
+    return (f"{s.name}{f' case {s.case}' if s.case else ''}   t {row.t:6.2f} s   "
+            f"H/bound {'n/a' if not math.isfinite(ratio) else f'{ratio:.3f}'}   "
+            f"collisions {total}{f' ({kinds})' if kinds else ''}")
+
+
+class _Writer:
+    """Frames to ``.mp4`` (H.264, streamed) or ``.gif`` (kept until ``close``)."""
+
+    def __init__(self, path: Path, fps: float) -> None:
+        self.path, self.fps = path, fps
+        self.gif = path.suffix.lower() == ".gif"
+        if path.suffix.lower() not in (".mp4", ".gif"):
+            raise ValueError(f"out: expected a .mp4 or .gif file, got {str(path)!r}")
+        self._frames: list[np.ndarray] = []
+        self._mp4 = None
+
+    def append(self, frame: np.ndarray) -> None:
+        if self.gif:
+            self._frames.append(frame)
             return
-        if self._renderer is None:
+        if self._mp4 is None:
             import imageio.v2 as imageio
 
-            self._renderer = mujoco.Renderer(sim.world.model, self.height, self.width)
             self.path.parent.mkdir(parents=True, exist_ok=True)
-            self._writer = imageio.get_writer(self.path, fps=self.fps, codec="libx264", quality=7,
-                                              macro_block_size=8)
-        # Positions only: mj_forward would also overwrite the solver warm start and change the run.
-        mujoco.mj_kinematics(sim.world.model, sim.world.data)
-        mujoco.mj_camlight(sim.world.model, sim.world.data)
-        self._renderer.update_scene(sim.world.data, camera=self.camera)
-        self._writer.append_data(self._renderer.render())
+            self._mp4 = imageio.get_writer(self.path, fps=self.fps, codec="libx264", quality=7,
+                                           macro_block_size=2, ffmpeg_log_level="error")
+        self._mp4.append_data(frame)
+
+    def close(self) -> None:
+        if self._mp4 is not None:
+            self._mp4.close()
+            self._mp4 = None
+        if self.gif and self._frames:
+            import imageio.v3 as iio
+
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            iio.imwrite(self.path, np.stack(self._frames), duration=1000.0 / self.fps, loop=0)
+            self._frames = []
+
+
+class Video:
+    """Rows in, frames out: one video of one run (see the module docstring).
+
+    Args:
+        scenario: the run's ``Scenario``; seed: its seed (the world is composed again from both).
+        path: ``.mp4`` or ``.gif`` file to write (None: keep no file, only ``last_frame``; for tests).
+        options: ``VideoOptions``.
+    """
+
+    def __init__(self, scenario: Any, seed: int, path: str | Path | None, options: VideoOptions | None = None) -> None:
+        self.options = options if options is not None else VideoOptions()
+        world = render_world(scenario, seed)
+        self.ctrl_dt = world.ctrl_dt
+        self.every = self.options.every(self.ctrl_dt)
+        self.fps = self.options.fps(self.ctrl_dt)
+        self.cast = Cast(scenario, world.names, world.teams, world.categories, world.radii)
+        self.renderer = FrameRenderer(world, self.cast, self.options)
+        self.playback = Playback(self.cast, self.renderer.layer, self.options.overlays, self.ctrl_dt)
+        self.path = Path(path) if path is not None else None
+        self._writer = _Writer(self.path, self.fps) if self.path is not None else None
+        self.frames = 0
+        self.last_frame: np.ndarray | None = None
+        self.names = list(world.names)
+
+    def add(self, row: Row) -> np.ndarray | None:
+        """Take the next row; return the frame when this row is rendered (every ``every`` ticks)."""
+        self.playback.update(row)
+        if row.tick % self.every:
+            return None
+        frame = self.renderer.render(self.playback)
+        if self._writer is not None:
+            self._writer.append(frame)
         self.frames += 1
+        self.last_frame = frame
+        return frame
 
     def close(self) -> None:
         if self._writer is not None:
             self._writer.close()
-            self._writer = None
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
+        self.renderer.close()
+
+
+class VideoRecorder(Video):
+    """A ``Simulation`` listener: render the run's tick records as they come.
+
+    Args:
+        scenario, seed, path, options: as ``Video``.
+        events: the run's growing list of labelled collision events (``sim.events``), read, never changed.
+    """
+
+    def __init__(self, scenario: Any, seed: int, path: str | Path | None, options: VideoOptions | None = None,
+                 events: Sequence[Any] = ()) -> None:
+        super().__init__(scenario, seed, path, options)
+        self._events = events
+        self._seen = 0
+
+    def __call__(self, record: Any) -> None:
+        new = self._events[self._seen:]
+        if new:
+            self._seen += len(new)
+            self.playback.add_collisions(collision_of_event(e) for e in new)
+        self.add(Row.of(record))
+
+
+def render_run(run_dir: str | Path, out: str | Path | None = None, options: VideoOptions | None = None) -> Path:
+    """Render a recorded run (``run.npz`` + ``summary.json`` in ``run_dir``) to ``out`` (default ``video.mp4``).
+
+    Raises:
+        ValueError: naming the file, when ``run_dir`` lacks what a video needs or its scenario no longer matches.
+    """
+    from covmj.scenario import load_scenario
+
+    run_dir = Path(run_dir)
+    npz, js = run_dir / "run.npz", run_dir / "summary.json"
+    for f in (npz, js):
+        if not f.is_file():
+            raise ValueError(f"{f}: no such file (covmj render needs a folder written by covmj run)")
+    with np.load(npz, allow_pickle=False) as z:
+        series = {k: z[k] for k in z.files}
+    summary = json.loads(js.read_text())
+    missing = [k for k in ("t", "poses", "v_pref", "v_safe", "cost", "bound", "names") if k not in series]
+    if missing:
+        raise ValueError(f"{npz}: lacks {', '.join(missing)} (written by an older covmj?)")
+    path = str(series["scenario_path"]) if "scenario_path" in series else ""
+    name = path if path and Path(path).is_file() else str(series.get("scenario", summary.get("scenario")))
+    case = str(series["case"]) if "case" in series else summary.get("case")
+    scenario = load_scenario(name, case=case or None)
+    seed = int(series["seed"]) if "seed" in series else int(summary["seed"])
+    video = Video(scenario, seed, Path(out) if out is not None else run_dir / "video.mp4", options)
+    try:
+        names = [str(s) for s in series["names"]]
+        if names != video.names:
+            raise ValueError(f"{npz}: agents {names[:3]}... differ from scenario {name!r}'s (was it changed?)")
+        video.playback.add_collisions(collisions_of_summary(summary, names))
+        for row in rows_of(series):
+            video.add(row)
+    finally:
+        video.close()
+    return video.path

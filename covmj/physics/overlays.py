@@ -1,0 +1,364 @@
+"""What a video draws on top of the MuJoCo scene: colours that mean something, and pure drawing functions.
+
+Three surfaces, each suited to what it carries:
+
+- the **floor layer** (``Layer``): shapes given in world coordinates on the floor, projected through the
+  frame's camera (``Camera``) and drawn in screen space; ``covmj.physics.render`` blends the layer in only where
+  the rendered pixel is the floor (the depth buffer says no body is in front), so it shows in every camera
+  and hides behind the bodies. Everything that lies on the floor goes there: Voronoi cells and centroids,
+  swept and planned paths, trails, the charging strip, collision rings. Hundreds of scene geoms would cost
+  more than the frame itself on a software OpenGL (each geom is a draw call of 20-250 us with llvmpipe), and
+  a floor texture re-uploaded every frame costs about 10 ms.
+- the **scene** (``add_arrow``, ``add_marker``): a few geoms added to an ``mujoco.MjvScene`` after
+  ``mjv_updateScene`` — the velocity arrows above the bodies, the collision markers at the contact.
+- the **frame** (``draw_caption``): text drawn into the rendered RGB image with Pillow (MuJoCo's own
+  overlay text has one fixed font and no colour swatches).
+
+Colours follow the paper's figures where it gives them (Fig. 3-5): blue preferred and red ORCA velocities,
+grey Voronoi cells, a blue charging strip, red recharging robots, blue humans and obstacles, the sweeping
+pairs red/blue, violet/yellow, orange/green.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Callable, Iterable, Sequence
+
+import mujoco
+import numpy as np
+from PIL import Image, ImageDraw, ImageFont
+
+RGB = tuple[int, int, int]
+
+OVERLAYS: tuple[str, ...] = ("cells", "velocities", "trails", "states", "collisions", "caption")
+
+CELL_EDGE: RGB = (64, 74, 92)
+CENTROID: RGB = (25, 25, 25)
+CHARGING_STRIP: RGB = (178, 206, 242)
+V_PREF: RGB = (30, 80, 235)
+V_SAFE: RGB = (220, 25, 25)
+
+# What an agent is doing (a behaviour's state label) -> colour; labels not listed take the team's colour.
+STATE_COLOURS: dict[str, RGB] = {
+    "away": (215, 35, 35),  # recharging robots on their way (paper Fig. 3b-c: red)
+    "charging": (245, 180, 0),
+    "crossing": (95, 95, 100),  # the paper's grey Pioneers
+    "waiting": (170, 170, 175),
+    "arrived": (40, 40, 45),
+    "obstacle": (45, 95, 200),  # the paper's blue dynamic obstacles (Fig. 5)
+    "parked": (45, 95, 200),
+    "done": (150, 150, 150),
+}
+# Sweeping pairs (paper Fig. 4 right): the first member spirals, the second goes back and forth.
+SPIRAL_COLOURS: tuple[RGB, ...] = ((215, 40, 40), (140, 60, 190), (245, 130, 20))
+BACK_AND_FORTH_COLOURS: tuple[RGB, ...] = ((40, 90, 220), (225, 200, 20), (40, 160, 60))
+# Team colours by the agents' category, in team order within a category.
+TEAM_COLOURS: dict[str, tuple[RGB, ...]] = {
+    "robot": ((45, 160, 75), (30, 150, 160), (150, 100, 50), (120, 120, 40)),
+    "human": ((70, 120, 210), (110, 90, 200)),
+    "obstacle": ((45, 95, 200), (90, 60, 160)),
+}
+COLLISION_COLOURS: dict[str, RGB] = {
+    "robot-robot": (230, 20, 20),
+    "robot-human": (220, 0, 200),
+    "robot-obstacle": (255, 120, 0),
+    "human-human": (130, 50, 220),
+    "human-obstacle": (150, 90, 30),
+    "obstacle-obstacle": (90, 90, 90),
+    "agent-wall": (10, 10, 10),
+}
+
+
+def parse_overlays(text: str | Iterable[str] | None) -> frozenset[str]:
+    """Return the set of overlays named by ``--overlays``: ``"all"`` (or None), ``"none"`` or a comma list.
+
+    Raises:
+        ValueError: naming ``overlays`` and the known names, for an unknown name.
+    """
+    if text is None:
+        return frozenset(OVERLAYS)
+    names = [n.strip() for n in (text.split(",") if isinstance(text, str) else text)]
+    names = [n for n in names if n]
+    if names in (["all"], []):
+        return frozenset(OVERLAYS)
+    if names == ["none"]:
+        return frozenset()
+    unknown = [n for n in names if n not in OVERLAYS]
+    if unknown:
+        raise ValueError(f"overlays: unknown {', '.join(map(repr, unknown))}; expected 'all', 'none' or a comma "
+                         f"list of {', '.join(OVERLAYS)}")
+    return frozenset(names)
+
+
+def mix(colour: RGB, other: RGB, w: float) -> RGB:
+    """``colour`` moved a fraction ``w`` toward ``other``."""
+    return tuple(int(round(a + (b - a) * w)) for a, b in zip(colour, other))  # type: ignore[return-value]
+
+
+def rgba(colour: RGB, alpha: float = 1.0) -> np.ndarray:
+    """An 8-bit colour as MuJoCo's float32 rgba."""
+    return np.array([*(c / 255.0 for c in colour), alpha], dtype=np.float32)
+
+
+# ------------------------------------------------------------------------------------------ floor layer
+class Camera:
+    """A fixed MuJoCo camera as a pinhole: world points to pixel coordinates of a ``width`` x ``height`` frame.
+
+    MuJoCo's fixed cameras look along their local -z with +y up and ``fovy`` the vertical field of view.
+    """
+
+    def __init__(self, pos: np.ndarray, xmat: np.ndarray, fovy: float, width: int, height: int) -> None:
+        self.pos = np.asarray(pos, dtype=float).copy()
+        self.rot = np.asarray(xmat, dtype=float).reshape(3, 3).copy()  # columns: camera axes in the world
+        self.width, self.height = int(width), int(height)
+        self.focal = (height / 2) / math.tan(math.radians(fovy) / 2)  # px
+
+    def project(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Pixel coordinates (k, 2) (x right, y down; pixel centres at +0.5) and depths (k,) (m) of points.
+
+        ``points`` are (k, 2) on the floor (z = 0) or (k, 3).
+        """
+        p = np.asarray(points, dtype=float).reshape(-1, np.asarray(points).shape[-1] if np.ndim(points) else 2)
+        if p.shape[1] == 2:
+            p = np.column_stack([p, np.zeros(len(p))])
+        c = (p - self.pos) @ self.rot  # camera-frame coordinates
+        depth = -c[:, 2]
+        safe = np.where(depth > 1e-6, depth, np.nan)
+        px = np.column_stack([self.width / 2 + self.focal * c[:, 0] / safe,
+                              self.height / 2 - self.focal * c[:, 1] / safe])
+        return px, depth
+
+
+class Layer:
+    """Shapes on the floor, drawn in screen space: an RGBA image the renderer blends in where the floor shows.
+
+    ``base`` keeps what lasts (charging strip, swept paths); each frame starts from it (``begin``).
+    Widths are in pixels unless the function says metres.
+    """
+
+    def __init__(self, camera: Camera) -> None:
+        self.camera = camera
+        size = (camera.width, camera.height)
+        self.base = Image.new("RGBA", size, (0, 0, 0, 0))
+        self.base_draw = ImageDraw.Draw(self.base)
+        self.image = self.base.copy()
+        self.draw = ImageDraw.Draw(self.image)
+
+    def begin(self) -> None:
+        """Start a frame from the lasting layer."""
+        self.image.paste(self.base)
+
+    def pixels(self, points: np.ndarray) -> list[list[tuple[float, float]]]:
+        """Runs of pixel coordinates of ``points`` (PIL's convention: integers are pixel centres), split at
+        points behind the camera."""
+        px, depth = self.camera.project(points)
+        px = px - 0.5
+        runs, run = [], []
+        for (x, y), d in zip(px.tolist(), depth.tolist()):
+            if d > 1e-3:
+                run.append((x, y))
+            elif run:
+                runs.append(run)
+                run = []
+        if run:
+            runs.append(run)
+        return runs
+
+    def metres(self, point: np.ndarray, metres: float) -> float:
+        """How many pixels ``metres`` spans at ``point``."""
+        _, depth = self.camera.project(np.asarray(point, dtype=float)[None])
+        return metres * self.camera.focal / max(float(depth[0]), 1e-6)
+
+    def array(self) -> np.ndarray:
+        """The frame's layer as an (height, width, 4) uint8 array."""
+        return np.asarray(self.image)
+
+
+def _fill(colour: RGB, alpha: int) -> tuple[int, int, int, int]:
+    return (*colour, alpha)
+
+
+def polyline(draw: ImageDraw.ImageDraw, layer: Layer, points: np.ndarray, colour: RGB, width: float,
+             closed: bool = False, alpha: int = 255) -> None:
+    """A polyline through ``points`` (k, 2 or 3) (m), ``width`` px wide, with round joints."""
+    pts = np.asarray(points, dtype=float)
+    if closed and len(pts) > 2:
+        pts = np.vstack([pts, pts[:1]])
+    for run in layer.pixels(pts):
+        if len(run) >= 2:
+            draw.line(run, fill=_fill(colour, alpha), width=max(1, int(round(width))), joint="curve")
+
+
+def band(draw: ImageDraw.ImageDraw, layer: Layer, points: np.ndarray, colour: RGB, width_m: float,
+         alpha: int = 255) -> None:
+    """A polyline ``width_m`` metres wide (as seen at its first point), e.g. the footprint a robot swept."""
+    pts = np.asarray(points, dtype=float)
+    if len(pts):
+        polyline(draw, layer, pts, colour, layer.metres(pts[0], width_m), alpha=alpha)
+
+
+def polygon(draw: ImageDraw.ImageDraw, layer: Layer, vertices: np.ndarray, colour: RGB, alpha: int = 255) -> None:
+    """A filled polygon on the floor."""
+    for run in layer.pixels(vertices):
+        if len(run) >= 3:
+            draw.polygon(run, fill=_fill(colour, alpha))
+
+
+def ring(draw: ImageDraw.ImageDraw, layer: Layer, centre: np.ndarray, radius_m: float, colour: RGB,
+         width: float, fill: bool = False) -> None:
+    """A circle of ``radius_m`` metres about ``centre`` on the floor (an ellipse in perspective), outlined."""
+    a = np.linspace(0.0, 2 * np.pi, 33)
+    c = np.asarray(centre, dtype=float)
+    pts = np.column_stack([c[0] + radius_m * np.cos(a), c[1] + radius_m * np.sin(a)])
+    if fill:
+        polygon(draw, layer, pts, colour)
+    else:
+        polyline(draw, layer, pts, colour, width)
+
+
+def cross(draw: ImageDraw.ImageDraw, layer: Layer, centre: np.ndarray, size: float, colour: RGB,
+          width: float) -> None:
+    """An ``x`` of half-size ``size`` px on the floor at ``centre`` (the centroid mark)."""
+    runs = layer.pixels(np.asarray(centre, dtype=float)[None])
+    if not runs:
+        return
+    x, y = runs[0][0]
+    w = max(1, int(round(width)))
+    draw.line([(x - size, y - size), (x + size, y + size)], fill=_fill(colour, 255), width=w)
+    draw.line([(x - size, y + size), (x + size, y - size)], fill=_fill(colour, 255), width=w)
+
+
+def blend(frame: np.ndarray, layer: np.ndarray, where: np.ndarray | None = None) -> None:
+    """Blend an RGBA ``layer`` into ``frame`` (same height and width) in place; with ``where`` (bool), only there."""
+    a = layer[..., 3:4].astype(np.uint16)
+    if where is not None:
+        a = a * where[..., None]
+    mixed = (frame.astype(np.uint16) * (255 - a) + layer[..., :3].astype(np.uint16) * a + 127) // 255
+    frame[...] = mixed.astype(np.uint8)
+
+
+# ------------------------------------------------------------------------------------------ scene geoms
+_EYE = np.eye(3).ravel()
+
+
+def _next_geom(scene: mujoco.MjvScene) -> mujoco.MjvGeom | None:
+    if scene.ngeom >= scene.maxgeom:
+        return None  # a full scene drops the overlay rather than fail the video
+    geom = scene.geoms[scene.ngeom]
+    scene.ngeom += 1
+    return geom
+
+
+def add_arrow(scene: mujoco.MjvScene, start: np.ndarray, end: np.ndarray, colour: RGB, width: float) -> None:
+    """An arrow from ``start`` to ``end`` (3-vectors, m), ``width`` m thick."""
+    geom = _next_geom(scene)
+    if geom is None:
+        return
+    mujoco.mjv_initGeom(geom, mujoco.mjtGeom.mjGEOM_ARROW, np.zeros(3), np.zeros(3), _EYE, rgba(colour))
+    mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_ARROW, width, np.asarray(start, dtype=float),
+                         np.asarray(end, dtype=float))
+    geom.emission = 0.4  # flat-looking arrows read better than shaded ones from above
+
+
+def add_marker(scene: mujoco.MjvScene, pos: np.ndarray, radius: float, colour: RGB, alpha: float = 0.85) -> None:
+    """A sphere of ``radius`` m at ``pos`` (the collision marker)."""
+    geom = _next_geom(scene)
+    if geom is None:
+        return
+    mujoco.mjv_initGeom(geom, mujoco.mjtGeom.mjGEOM_SPHERE, np.full(3, radius), np.asarray(pos, dtype=float),
+                        _EYE, rgba(colour, alpha))
+    geom.emission = 0.5
+
+
+# ------------------------------------------------------------------------------------------ caption
+_FONTS: dict[int, ImageFont.FreeTypeFont | ImageFont.ImageFont] = {}
+
+
+def font(size: int) -> ImageFont.FreeTypeFont | ImageFont.ImageFont:
+    """Pillow's bundled font at ``size`` px (cached)."""
+    if size not in _FONTS:
+        _FONTS[size] = ImageFont.load_default(size=size)
+    return _FONTS[size]
+
+
+def _darken(strip: np.ndarray) -> np.ndarray:
+    """A darkened copy of a strip of the frame (still see-through) to write on."""
+    return (strip.astype(np.uint16) * 2 // 7).astype(np.uint8)
+
+
+_LEGENDS: dict[tuple, np.ndarray] = {}
+
+
+def _legend_sprite(legend: tuple[tuple[str, RGB], ...], width: int, size: int, pad: int) -> np.ndarray:
+    """The legend line as an RGBA strip (drawn once per legend and frame size; cached)."""
+    key = (legend, width, size, pad)
+    if key not in _LEGENDS:
+        sprite = Image.new("RGBA", (width, size + 2 * pad), (0, 0, 0, 0))
+        draw = ImageDraw.Draw(sprite)
+        x = pad
+        for label, colour in legend:
+            step = size + pad + int(draw.textlength(label, font=font(size))) + 2 * pad
+            if x + step > width:
+                break
+            draw.rectangle((x, pad + 1, x + size - 2, pad + size - 1), fill=(*colour, 255))
+            draw.text((x + size + pad, pad), label, fill=(230, 230, 230, 255), font=font(size))
+            x += step
+        _LEGENDS[key] = np.asarray(sprite)
+    return _LEGENDS[key]
+
+
+_GLYPHS: dict[tuple[str, int], tuple[np.ndarray, float]] = {}
+
+
+def _glyph(ch: str, size: int) -> tuple[np.ndarray, float]:
+    """A character's coverage mask (size + size // 2, w) uint8 and its advance (px); cached."""
+    key = (ch, size)
+    if key not in _GLYPHS:
+        f = font(size)
+        advance = float(f.getlength(ch))
+        image = Image.new("L", (int(math.ceil(advance)) + 2, size + size // 2), 0)
+        ImageDraw.Draw(image).text((0, 0), ch, fill=255, font=f)
+        _GLYPHS[key] = (np.asarray(image), advance)
+    return _GLYPHS[key]
+
+
+def _write(strip: np.ndarray, text: str, x: float, y: int, size: int, colour: RGB) -> None:
+    """Write ``text`` into ``strip`` (h, w, 3) in place at (x, y), glyph by glyph from the cache.
+
+    Rendering a whole caption line with FreeType every frame costs more than the frame's other overlays.
+    """
+    h, w = strip.shape[:2]
+    ink = np.array(colour, dtype=np.uint16)
+    for ch in text:
+        mask, advance = _glyph(ch, size)
+        x0 = int(round(x))
+        gh, gw = min(mask.shape[0], h - y), min(mask.shape[1], w - x0)
+        if gw <= 0:
+            break
+        if ch != " ":
+            a = mask[:gh, :gw, None].astype(np.uint16)
+            box = strip[y:y + gh, x0:x0 + gw]
+            box[...] = ((box.astype(np.uint16) * (255 - a) + ink * a + 127) // 255).astype(np.uint8)
+        x += advance
+
+
+def draw_caption(frame: np.ndarray, text: str, legend: Sequence[tuple[str, RGB]] = ()) -> np.ndarray:
+    """Draw ``text`` in a dark band at the top of ``frame`` (h, w, 3) and ``legend`` swatches at the bottom.
+
+    Changes ``frame`` in place and returns it.
+    """
+    h, w = frame.shape[:2]
+    size = max(9, h // 30)
+    pad = max(2, size // 4)
+    height = size + 2 * pad
+    frame[:height] = _darken(frame[:height])
+    _write(frame[:height], text, pad, pad, size, (255, 255, 255))
+    if legend:
+        frame[h - height:] = _darken(frame[h - height:])
+        blend(frame[h - height:], _legend_sprite(tuple(legend), w, size, pad), None)
+    return frame
+
+
+def arrow_scale(diagonal: float, max_speed: float) -> float:
+    """Seconds of motion an arrow shows: the fastest agent's arrow is a fifth of the space's diagonal."""
+    return 0.2 * diagonal / max_speed if max_speed > 0 and math.isfinite(max_speed) else 1.0
