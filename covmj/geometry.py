@@ -137,16 +137,14 @@ def convex_polygon(value: Any, name: str = "polygon") -> ConvexPolygon:
         verts = verts[:-1]  # a closed ring given as an array
     if len(verts) < 3:
         raise ValueError(f"{name}: expected at least 3 vertices, got {len(verts)}")
-    scale = float(np.max(np.ptp(verts, axis=0)))
-    if scale <= 0.0:
-        raise ValueError(f"{name}: degenerate polygon (all vertices coincide)")
+    scale = float(np.max(np.ptp(verts, axis=0)))  # 0 when all coincide: then none is kept below
     keep = np.linalg.norm(verts - np.roll(verts, 1, axis=0), axis=1) > _TOL * scale  # repeated vertices
     verts = verts[keep]
     if len(verts) < 3:
         raise ValueError(f"{name}: degenerate polygon (fewer than 3 distinct vertices)")
     area2 = signed_area2(verts)
     if abs(area2) <= 1e-12 * scale ** 2:
-        raise ValueError(f"{name}: degenerate polygon (zero area)")
+        raise ValueError(f"{name}: expected a simple polygon with positive area, got zero area")
     if area2 < 0:
         verts = verts[::-1].copy()
     edges = np.roll(verts, -1, axis=0) - verts
@@ -158,7 +156,7 @@ def convex_polygon(value: Any, name: str = "polygon") -> ConvexPolygon:
         raise ValueError(f"{name}: expected a convex polygon (covmj's mission spaces are convex, paper Assumption 2)")
     turning = np.arctan2(cross, np.sum(edges * nxt, axis=1))
     if abs(np.sum(turning) - 2 * np.pi) > 1e-6:
-        raise ValueError(f"{name}: expected a simple convex polygon (its boundary winds more than once)")
+        raise ValueError(f"{name}: expected a simple polygon (its boundary winds more than once)")
     # Collinear vertex k + 1 sits between edges k and k + 1: dropped, so no edge line appears twice
     # (the Voronoi mirror trick would reflect across it twice).
     verts = verts[~np.roll(np.abs(sin_turn) <= _TOL, 1)]
@@ -221,17 +219,21 @@ def wrap_angle(angle: np.ndarray | float) -> np.ndarray:
     return np.pi - np.mod(np.pi - np.asarray(angle), 2 * np.pi)
 
 
-def saturate(v: np.ndarray, max_speed: np.ndarray | float) -> np.ndarray:
-    """Clip the norm of each row of ``v`` at ``max_speed`` (direction kept)."""
-    speed = np.linalg.norm(v, axis=-1)
-    limit = np.broadcast_to(np.asarray(max_speed, dtype=float), speed.shape)
-    scale = np.where(speed > limit, limit / np.maximum(speed, 1e-300), 1.0)
+def saturate(v: np.ndarray, max_speed: np.ndarray | float, speed: np.ndarray | None = None) -> np.ndarray:
+    """Clip the norm of each row of ``v`` at ``max_speed`` (direction kept).
+
+    ``speed``: the rows' norms if the caller has them (the torque loop passes ``np.hypot``'s, whose
+    rounding its results were recorded with); default ``np.linalg.norm``.
+    """
+    if speed is None:
+        speed = np.linalg.norm(v, axis=-1)
+    scale = np.where(speed > max_speed, max_speed / np.maximum(speed, 1e-300), 1.0)
     return v * scale[..., None]
 
 
 def yaw_from_quat(q: np.ndarray) -> np.ndarray:
-    """Yaw (rad) of unit quaternions ``q`` (..., 4) in MuJoCo's (w, x, y, z) order."""
-    w, x, y, z = np.moveaxis(np.asarray(q), -1, 0)
+    """Yaw (rad) of unit quaternions ``q`` (..., 4) (an array) in MuJoCo's (w, x, y, z) order."""
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]  # not np.moveaxis: this runs every physics step
     return np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
 
 

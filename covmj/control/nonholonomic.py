@@ -1,33 +1,12 @@
 """Non-holonomic ORCA for differential drives: tracking error, allowed holonomic velocities S_AHV.
 
-Alonso-Mora, Breitenmoser, Rufli, Beardsley, Siegwart, "Optimal reciprocal collision avoidance for
-multiple non-holonomic robots" (DARS 2010). A differential drive is made to *track* a holonomic
-velocity v_H with a bounded error ε; avoidance then treats it as holonomic with radius r' = r + ε and
-restricts v_H to the set S_AHV of velocities it can track within ε. Formulas: algorithms.md §2.
-
-**Tracking law** (what ``covmj.physics.actuation`` executes). θ is the angle of v_H relative to the heading.
-For a time T ("time to heading") the robot drives the arc ω = θ/T at the linear speed
-v* = v_H (θ/2) cot(θ/2), then straight at v_H. In the robot frame the arc is
-p(t) = (v*/ω)(sin ωt, 1 − cos ωt); the error |p(t) − v_H t û(θ)| grows to ε = v_H T |sin(θ/2)| at t = T
-and stays there. Wheel limits (|v_L|, |v_R| ≤ v_w) mean |v| + (l/2)|ω| ≤ v_w; the law keeps ω = θ/T
-(the time to heading) and saturates the linear speed at v_max,ω = v_w − (l/2)|ω|; when even ω = θ/T is
-out of reach (|θ| > ω_max T, ω_max = 2 v_w / l) it turns in place at ω_max.
-
-**Bidirectional driving** (``bidirectional=True``, the default everywhere in covmj). The paper's
-robots are "bidirectionally driveable": a differential drive tracks a velocity behind it by reversing.
-θ is then measured against the heading or the heading + π, whichever is closer, so |θ| ≤ π/2,
-ε ≤ v_H T sin(π/4), and S_AHV is point-symmetric. ``covmj.physics.actuation`` reverses by the same rule.
-
-**Maximum holonomic speed** V_H,max(θ) for an allowed error ε (the boundary of S_AHV), cases of §2:
-A θ = 0: v_w. B (|θ| ≤ ω_max T, v* ≤ v_max,ω): min(v_w, ε / (T |sin(θ/2)|)).
-C (as B, but v* saturated at V = v_max,ω): the root of e(T) = ε, which is
-V_H = V sinc θ + sqrt(ε²/T² − V² (sinc²(θ/2) − sinc²θ)) with sinc x = sin x / x — the correct root of
-T² v² + β v + γ = 0 (collvoid divides by γ instead of 2T², which is no root). D (|θ| > ω_max T):
-ε ω_max / |θ| (turn in place, then go). All capped at v_w.
-
-**Polygon** ``allowed_velocity_polygon``: a convex polygon inscribed in S_AHV (construction in
-``body_frame_polygon``). Radius enlargement: ``enlarged_radius(r, ε) = r + ε``; for a pair use
-r_A + ε_A + r_B + ε_B (each robot's own error, symmetric safety).
+After Alonso-Mora, Breitenmoser, Rufli, Beardsley, Siegwart (DARS 2010): a differential drive tracks a
+holonomic velocity v_H by the arc ω = θ/T at the optimal speed v* = v_H (θ/2) cot(θ/2) (θ the angle of
+v_H to the heading, or to heading + π when reversing is closer: ``bidirectional``, covmj's default),
+within an error ε = v_H T |sin(θ/2)|; avoidance then treats it as holonomic with radius r + ε and
+restricts v_H to S_AHV, the velocities it can track within ε under the wheel limit |v| + (l/2)|ω| ≤ v_w.
+``max_holonomic_speed`` is S_AHV's boundary (cases A–D), ``allowed_velocity_polygon`` a convex polygon
+inscribed in it. Derivations: docs/algorithms.md "Non-holonomic ORCA". Never imports MuJoCo.
 
 | symbol / argument     | unit  | meaning                                                         |
 |-----------------------|-------|-----------------------------------------------------------------|
@@ -37,9 +16,9 @@ r_A + ε_A + r_B + ε_B (each robot's own error, symmetric safety).
 | ``eps``               | m     | allowed tracking error ε                                         |
 | ``wheel_speed_limit`` | m/s   | linear wheel rim speed limit v_w = wheel radius × max wheel speed |
 | ``axle_track``        | m     | distance l between the wheels                                    |
-
-This module never imports MuJoCo.
+| ``bidirectional``     | -     | the robot may reverse (S_AHV is then point-symmetric)            |
 """
+
 
 from __future__ import annotations
 
@@ -47,6 +26,8 @@ import math
 from functools import lru_cache
 
 import numpy as np
+
+from covmj.geometry import signed_area2, wrap_angle
 
 __all__ = [
     "allowed_velocity_polygon",
@@ -90,11 +71,6 @@ def _finite_array(value: object, name: str, unit: str) -> np.ndarray:
 
 
 # ----------------------------------------------------------------------------- small helpers
-def _wrap(angle: np.ndarray) -> np.ndarray:
-    """Wrap to (−π, π]."""
-    return np.pi - np.mod(np.pi - angle, 2 * np.pi)
-
-
 def _sinc(x: np.ndarray) -> np.ndarray:
     """sin(x)/x with the x → 0 limit (numpy's sinc is sin(πx)/(πx))."""
     return np.sinc(x / np.pi)
@@ -106,11 +82,16 @@ def effective_angle(theta: np.ndarray | float, bidirectional: bool = True) -> tu
     Forward only: θ_eff = wrap(θ), direction +1. Bidirectional: when |θ| > π/2 the robot drives in
     reverse, θ_eff = wrap(θ − π) ∈ (−π/2, π/2), direction −1 (|θ| = π/2 exactly stays forward).
     """
-    th = _wrap(_finite_array(theta, "theta", "rad"))
+    return _effective_angle(_finite_array(theta, "theta", "rad"), bidirectional)
+
+
+def _effective_angle(theta: np.ndarray, bidirectional: bool) -> tuple[np.ndarray, np.ndarray]:
+    """``effective_angle`` for finite float arrays, unchecked: the per-tick path of ``covmj.control.tracking``."""
+    th = wrap_angle(theta)
     if not bidirectional:
         return th, np.ones_like(th)
     back = np.abs(th) > np.pi / 2
-    return np.where(back, _wrap(th - np.pi), th), np.where(back, -1.0, 1.0)
+    return np.where(back, wrap_angle(th - np.pi), th), np.where(back, -1.0, 1.0)
 
 
 def tracking_error(v_h: np.ndarray | float, theta: np.ndarray | float, T: float) -> np.ndarray:
@@ -119,13 +100,8 @@ def tracking_error(v_h: np.ndarray | float, theta: np.ndarray | float, T: float)
     return np.abs(np.asarray(v_h, dtype=float)) * T * np.abs(np.sin(np.asarray(theta, dtype=float) / 2))
 
 
-def optimal_linear_speed(v_h: np.ndarray | float, theta: np.ndarray | float, T: float | None = None) -> np.ndarray:
-    """Return v* = v_H (θ/2) cot(θ/2) (m/s), the arc speed minimising the error; θ → 0 gives v_H.
-
-    ``T`` is accepted for symmetry with ``tracking_error``; v* does not depend on it.
-    """
-    if T is not None:
-        _positive(T, "T", "s")
+def optimal_linear_speed(v_h: np.ndarray | float, theta: np.ndarray | float) -> np.ndarray:
+    """Return v* = v_H (θ/2) cot(θ/2) (m/s), the arc speed minimising the error; θ → 0 gives v_H."""
     half = np.asarray(theta, dtype=float) / 2
     # (θ/2) cot(θ/2) = cos(θ/2) / sinc(θ/2): no 0/0 at θ = 0, and 0 at θ = ±π.
     return np.asarray(v_h, dtype=float) * np.cos(half) / _sinc(half)
@@ -237,14 +213,16 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def _area(p: np.ndarray) -> float:
-    return 0.5 * float(np.sum(_cross(p, np.roll(p, -1, axis=0))))
+    return 0.5 * signed_area2(p)
 
 
 def _clip(poly: np.ndarray, point: np.ndarray, direction: np.ndarray) -> np.ndarray:
     """Keep the part of ``poly`` left of the line ``point + t direction`` (Sutherland–Hodgman, one edge).
 
     Exact for our polygons: they are star-shaped about the origin and the origin is on the kept side,
-    so the result is star-shaped too (one piece, no bridges).
+    so the result is star-shaped too (one piece, no bridges). Not ``geometry.clip_halfplane``: the
+    cut passes through a vertex of ``poly``, and this form gives that vertex a side of exactly 0 (kept),
+    where ``normal @ q - offset`` rounds it either way and convexification can then cycle.
     """
     s = _cross(direction, poly - point)  # > 0: left (kept)
     out: list[np.ndarray] = []
@@ -354,7 +332,7 @@ def _kink_angles(eps: float, T: float, vw: float, l: float, bidirectional: bool)
         m_below = max_holonomic_speed(mid, eps, T, vw, l, bidirectional) < vw
         same = m_below == lo_below
         lo, hi = np.where(same, mid, lo), np.where(same, hi, mid)
-    angles = _wrap(np.concatenate([np.array(base), lo, hi]))
+    angles = wrap_angle(np.concatenate([np.array(base), lo, hi]))
     return np.unique(np.where(angles >= np.pi, angles - 2 * np.pi, angles))
 
 

@@ -1,32 +1,22 @@
 """Actuation: safe holonomic velocities -> wheel-speed references -> motor torques (and forces).
 
-Two rates (``docs/architecture.md``):
+At the control rate ``Tracker.plan`` turns each differential drive's holonomic velocity into a unicycle
+command and wheel-speed references (the tracking law of ``covmj.control.tracking``); a holonomic agent
+keeps its velocity as the reference. At every physics step ``Tracker.torques`` runs a PI per wheel,
+saturated at the motor torque with anti-windup, and for holonomic bases a force
+F = m (v_ref − v)/τ_v (plus the slides' viscous loss) and a yaw-holding PD. Gains come from the model:
+both closed-loop poles at −ω_c on the wheel-space inertia diag(Aᵀ M A), ω_c = ``bandwidth_steps`` / sim_dt.
+Derivations: docs/algorithms.md "Actuation". The per-tick and per-step calls trust their arrays; the
+constructors and the public kinematics check theirs.
 
-- **control rate** (``ctrl_dt``), ``Tracker.plan``: a differential drive turns its holonomic velocity
-  v_H into a unicycle command (v, ω) with the non-holonomic ORCA tracking law of
-  ``covmj.control.nonholonomic`` (arc with ω = θ/T, optimal linear speed v*, wheel limits, reverse driving),
-  then into left/right wheel-speed references. A holonomic agent keeps v_H as its velocity reference.
-- **physics rate** (``sim_dt``), ``Tracker.torques``: a PI loop per wheel on the measured wheel speed,
-  saturated at the motor torque with anti-windup; holonomic bases get a force F = m (v_ref − v)/τ_v
-  (plus the slides' viscous loss as feed-forward) and a PD torque that holds the yaw.
-
-The law is memoryless: every control tick recomputes θ from the current heading and applies (v, ω)
-for the period. Within each period the robot is on the first part of the arc the law commits to,
-so it stays within ``tracking_error_bound`` of the holonomic path *started at that tick*, which is
-the path ORCA plans with (the avoidance layer enlarges radii by it: r' = r + ε). Replanning each tick
-turns the heading error down geometrically (factor 1 − ctrl_dt/T per tick), so the path measured from
-the first tick strays further than one arc's ε (about 1.9 ε for a constant command at 90°; the
-continuous-replanning limit has a closed form, see ``tests/test_tracking.py``).
-
-Gains are derived from the model, not tuned per robot. For a wheel, the inertia it drives is the
-diagonal of Aᵀ M A, with M MuJoCo's mass matrix (armature included) and A the rolling map from the
-two wheel speeds to the generalised velocities: it holds the wheel, the armature and the robot's mass
-and yaw inertia reflected through the wheel radius. The PI places both closed-loop poles at
-−ω_c (critically damped): kp = 2 ω_c J, ki = ω_c² J, with the bandwidth ω_c = ``bandwidth_steps`` / sim_dt
-(default 0.1 / 2 ms = 50 rad/s, a 20 ms time constant: well inside the 50 ms control period and far
-from the discrete-time stability limit). Holonomic bases use τ_v = 1/ω_c and a PD with the same poles
-on the yaw inertia.
+| parameter          | unit | meaning                                                            |
+|--------------------|------|--------------------------------------------------------------------|
+| ``time_to_heading``| s    | T of the tracking law                                               |
+| ``bidirectional``  | -    | diff drives may reverse (must match the S_AHV polygons used)        |
+| ``bandwidth_steps``| -    | loop bandwidth ω_c × sim_dt (default 0.1: 50 rad/s at 2 ms)         |
+| ``stop_speed``     | m/s  | slower holonomic commands stop a diff drive                         |
 """
+
 
 from __future__ import annotations
 
@@ -49,7 +39,9 @@ __all__ = [
     "unicycle_to_wheel_speeds",
 ]
 
-from covmj.control.tracking import DEFAULT_STOP_SPEED, _finite, _positive, holonomic_to_unicycle, unicycle_to_wheel_speeds
+from covmj.control.tracking import (DEFAULT_STOP_SPEED, _finite, _positive, holonomic_to_unicycle, unicycle_command,
+                                    unicycle_to_wheel_speeds, wheel_speeds)
+from covmj.geometry import saturate, wrap_angle
 
 
 # ----------------------------------------------------------------------------- loops (no MuJoCo)
@@ -103,10 +95,8 @@ class WheelSpeedPI:
         self.integral[:] = 0.0
 
     def __call__(self, reference: np.ndarray, measured: np.ndarray) -> np.ndarray:
-        """Advance one step; return the motor torques (n, 2) (N m)."""
-        err = np.asarray(reference, dtype=float) - np.asarray(measured, dtype=float)
-        if err.shape != self.integral.shape:
-            raise ValueError(f"reference: expected shape {self.integral.shape}, got {err.shape}")
+        """Advance one step; return the motor torques (n, 2) (N m) for (n, 2) float arrays (unchecked: per physics step)."""
+        err = reference - measured
         trial = self.integral + err * self.dt
         raw = self.kp * err + self.ki * trial
         winding = (np.abs(raw) > self.max_torque) & (raw * err > 0)
@@ -148,15 +138,16 @@ class HolonomicVelocityController:
 
     def __call__(self, v_ref: np.ndarray, yaw_ref: np.ndarray, velocities: np.ndarray,
                  yaw: np.ndarray) -> np.ndarray:
-        """Return (n, 3) [force_x (N), force_y (N), torque_yaw (N m)] for velocities (n, 3) [vx, vy, ω]."""
-        v_ref = np.asarray(v_ref, dtype=float).reshape(-1, 2)
-        vel = np.asarray(velocities, dtype=float).reshape(-1, 3)
+        """Return (n, 3) [force_x (N), force_y (N), torque_yaw (N m)].
+
+        ``v_ref`` (n, 2), ``yaw_ref`` (n,), ``velocities`` (n, 3) [vx, vy, ω], ``yaw`` (n,): float arrays,
+        unchecked (this runs every physics step).
+        """
+        vel = velocities
         force = (self.mass[:, None] * (v_ref - vel[:, :2]) / self.time_constant
                  + self.damping[:, None] * v_ref)
-        norm = np.hypot(force[:, 0], force[:, 1])
-        force *= np.minimum(1.0, self.max_force / np.maximum(norm, 1e-300))[:, None]
-        err = np.asarray(yaw_ref, dtype=float) - np.asarray(yaw, dtype=float)
-        err = np.pi - np.mod(np.pi - err, 2 * np.pi)  # shortest way round
+        force = saturate(force, self.max_force, np.hypot(force[:, 0], force[:, 1]))
+        err = wrap_angle(yaw_ref - yaw)  # shortest way round
         wy = self.yaw_bandwidth
         torque = self.yaw_inertia * (wy ** 2 * err - 2 * wy * vel[:, 2])
         torque = np.clip(torque, -self.max_yaw_torque, self.max_yaw_torque)
@@ -251,6 +242,7 @@ class Tracker:
         self._r = np.array([specs[k].wheel_radius for k in dd])
         self._l = np.array([specs[k].axle_track for k in dd])
         self._wmax = np.array([specs[k].max_wheel_speed for k in dd])
+        self._vw = self._r * self._wmax  # rim speed limit (m/s)
         self.wheel_inertia = _wheel_space_inertia(world)
         self.kp, self.ki = pi_gains(self.wheel_inertia, self.bandwidth) if len(dd) else (np.zeros((0, 2)),) * 2
         wheel_limit = m.actuator_ctrlrange[world.wheel_actuators, 1] if len(dd) else np.zeros((0, 2))
@@ -291,23 +283,20 @@ class Tracker:
         return v
 
     def plan(self, v_holonomic: np.ndarray, poses: np.ndarray) -> None:
-        """Set the references for the coming control period from holonomic velocities (n, 2) m/s."""
-        v = self._check_v(v_holonomic)
-        p = _finite(poses, "poses", "m, m, rad")
-        if p.shape != (self.world.n, 3):
-            raise ValueError(f"poses: expected shape ({self.world.n}, 3), got {p.shape}")
+        """Set the references for the coming control period.
+
+        ``v_holonomic`` (n, 2) m/s and ``poses`` (n, 3) are float arrays from the simulation, unchecked:
+        this runs every tick (``holonomic_to_unicycle`` is the checked entry for users).
+        """
         dd, ho = self.world.diff_drive_index, self.world.holonomic_index
         if len(dd):
-            lin, omega = holonomic_to_unicycle(v[dd], p[dd, 2], self.time_to_heading, self._r, self._l,
-                                               self._wmax, bidirectional=self.bidirectional,
-                                               stop_speed=self.stop_speed)
+            lin, omega = unicycle_command(v_holonomic[dd], poses[dd, 2], self.time_to_heading, self._vw, self._l,
+                                          self.bidirectional, self.stop_speed)
             self.unicycle = np.stack([lin, omega], axis=1)
-            self.wheel_reference = unicycle_to_wheel_speeds(lin, omega, self._r, self._l, self._wmax)
+            self.wheel_reference = wheel_speeds(lin, omega, self._r, self._l, self._wmax)
         if len(ho):
-            vh = v[ho]
-            speed = np.hypot(vh[:, 0], vh[:, 1])
-            scale = np.minimum(1.0, self._holo_max_speed / np.maximum(speed, 1e-300))
-            self.velocity_reference = vh * scale[:, None]
+            vh = v_holonomic[ho]
+            self.velocity_reference = saturate(vh, self._holo_max_speed, np.hypot(vh[:, 0], vh[:, 1]))
 
     def torques(self) -> np.ndarray:
         """Return the ctrl vector (nu,) for the current physics step (N m for wheels, N / N m for bases)."""
@@ -317,8 +306,7 @@ class Tracker:
             ctrl[w.wheel_actuators] = self._pi(self.wheel_reference, w.wheel_speeds())
         if self._holo is not None:
             vel = w.data.qvel[w.base_qvel]
-            yaw = w.poses()[w.holonomic_index, 2]
-            ctrl[w.base_actuators] = self._holo(self.velocity_reference, self.yaw_reference, vel, yaw)
+            ctrl[w.base_actuators] = self._holo(self.velocity_reference, self.yaw_reference, vel, w.holonomic_yaws())
         return ctrl.copy()
 
     def tracking_error_bound(self, v_h: np.ndarray, poses: np.ndarray | None = None) -> np.ndarray:
@@ -332,7 +320,7 @@ class Tracker:
         out = np.zeros(self.world.n)
         dd = self.world.diff_drive_index
         if len(dd):
-            out[dd] = nh.epsilon_for(v[dd], yaw[dd], self.time_to_heading, self._r * self._wmax, self._l,
+            out[dd] = nh.epsilon_for(v[dd], yaw[dd], self.time_to_heading, self._vw, self._l,
                                      self.bidirectional)
         return out
 

@@ -210,22 +210,22 @@ def test_to_xml_loads_as_the_same_model(tmp_path):
     assert not any(d.warning[i].number for i in range(len(d.warning)))
 
 
-def test_same_seed_same_trajectory_bit_for_bit():
-    def run(world: World) -> np.ndarray:
-        rng = np.random.default_rng(world.seed)
+def test_same_torques_same_trajectory_bit_for_bit_and_reset_restores_the_start():
+    def run(world: World, seed: int) -> np.ndarray:
+        rng = np.random.default_rng(seed)
         lo, hi = world.model.actuator_ctrlrange.T
         for _ in range(300):
             world.step(rng.uniform(lo, hi))
         return world.data.qpos.copy()
 
     a, b = one_of_each(), one_of_each()
-    qa = run(a)
-    assert np.array_equal(qa, run(b))
-    a.reset(seed=0)
+    qa = run(a, 0)
+    assert np.array_equal(qa, run(b, 0))
+    a.reset()
     assert a.time == 0.0
-    assert np.array_equal(qa, run(a))
-    a.reset(seed=5)
-    assert not np.array_equal(qa, run(a))  # another seed, other random torques: the test can fail
+    assert np.array_equal(qa, run(a, 0))
+    a.reset()
+    assert not np.array_equal(qa, run(a, 5))  # other random torques, another path: the test can fail
 
 
 def test_n_substeps_checks_the_ratio():
@@ -245,7 +245,7 @@ def test_empty_world_and_shapely_and_triangle_mission_spaces():
     # clockwise input, a repeated closing vertex and a collinear vertex are normalised away
     w2 = World([[0, 0], [0, 3], [4, 0], [2, 0], [0, 0]], [AgentConfig("epuck", 1.0, 0.5)], walls=True)
     assert (w2.agent_of_geom == WALL).sum() == 3
-    assert Polygon(w2.vertices).exterior.is_ccw
+    assert Polygon(w2.mission_space.vertices).exterior.is_ccw
 
 
 K = AgentConfig("khepera3", 0.0, 0.0)
@@ -273,12 +273,11 @@ K = AgentConfig("khepera3", 0.0, 0.0)
         ({"agents": [AgentConfig("epuck", float("nan"), 1)]}, r"agents\[0\]\.x"),
         ({"agents": [("khepera3", 0, 0)]}, r"agents\[0\]"),
         ({"clearance_margin": -0.1}, "clearance_margin"),
-        ({"seed": 1.5}, "seed"),
     ],
 )
 def test_bad_inputs_raise_one_line_errors_naming_the_field(kwargs, field):
     args = {"mission_space": [[-1, -1], [1, -1], [1, 1], [-1, 1]], "agents": [K], **kwargs}
-    with pytest.raises(ValueError, match=field) as info:
+    with pytest.raises(ValueError, match=f"^{field}: ") as info:
         World(args.pop("mission_space"), args.pop("agents"), **args)
     assert "\n" not in str(info.value)
 
@@ -286,9 +285,9 @@ def test_bad_inputs_raise_one_line_errors_naming_the_field(kwargs, field):
 def test_parked_agents_may_start_outside_and_set_pose_checks_its_index():
     w = World(SQUARE, [K, AgentConfig("obstacle", 10.0, 0.0, parked=True)])
     assert w.poses()[1, 0] == 10.0
-    with pytest.raises(ValueError, match="i"):
+    with pytest.raises(ValueError, match=r"^i: expected an agent index in \[0, 2\), got 2$"):
         w.set_pose(2, 0, 0)
-    with pytest.raises(ValueError, match="yaw"):
+    with pytest.raises(ValueError, match="^yaw: expected a finite number, got inf$"):
         w.set_pose(0, 0, 0, float("inf"))
 
 
@@ -297,3 +296,17 @@ def test_positions_are_the_pose_positions():
     for _ in range(50):
         w.step(0.2 * w.model.actuator_ctrlrange[:, 1])
     assert np.array_equal(w.positions(), w.poses()[:, :2])
+
+
+def test_mission_space_is_one_validated_polygon_and_categories_come_from_the_spec_table():
+    from covmj.geometry import ConvexPolygon
+    from covmj.specs import CATEGORIES
+
+    w = one_of_each()
+    assert isinstance(w.mission_space, ConvexPolygon)
+    assert Polygon(w.mission_space.vertices).equals(Polygon(SQUARE))
+    assert w.categories == [SPECS[m].category for m in w.models]
+    assert {m: s.category for m, s in SPECS.items() if s.category != "robot"} == {"human": "human",
+                                                                                 "obstacle": "obstacle"}
+    assert set(s.category for s in SPECS.values()) <= set(CATEGORIES)
+    assert not hasattr(w, "rng") and not hasattr(w, "camera_top") and not hasattr(w, "polygon")
