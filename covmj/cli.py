@@ -1,4 +1,4 @@
-"""The ``covmj`` command line: run scenarios headless, write composed worlds, list what is bundled."""
+"""The ``covmj`` command line: run scenarios headless, render recorded runs, write composed worlds, list what is bundled."""
 
 from __future__ import annotations
 
@@ -24,10 +24,16 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--duration", type=float, default=None, help="simulated seconds (default: the file's)")
     run.add_argument("--no-avoidance", action="store_true", help="send preferred velocities straight to tracking")
     run.add_argument("--out", type=Path, default=None, help="output folder (default: runs/<scenario>[-case]-s<seed>)")
-    run.add_argument("--video", action="store_true", help="also render DIR/video.mp4 from the top camera")
-    run.add_argument("--video-every", type=int, default=4,
-                     help="render one frame per N control ticks (default 4: 20 fps at 4x real time)")
+    run.add_argument("--video", action="store_true", help="also render DIR/video.mp4 (options below)")
+    _video_options(run)
     run.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    render = sub.add_parser("render", help="render a recorded run (DIR/run.npz + summary.json) to a video",
+                            description="Re-render a run written by `covmj run` from its run.npz and summary.json: "
+                            "the same frames as `covmj run --video` (set MUJOCO_GL=egl when headless).")
+    render.add_argument("run_dir", type=Path, help="a folder written by `covmj run`")
+    render.add_argument("--out", type=Path, default=None, help="the .mp4 or .gif to write (default: RUN_DIR/video.mp4)")
+    _video_options(render)
 
     mjcf = sub.add_parser("mjcf", help="write the composed MuJoCo world of a scenario (for python -m mujoco.viewer)")
     mjcf.add_argument("scenario")
@@ -39,18 +45,39 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _video_options(parser: argparse.ArgumentParser) -> None:
+    """The options every video takes (``covmj.physics.render.VideoOptions``)."""
+    g = parser.add_argument_group("video")
+    g.add_argument("--overlays", default="all", help="comma list of cells,velocities,trails,states,collisions,caption; "
+                   "'all' (default: those that apply) or 'none'")
+    g.add_argument("--camera", default="top", choices=("top", "perspective"), help="camera (default top)")
+    g.add_argument("--width", type=int, default=640, help="frame width in pixels (default 640)")
+    g.add_argument("--height", type=int, default=360, help="frame height in pixels (default 360)")
+    g.add_argument("--speed", type=float, default=4.0,
+                   help="playback speed-up over simulated time (default 4); the frame rate follows from it and the "
+                   "control period (at most 25 fps)")
+
+
+def _video(args):
+    from covmj.physics.render import VideoOptions
+
+    return VideoOptions(width=args.width, height=args.height, speed=args.speed, camera=args.camera,
+                        overlays=args.overlays)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
         if args.command == "list":
             return _list()
+        if args.command == "render":
+            return _render(args)
         scenario = load_scenario(args.scenario, case=args.case)
         if args.command == "mjcf":
             return _mjcf(scenario, args)
         return _run(scenario, args)
     except (ScenarioError, ValueError) as err:
-        print(f"covmj: error: {err}", file=sys.stderr)
-        return 2
+        return _error(err)
 
 
 def _list() -> int:
@@ -80,9 +107,13 @@ def _run(scenario, args) -> int:
     out = args.out if args.out is not None else Path("runs") / label
     video = None
     if args.video:
-        from covmj.physics.render import VideoRecorder
+        from covmj.physics.render import RenderError, VideoRecorder
 
-        video = VideoRecorder(sim.world, out / "video.mp4", every=args.video_every)
+        # A view of the run built from the scenario and seed; it reads the tick records and the events only.
+        try:
+            video = VideoRecorder(scenario, sim.seed, out / "video.mp4", _video(args), events=sim.events)
+        except RenderError as err:
+            return _error(err)
         sim.listeners.append(video)
     try:
         result = sim.run(progress=not args.quiet)
@@ -93,6 +124,22 @@ def _run(scenario, args) -> int:
     print(format_summary(result.summary))
     print(f"wrote {out / 'summary.json'}, {out / 'run.npz'}" + (f", {out / 'video.mp4'}" if video else ""))
     return 0
+
+
+def _render(args) -> int:
+    from covmj.physics.render import RenderError, render_run
+
+    try:
+        path = render_run(args.run_dir, args.out, _video(args))
+    except RenderError as err:
+        return _error(err)
+    print(f"wrote {path}")
+    return 0
+
+
+def _error(err: Exception) -> int:
+    print(f"covmj: error: {err}", file=sys.stderr)
+    return 2
 
 
 def format_summary(summary: dict) -> str:

@@ -1,4 +1,4 @@
-"""The mission space as a MuJoCo arena: floor, drawn border, optional walls, camera, light.
+"""The mission space as a MuJoCo arena: floor, drawn border, optional walls, cameras, light.
 
 ``add_arena`` writes the static scene of an already validated mission space (``geometry.convex_polygon``,
 which ``World`` calls) into a ``mujoco.MjSpec``.
@@ -48,7 +48,7 @@ def _edge_box_pose(a: np.ndarray, b: np.ndarray, offset: float) -> tuple[list[fl
 
 
 def add_arena(spec: mujoco.MjSpec, vertices: np.ndarray, *, walls: bool, margin: float) -> Arena:
-    """Add floor, border lines, optional walls, a top-down camera ``top`` and a light to ``spec``.
+    """Add floor, border lines, optional walls, cameras ``top`` (top-down) and ``perspective``, a light to ``spec``.
 
     Args:
         spec: the world spec being composed.
@@ -104,6 +104,13 @@ def add_arena(spec: mujoco.MjSpec, vertices: np.ndarray, *, walls: bool, margin:
     tan_half = math.tan(math.radians(fovy) / 2)
     height = 1.1 * max(half[1] / tan_half, half[0] / (tan_half * 16 / 9), 0.1) + (WALL_HEIGHT if walls else 0.05)
     world.add_camera(name="top", pos=[float(centre[0]), float(centre[1]), height], quat=[1, 0, 0, 0], fovy=fovy)
+    # Perspective camera: in front of the space (-y side), 50° above the floor, looking at its centre, far
+    # enough that the space fits a 16:9 frame (the near edge looks larger, so a little more than for top).
+    elevation = math.radians(50.0)
+    distance = 0.85 * max(half[0] / (tan_half * 16 / 9), half[1], 0.1) / tan_half
+    up, back = [0.0, math.sin(elevation), math.cos(elevation)], [0.0, -math.cos(elevation), math.sin(elevation)]
+    world.add_camera(name="perspective", fovy=fovy, xyaxes=[1.0, 0.0, 0.0, *up],
+                     pos=[float(centre[0]), float(centre[1] + distance * back[1]), float(distance * back[2])])
     world.add_light(name="sun", pos=[float(centre[0]), float(centre[1]), height + 1.0], dir=[0, 0, -1],
                     type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL, diffuse=[0.7, 0.7, 0.7], castshadow=False)
     return Arena(wall_geoms=tuple(wall_names), camera="top")

@@ -26,7 +26,8 @@ from typing import Any, Iterable, Iterator, Mapping, Sequence
 import numpy as np
 from shapely.geometry import Polygon
 
-from covmj.control import coverage, roadmap
+from covmj.control import coverage, roadmap, voronoi
+from covmj.geometry import convex_polygon
 from covmj.physics import overlays as ov
 
 WALL = -2  # the wall's index in a collision (``covmj.physics.world.WALL``)
@@ -116,7 +117,7 @@ class Cast:
         self.radii = np.asarray(radii, dtype=float)
         self.n = len(self.names)
         self.region = Polygon(scenario.mission_space.polygon)
-        self.cells_region = coverage.as_region(self.region, "mission_space")  # validated once, not per frame
+        self.cells_region = convex_polygon(self.region, "mission_space")  # validated once, not per frame
         self.vertices = np.asarray(scenario.mission_space.polygon, dtype=float)
         lo, hi = self.vertices.min(axis=0), self.vertices.max(axis=0)
         self.diagonal = float(np.hypot(*(hi - lo)))
@@ -281,7 +282,7 @@ class Playback:
         sweeping = [k for k, i in enumerate(agents) if row.states[i] in _SWEEP_STATES]
         if sweeping and self.fixed_cells is None:
             before = self.previous if self.previous is not None else row
-            self.fixed_cells = coverage.voronoi_cells(self._midpoints(before, agents), self.cast.cells_region)
+            self.fixed_cells = voronoi.voronoi_cells(self._midpoints(before, agents), self.cast.cells_region)
         if self.layer is None or self.previous is None:
             return
         for k in sweeping:

@@ -127,8 +127,6 @@ class FrameRenderer:
         top = next(c for c in spec.cameras if c.name == "top")
         # Metres per screen pixel on the floor under the top camera: arrow and marker sizes follow.
         self.pixel = 2 * float(top.pos[2]) * math.tan(math.radians(top.fovy) / 2) / options.height
-        if options.camera == "perspective" and not any(c.name == "perspective" for c in spec.cameras):
-            _add_perspective_camera(spec, world.vertices)
         self.model = spec.compile()
         self.data = mujoco.MjData(self.model)
         self._pose_layout()
@@ -320,7 +318,7 @@ class FrameRenderer:
     def _arrows(self, row: Row) -> None:
         scale, px = self.arrow_seconds, self.pixel
         far = 2 * self.cast.diagonal  # parked agents wait far outside: no arrows for them
-        centre = self.world.vertices.mean(axis=0)
+        centre = self.world.mission_space.vertices.mean(axis=0)
         for i in range(self.world.n):
             p = row.poses[i, :2]
             if np.hypot(*(p - centre)) > far:
@@ -340,15 +338,6 @@ class FrameRenderer:
         if self._gl is not None:
             self._gl.free()
             self._gl = None
-
-
-def _add_perspective_camera(spec: mujoco.MjSpec, vertices: np.ndarray) -> None:
-    """A camera in front of the space (from -y), looking down at 45° on its centre."""
-    lo, hi = vertices.min(axis=0), vertices.max(axis=0)
-    centre, size = (lo + hi) / 2, float(np.max(hi - lo))
-    d = 1.25 * size
-    spec.worldbody.add_camera(name="perspective", pos=[float(centre[0]), float(centre[1] - d), d],
-                              xyaxes=[1, 0, 0, 0, 1, 1], fovy=45.0)
 
 
 def caption(cast: Cast, pb: Playback) -> str:
