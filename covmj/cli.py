@@ -78,6 +78,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _run(scenario, args)
     except (ScenarioError, ValueError) as err:
         return _error(err)
+    except RuntimeError as err:  # ``import mujoco`` refuses a MUJOCO_GL it does not know
+        if "MUJOCO_GL" not in str(err):
+            raise
+        return _error(f"{str(err).strip().splitlines()[0]}; expected egl (headless), osmesa (software) or "
+                      "glfw (with a display)")
 
 
 def _list() -> int:
@@ -137,7 +142,7 @@ def _render(args) -> int:
     return 0
 
 
-def _error(err: Exception) -> int:
+def _error(err: Exception | str) -> int:
     print(f"covmj: error: {err}", file=sys.stderr)
     return 2
 

@@ -451,8 +451,9 @@ class VideoRecorder(Video):
         self.add(Row.of(record))
 
 
-def render_run(run_dir: str | Path, out: str | Path | None = None, options: VideoOptions | None = None) -> Path:
-    """Render a recorded run (``run.npz`` + ``summary.json`` in ``run_dir``) to ``out`` (default ``video.mp4``).
+def open_run(run_dir: str | Path, path: str | Path | None, options: VideoOptions | None = None) -> tuple[Video, list[Row]]:
+    """A ``Video`` of the recorded run in ``run_dir`` (``run.npz`` + ``summary.json``), its collisions given,
+    and the rows to feed it.
 
     Raises:
         ValueError: naming the file, when ``run_dir`` lacks what a video needs or its scenario no longer matches.
@@ -467,22 +468,34 @@ def render_run(run_dir: str | Path, out: str | Path | None = None, options: Vide
     with np.load(npz, allow_pickle=False) as z:
         series = {k: z[k] for k in z.files}
     summary = json.loads(js.read_text())
-    missing = [k for k in ("t", "poses", "v_pref", "v_safe", "cost", "bound", "names") if k not in series]
+    missing = [k for k in ("t", "poses", "v_pref", "v_safe", "cost", "bound", "states", "names", "seed")
+               if k not in series]
     if missing:
         raise ValueError(f"{npz}: lacks {', '.join(missing)} (written by an older covmj?)")
-    path = str(series["scenario_path"]) if "scenario_path" in series else ""
-    name = path if path and Path(path).is_file() else str(series.get("scenario", summary.get("scenario")))
+    path_in = str(series["scenario_path"]) if "scenario_path" in series else ""
+    # The recorded path if it still exists, else the bundled scenario of that name.
+    name = path_in if path_in and Path(path_in).is_file() else str(series.get("scenario", summary.get("scenario")))
     case = str(series["case"]) if "case" in series else summary.get("case")
     scenario = load_scenario(name, case=case or None)
-    seed = int(series["seed"]) if "seed" in series else int(summary["seed"])
-    video = Video(scenario, seed, Path(out) if out is not None else run_dir / "video.mp4", options)
+    video = Video(scenario, int(series["seed"]), path, options)
+    names = [str(s) for s in series["names"]]
+    if names != video.names:
+        video.close()
+        raise ValueError(f"{npz}: its agents differ from those of scenario {name!r} (was the file changed?)")
+    video.playback.add_collisions(collisions_of_summary(summary, names))
+    return video, list(rows_of(series))
+
+
+def render_run(run_dir: str | Path, out: str | Path | None = None, options: VideoOptions | None = None) -> Path:
+    """Render the recorded run in ``run_dir`` to ``out`` (``.mp4`` or ``.gif``; default ``run_dir/video.mp4``).
+
+    The frames equal those ``covmj run --video`` drew live with the same options.
+    """
+    video, rows = open_run(run_dir, Path(out) if out is not None else Path(run_dir) / "video.mp4", options)
     try:
-        names = [str(s) for s in series["names"]]
-        if names != video.names:
-            raise ValueError(f"{npz}: agents {names[:3]}... differ from scenario {name!r}'s (was it changed?)")
-        video.playback.add_collisions(collisions_of_summary(summary, names))
-        for row in rows_of(series):
+        for row in rows:
             video.add(row)
     finally:
         video.close()
+    assert video.path is not None
     return video.path

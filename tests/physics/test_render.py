@@ -1,0 +1,210 @@
+"""Videos: frame counts that follow --speed, overlays that show where they should, re-renders equal to live
+renders, results untouched by --video, and the one-line MUJOCO_GL error.
+
+Rendering runs in subprocesses with ``MUJOCO_GL=egl`` (covmj never sets it, and one process keeps the first
+backend it loads); without EGL the rendering tests are skipped, the option checks still run.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from covmj.physics import overlays as ov
+
+ROOT = Path(__file__).resolve().parents[2]
+W, H = 192, 108
+
+
+def _env(**extra: str) -> dict[str, str]:
+    env = dict(os.environ, PYTHONPATH=str(ROOT), **extra)
+    return env
+
+
+def _covmj(*args: str, gl: str = "egl") -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "covmj", *args], capture_output=True, text=True, timeout=600,
+                          env=_env(MUJOCO_GL=gl), cwd=ROOT)
+
+
+@pytest.fixture(scope="module")
+def egl() -> None:
+    probe = subprocess.run([sys.executable, "-c", "import mujoco; c = mujoco.GLContext(16, 16); c.make_current()"],
+                           capture_output=True, text=True, timeout=120, env=_env(MUJOCO_GL="egl"))
+    if probe.returncode != 0:
+        pytest.skip("no EGL on this machine: " + (probe.stderr.strip().splitlines() or ["?"])[-1])
+
+
+# What the frame tests need, computed in one EGL process: the live frames of a 4 s run, the re-rendered
+# ones from its run.npz, the same frames without overlays, and where a Voronoi edge must appear.
+_PROBE = textwrap.dedent(f"""
+    import sys
+    from pathlib import Path
+    import numpy as np
+    from covmj.scenario import load_scenario
+    from covmj.sim import Simulation
+    from covmj.physics.render import VideoOptions, VideoRecorder, open_run
+
+    out = Path(sys.argv[1])
+    options = VideoOptions(width={W}, height={H}, speed=4.0)
+    scenario = load_scenario("recharging")
+    sim = Simulation(scenario, seed=5, duration=4.0)
+    live = VideoRecorder(scenario, sim.seed, None, options, events=sim.events)
+    frames = []
+
+    def listen(record):
+        before = live.frames
+        live(record)
+        if live.frames > before:
+            frames.append(live.last_frame.copy())
+
+    sim.listeners.append(listen)
+    sim.run().write(out / "run")
+    live.close()
+
+    def render(overlays):
+        video, rows = open_run(out / "run", None, VideoOptions(width={W}, height={H}, speed=4.0, overlays=overlays))
+        got = [f.copy() for f in (video.add(r) for r in rows) if f is not None]
+        return video, got
+
+    again = render("all")[1]
+    plain = render("none")[1]
+    cells_video, cells = render("cells")
+    # The midpoint of an edge between two cells, far from every robot, in pixels of the last frame.
+    polygons, _ = cells_video.playback.cells()
+    poses = cells_video.playback.row.poses[:, :2]
+    best, best_gap = None, -1.0
+    for poly in polygons:
+        ring = np.asarray(poly.exterior.coords)
+        for a, b in zip(ring[:-1], ring[1:]):
+            m = (a + b) / 2
+            if min(m[0], m[1], 1.2 - m[0], 1.2 - m[1]) < 0.05:
+                continue  # on the border: not an edge between two cells
+            gap = np.min(np.hypot(*(poses - m).T))
+            if gap > best_gap:
+                best, best_gap = m, gap
+    pixel, _ = cells_video.renderer.layer.camera.project(best[None])
+    cells_video.close()
+    np.savez(out / "frames.npz", live=np.stack(frames), again=np.stack(again), plain=np.stack(plain),
+             cells=cells[-1], edge=pixel[0], every=live.every, fps=live.fps)
+""")
+
+
+@pytest.fixture(scope="module")
+def frames(egl, tmp_path_factory) -> dict[str, np.ndarray]:
+    out = tmp_path_factory.mktemp("video")
+    p = subprocess.run([sys.executable, "-c", _PROBE, str(out)], capture_output=True, text=True, timeout=900,
+                       env=_env(MUJOCO_GL="egl"), cwd=ROOT)
+    assert p.returncode == 0, p.stderr[-2000:]
+    with np.load(out / "frames.npz") as z:
+        return {k: z[k] for k in z.files}
+
+
+def test_a_4s_video_has_one_frame_per_speed_interval_and_frames_change(frames) -> None:
+    # 4 s at ctrl_dt 0.05 = 80 ticks; --speed 4 -> a frame every 4 ticks at 20 fps.
+    assert int(frames["every"]) == 4 and float(frames["fps"]) == pytest.approx(20.0)
+    live = frames["live"]
+    assert live.shape == (20, H, W, 3)
+    assert np.abs(live[-1].astype(int) - live[0].astype(int)).mean() > 1.0
+
+
+def test_rerender_from_run_npz_equals_the_live_frames_pixel_for_pixel(frames) -> None:
+    assert frames["again"].shape == frames["live"].shape
+    assert np.array_equal(frames["again"], frames["live"])
+
+
+def test_overlays_change_the_frame_and_none_draws_none(frames) -> None:
+    diff = np.abs(frames["live"].astype(int) - frames["plain"].astype(int)).mean(axis=(1, 2, 3))
+    assert diff.min() > 2.0  # caption, legend, cells, arrows... on every frame
+
+
+def test_a_voronoi_edge_is_drawn_where_the_cells_put_it(frames) -> None:
+    x, y = (int(v) for v in np.floor(frames["edge"]))
+    edge, plain = frames["cells"][y, x], frames["plain"][-1][y, x]
+    assert tuple(edge) == ov.CELL_EDGE
+    assert tuple(plain) != ov.CELL_EDGE
+
+
+def test_results_are_the_same_with_and_without_video_and_covmj_render_matches(egl, tmp_path: Path) -> None:
+    import imageio.v3 as iio
+
+    a, b = tmp_path / "with", tmp_path / "without"
+    common = ("run", "recharging", "--duration", "4", "--seed", "5", "--quiet")
+    small = ("--width", "160", "--height", "90", "--speed", "2")
+    pa, pb = _covmj(*common, "--out", str(a), "--video", *small), _covmj(*common, "--out", str(b))
+    assert pa.returncode == 0 and pb.returncode == 0, pa.stderr + pb.stderr
+    sa, sb = (json.loads((d / "summary.json").read_text()) for d in (a, b))
+    for s in (sa, sb):
+        s.pop("wall_time_s"), s.pop("real_time_factor")
+    assert sa == sb
+    with np.load(a / "run.npz") as za, np.load(b / "run.npz") as zb:
+        assert sorted(za.files) == sorted(zb.files)
+        for k in za.files:
+            assert np.array_equal(za[k], zb[k]), k
+    live = iio.imread(a / "video.mp4")
+    assert len(live) == 40  # --speed 2: a frame every 2 ticks
+    pr = _covmj("render", str(b), "--out", str(tmp_path / "re.mp4"), *small)
+    assert pr.returncode == 0, pr.stderr
+    again = iio.imread(tmp_path / "re.mp4")
+    assert again.shape == live.shape
+    # The same frames through the same encoder: equal up to the codec's own nondeterminism (none seen).
+    assert np.abs(again.astype(int) - live.astype(int)).mean() <= 0.5
+
+
+@pytest.mark.parametrize("backend", ["glfw", "no-such-gl"])
+def test_no_opengl_backend_is_one_line_naming_mujoco_gl(tmp_path: Path, backend: str) -> None:
+    # glfw without a display cannot start; an unknown name makes ``import mujoco`` itself refuse.
+    env = {k: v for k, v in _env(MUJOCO_GL=backend).items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    p = subprocess.run([sys.executable, "-m", "covmj", "run", "recharging", "--duration", "1", "--quiet", "--video",
+                        "--out", str(tmp_path)], capture_output=True, text=True, timeout=600, env=env, cwd=ROOT)
+    assert p.returncode == 2
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1, p.stderr
+    assert f"MUJOCO_GL={backend}" in lines[0] or f"MUJOCO_GL: {backend}" in lines[0]
+    assert all(name in lines[0] for name in ("egl", "osmesa", "glfw"))
+    assert not (tmp_path / "summary.json").exists()  # refused before simulating
+
+
+# ------------------------------------------------------------------------------------------ no GL needed
+def test_speed_sets_the_frame_interval_and_rate() -> None:
+    from covmj.physics.render import MAX_FPS, VideoOptions
+
+    for speed, every, fps in ((1.0, 1, 20.0), (4.0, 4, 20.0), (8.0, 7, 8 / 0.35), (0.5, 1, 10.0)):
+        o = VideoOptions(speed=speed)
+        assert (o.every(0.05), o.fps(0.05)) == (every, pytest.approx(fps))
+        assert o.fps(0.05) <= MAX_FPS
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(width=641), r"^width: expected an even number of pixels in \[16, 4096\], got 641$"),
+    (dict(height=8), r"^height: expected an even number"),
+    (dict(speed=0.0), r"^speed: expected a playback speed-up > 0, got 0.0$"),
+    (dict(camera="side"), r"^camera: expected one of top, perspective, got 'side'$"),
+    (dict(overlays="cells,arrows"), r"^overlays: unknown 'arrows'; expected 'all', 'none' or a comma list of cells,"),
+])
+def test_video_options_refuse_bad_values_in_one_line(kwargs, message) -> None:
+    from covmj.physics.render import VideoOptions
+
+    with pytest.raises(ValueError, match=message):
+        VideoOptions(**kwargs)
+
+
+def test_overlay_names_parse() -> None:
+    assert ov.parse_overlays("all") == frozenset(ov.OVERLAYS) == ov.parse_overlays(None)
+    assert ov.parse_overlays("none") == frozenset()
+    assert ov.parse_overlays(" cells, trails ") == {"cells", "trails"}
+
+
+def test_camera_projects_like_a_pinhole_looking_down() -> None:
+    # A camera 2 m above (1, 1) looking straight down (MuJoCo's identity frame looks along -z, +y up).
+    cam = ov.Camera([1.0, 1.0, 2.0], np.eye(3), fovy=90.0, width=200, height=100)
+    px, depth = cam.project(np.array([[1.0, 1.0], [2.0, 1.0], [1.0, 2.0]]))
+    # focal = 50 px (half the height at 45°); 1 m aside at 2 m depth is 25 px; +y is up the image.
+    np.testing.assert_allclose(px, [[100, 50], [125, 50], [100, 25]])
+    np.testing.assert_allclose(depth, [2, 2, 2])
