@@ -9,8 +9,11 @@ Three surfaces, each suited to what it carries:
   swept and planned paths, trails, the charging strip, collision rings. Hundreds of scene geoms would cost
   more than the frame itself on a software OpenGL (each geom is a draw call of 20-250 us with llvmpipe), and
   a floor texture re-uploaded every frame costs about 10 ms.
-- the **scene** (``add_arrow``, ``add_marker``): a few geoms added to an ``mujoco.MjvScene`` after
-  ``mjv_updateScene`` — the velocity arrows above the bodies, the collision markers at the contact.
+- the **overhead layer**: velocity arrows at the height of the bodies' tops, projected through the same
+  camera and drawn over the frame (they are above the bodies they belong to; a MuJoCo arrow geom costs
+  about 0.3 ms on llvmpipe, one drawn here a few microseconds).
+- the **scene** (``add_marker``): a few geoms added to an ``mujoco.MjvScene`` after ``mjv_updateScene``:
+  the collision markers at the contact.
 - the **frame** (``draw_caption``): text drawn into the rendered RGB image with Pillow (MuJoCo's own
   overlay text has one fixed font and no colour swatches).
 
@@ -143,10 +146,20 @@ class Layer:
         self.base_draw = ImageDraw.Draw(self.base)
         self.image = self.base.copy()
         self.draw = ImageDraw.Draw(self.image)
+        self._drawn: tuple[int, int, int, int] | None = None
 
     def begin(self) -> None:
-        """Start a frame from the lasting layer."""
-        self.image.paste(self.base)
+        """Start a frame from the lasting layer (restoring only what the last frame drew on)."""
+        if self._drawn is not None:
+            self.image.paste(self.base.crop(self._drawn), self._drawn[:2])
+        lasting = self.base.getbbox()
+        if lasting is not None:  # what ``base_draw`` added since
+            self.image.paste(self.base.crop(lasting), lasting[:2])
+
+    def box(self) -> tuple[int, int, int, int] | None:
+        """The bounding box (x0, y0, x1, y1) of what this frame shows (None: nothing)."""
+        self._drawn = self.image.getbbox()
+        return self._drawn
 
     def pixels(self, points: np.ndarray) -> list[list[tuple[float, float]]]:
         """Runs of pixel coordinates of ``points`` (PIL's convention: integers are pixel centres), split at
@@ -169,9 +182,14 @@ class Layer:
         _, depth = self.camera.project(np.asarray(point, dtype=float)[None])
         return metres * self.camera.focal / max(float(depth[0]), 1e-6)
 
-    def array(self) -> np.ndarray:
-        """The frame's layer as an (height, width, 4) uint8 array."""
-        return np.asarray(self.image)
+    def array(self, box: tuple[int, int, int, int]) -> np.ndarray:
+        """The frame's layer within ``box`` as an (h, w, 4) uint8 array."""
+        return np.asarray(self.image.crop(box))
+
+    def clear(self) -> None:
+        """Forget everything, the lasting part too (for a layer redrawn from scratch every frame)."""
+        self.base.paste((0, 0, 0, 0), (0, 0, *self.base.size))
+        self.image.paste((0, 0, 0, 0), (0, 0, *self.image.size))
 
 
 def _fill(colour: RGB, alpha: int) -> tuple[int, int, int, int]:
@@ -228,13 +246,59 @@ def cross(draw: ImageDraw.ImageDraw, layer: Layer, centre: np.ndarray, size: flo
     draw.line([(x - size, y + size), (x + size, y - size)], fill=_fill(colour, 255), width=w)
 
 
+def arrow(draw: ImageDraw.ImageDraw, layer: Layer, start: np.ndarray, end: np.ndarray, colour: RGB,
+          width: float) -> None:
+    """An arrow from ``start`` to ``end`` (3-vectors, m) seen through the layer's camera, ``width`` px thick."""
+    runs = layer.pixels(np.stack([start, end]))
+    if len(runs) != 1 or len(runs[0]) != 2:
+        return
+    (x0, y0), (x1, y1) = runs[0]
+    d = np.array([x1 - x0, y1 - y0])
+    length = float(np.hypot(*d))
+    if length < 1.0:
+        return
+    u, n = d / length, np.array([-d[1], d[0]]) / length
+    head = min(length * 0.45, 3.0 * width + 3.0)
+    base = np.array([x1, y1]) - u * head
+    draw.line([(x0, y0), tuple(base)], fill=_fill(colour, 255), width=max(1, int(round(width))))
+    wing = n * (1.2 * width + 2.0)
+    draw.polygon([(x1, y1), tuple(base + wing), tuple(base - wing)], fill=_fill(colour, 255))
+
+
+def hull(points: np.ndarray) -> np.ndarray:
+    """Convex hull (k, 2) of 2-D points, counter-clockwise (monotone chain)."""
+    p = sorted(map(tuple, np.asarray(points, dtype=float).tolist()))
+    if len(p) <= 2:
+        return np.asarray(p)
+
+    def half(seq: list) -> list:
+        out: list = []
+        for q in seq:
+            while len(out) >= 2 and ((out[-1][0] - out[-2][0]) * (q[1] - out[-2][1])
+                                     - (out[-1][1] - out[-2][1]) * (q[0] - out[-2][0])) <= 0:
+                out.pop()
+            out.append(q)
+        return out
+
+    return np.asarray(half(p)[:-1] + half(p[::-1])[:-1])
+
+
 def blend(frame: np.ndarray, layer: np.ndarray, where: np.ndarray | None = None) -> None:
-    """Blend an RGBA ``layer`` into ``frame`` (same height and width) in place; with ``where`` (bool), only there."""
-    a = layer[..., 3:4].astype(np.uint16)
-    if where is not None:
-        a = a * where[..., None]
-    mixed = (frame.astype(np.uint16) * (255 - a) + layer[..., :3].astype(np.uint16) * a + 127) // 255
-    frame[...] = mixed.astype(np.uint8)
+    """Blend an RGBA ``layer`` into ``frame`` (same height and width) in place; with ``where`` (bool), only there.
+
+    Only the drawn pixels are touched (lines cover a few per cent of a frame).
+    """
+    alpha = layer[..., 3]
+    rows, cols = np.nonzero(alpha)
+    if where is not None and len(rows):
+        keep = where[rows, cols]
+        rows, cols = rows[keep], cols[keep]
+    if len(rows) == 0:
+        return
+    a = alpha[rows, cols].astype(np.uint16)[:, None]
+    a += a >> 7  # 0..255 -> 0..256, so that ">> 8" below divides exactly at both ends
+    mixed = (frame[rows, cols].astype(np.uint16) * (256 - a) + layer[rows, cols, :3].astype(np.uint16) * a) >> 8
+    frame[rows, cols] = mixed
 
 
 # ------------------------------------------------------------------------------------------ scene geoms
@@ -247,17 +311,6 @@ def _next_geom(scene: mujoco.MjvScene) -> mujoco.MjvGeom | None:
     geom = scene.geoms[scene.ngeom]
     scene.ngeom += 1
     return geom
-
-
-def add_arrow(scene: mujoco.MjvScene, start: np.ndarray, end: np.ndarray, colour: RGB, width: float) -> None:
-    """An arrow from ``start`` to ``end`` (3-vectors, m), ``width`` m thick."""
-    geom = _next_geom(scene)
-    if geom is None:
-        return
-    mujoco.mjv_initGeom(geom, mujoco.mjtGeom.mjGEOM_ARROW, np.zeros(3), np.zeros(3), _EYE, rgba(colour))
-    mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_ARROW, width, np.asarray(start, dtype=float),
-                         np.asarray(end, dtype=float))
-    geom.emission = 0.4  # flat-looking arrows read better than shaded ones from above
 
 
 def add_marker(scene: mujoco.MjvScene, pos: np.ndarray, radius: float, colour: RGB, alpha: float = 0.85) -> None:

@@ -17,9 +17,11 @@ working backend ``RenderError`` says so in one line.
 
 from __future__ import annotations
 
+import gc
 import json
 import math
 import os
+import sys
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,6 +29,7 @@ from typing import Any, Iterable, Sequence
 
 import mujoco
 import numpy as np
+from PIL import Image, ImageDraw
 
 from covmj.geometry import yaw_from_quat
 from covmj.physics import overlays as ov
@@ -37,6 +40,7 @@ MAX_FPS = 25.0  # frames per second at most: the frame interval is the fewest ti
 CAMERAS = ("top", "perspective")
 _FLOOR_OVERLAYS = frozenset({"cells", "trails", "states", "collisions"})
 _AWAY = 1.0e4  # m: where agents go while the empty scene's depth is taken
+_RING = np.linspace(0.0, 2 * np.pi, 16, endpoint=False)
 
 
 class RenderError(RuntimeError):
@@ -95,6 +99,7 @@ def render_world(scenario: Any, seed: int) -> World:
 
 def _gl_context(width: int, height: int, model: mujoco.MjModel) -> tuple[Any, mujoco.MjrContext]:
     backend = os.environ.get("MUJOCO_GL", "unset")
+    cause, hook = None, sys.unraisablehook
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # glfw warns on stderr before failing; the error says it all
@@ -103,8 +108,13 @@ def _gl_context(width: int, height: int, model: mujoco.MjModel) -> tuple[Any, mu
             mjr = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100)
     except Exception as err:  # each backend fails its own way (FatalError, NullFunctionError, RuntimeError...)
         cause = str(err).strip().splitlines()[0][:120] if str(err).strip() else type(err).__name__
+        # A half-made GLContext fails again in __del__ when this traceback goes: keep that off stderr.
+        sys.unraisablehook = lambda unraisable: None
+    if cause is not None:
+        gc.collect()
+        sys.unraisablehook = hook
         raise RenderError(f"cannot start OpenGL rendering with MUJOCO_GL={backend} ({cause}); set MUJOCO_GL to "
-                          "egl (headless), osmesa (software) or glfw (with a display)") from None
+                          "egl (headless), osmesa (software) or glfw (with a display)")
     mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, mjr)
     return context, mjr
 
@@ -141,10 +151,13 @@ class FrameRenderer:
         self.viewport = mujoco.MjrRect(0, 0, options.width, options.height)
         self._rgb = np.empty((options.height, options.width, 3), dtype=np.uint8)
         self._depth = np.empty((options.height, options.width), dtype=np.float32)
+        camera = self._camera_model()
         self.layer: ov.Layer | None = None
         if self.overlays & _FLOOR_OVERLAYS:
-            self.layer = ov.Layer(self._camera_model())
-            self._empty_depth, self._bare_floor = self._static_depth()
+            self.layer = ov.Layer(camera)
+            self._bare_floor = self._static_floor()
+        self.overhead = ov.Layer(camera)
+        self._body_radii = np.asarray(world.body_radii, dtype=float)
         self.arrow_seconds = ov.arrow_scale(cast.diagonal, float(np.max(world.max_speeds)) if world.n else 1.0)
 
     # ---------------------------------------------------------------------------------------- building
@@ -155,11 +168,10 @@ class FrameRenderer:
         return ov.Camera(self.data.cam_xpos[k], self.data.cam_xmat[k], float(self.model.cam_fovy[k]),
                          self.options.width, self.options.height)
 
-    def _static_depth(self) -> tuple[np.ndarray, np.ndarray]:
-        """Depth of the scene without agents, and where in it the bare floor shows (no border, no wall).
+    def _static_floor(self) -> np.ndarray:
+        """Where the bare floor shows in the scene without agents (not under a border line or wall), top row first.
 
-        The camera is fixed, so these hold for every frame: a pixel shows the floor when nothing drawn
-        since is nearer than the empty scene, and the empty scene shows the floor there.
+        The camera is fixed, so this holds for every frame; the agents' silhouettes are taken out per frame.
         """
         self.set_poses(np.full((self.world.n, 3), _AWAY))
         empty = self._draw(self.option, depth=True).copy()
@@ -167,7 +179,7 @@ class FrameRenderer:
         floor_only.geomgroup[:] = 0
         floor_only.geomgroup[0] = 1  # the floor plane; border lines and walls are in group 2
         bare = self._draw(floor_only, depth=True)
-        return empty, bare == empty
+        return (bare == empty)[::-1].copy()
 
     def _draw(self, option: mujoco.MjvOption, depth: bool = False) -> np.ndarray:
         """Render the current data with ``option``; return the depth buffer (or the RGB one), bottom row first."""
@@ -251,8 +263,6 @@ class FrameRenderer:
                 self.model.geom_rgba[geoms] = ov.rgba(self.cast.colour(i, row.states[i]))
         mujoco.mjv_updateScene(self.model, self.data, self.option, None, self.camera, mujoco.mjtCatBit.mjCAT_ALL,
                                self.scene)
-        if "velocities" in self.overlays:
-            self._arrows(row)
         if "collisions" in self.overlays:
             for mk in playback.markers:
                 i, j = mk.agents
@@ -261,26 +271,49 @@ class FrameRenderer:
                 ov.add_marker(self.scene, np.array([*mk.position, z]), max(r, 3 * self.pixel),
                               ov.COLLISION_COLOURS.get(mk.kind, (0, 0, 0)))
         mujoco.mjr_render(self.viewport, self.scene, self._mjr)
-        layer = self.layer
-        mujoco.mjr_readPixels(self._rgb, self._depth if layer is not None else None, self.viewport, self._mjr)
+        mujoco.mjr_readPixels(self._rgb, None, self.viewport, self._mjr)
         frame = np.flipud(self._rgb).copy()
-        if layer is not None:
+        if self.layer is not None:
             self._paint(playback)
-            box = layer.image.getbbox()  # blend only the drawn part of the frame
+            box = self.layer.box()  # blend only where the layer drew
             if box is not None:
                 x0, y0, x1, y1 = box
-                ov.blend(frame[y0:y1, x0:x1], layer.array()[y0:y1, x0:x1], self._floor_shows(y0, y1, x0, x1))
+                shows = self._bare_floor[y0:y1, x0:x1] & ~self._silhouettes(row, box)
+                ov.blend(frame[y0:y1, x0:x1], self.layer.array(box), shows)
+        if "velocities" in self.overlays:
+            box = self._arrows(row)
+            if box is not None:
+                x0, y0, x1, y1 = box
+                ov.blend(frame[y0:y1, x0:x1], self.overhead.array(box))
         if "caption" in self.overlays:
             frame = ov.draw_caption(frame, caption(self.cast, playback), self.cast.legend(self.overlays))
         return frame
 
-    def _floor_shows(self, y0: int, y1: int, x0: int, x1: int) -> np.ndarray:
-        """Where the floor shows in rows y0:y1 (top row first), columns x0:x1: the bare floor did in the empty
-        scene and nothing is nearer now (the GL buffers are bottom row first)."""
-        h = self.options.height
-        rows = slice(h - y1, h - y0)
-        shows = self._bare_floor[rows, x0:x1] & (self._depth[rows, x0:x1] >= self._empty_depth[rows, x0:x1])
-        return shows[::-1]
+    def _silhouettes(self, row: Row, box: tuple[int, int, int, int]) -> np.ndarray:
+        """Where the agents hide the floor within ``box``: each agent as the hull of its body circle seen at
+        floor and top height (a cylinder of its enclosing radius), bool (h, w) of the box."""
+        x0, y0, x1, y1 = box
+        mask = Image.new("1", (x1 - x0, y1 - y0), 0)
+        draw = ImageDraw.Draw(mask)
+        camera = self.layer.camera
+        ring = np.column_stack([np.cos(_RING), np.sin(_RING)])
+        for i in self._visible(row):
+            x, y = row.poses[i, :2]
+            circle = np.array([x, y]) + self._body_radii[i] * ring
+            pts = np.vstack([np.column_stack([circle, np.zeros(len(ring))]),
+                             np.column_stack([circle, np.full(len(ring), self.tops[i])])])
+            px, depth = camera.project(pts)
+            if np.any(depth <= 1e-3):
+                continue
+            outline = ov.hull(px - 0.5 - [x0, y0])
+            if len(outline) >= 3:
+                draw.polygon([tuple(q) for q in outline.tolist()], fill=1)
+        return np.asarray(mask, dtype=bool)
+
+    def _visible(self, row: Row) -> np.ndarray:
+        """Agents near the mission space (parked obstacle pools wait far outside it)."""
+        centre = self.world.mission_space.vertices.mean(axis=0)
+        return np.flatnonzero(np.hypot(*(row.poses[:, :2] - centre).T) <= 2 * self.cast.diagonal)
 
     def _paint(self, pb: Playback) -> None:
         """Draw this frame's floor shapes into the layer (widths in pixels)."""
@@ -315,21 +348,18 @@ class FrameRenderer:
                 ov.ring(draw, layer, mk.position, 1.6 * float(cast.radii[mk.agents[0]]),
                         ov.COLLISION_COLOURS.get(mk.kind, (0, 0, 0)), 3)
 
-    def _arrows(self, row: Row) -> None:
-        scale, px = self.arrow_seconds, self.pixel
-        far = 2 * self.cast.diagonal  # parked agents wait far outside: no arrows for them
-        centre = self.world.mission_space.vertices.mean(axis=0)
-        for i in range(self.world.n):
+    def _arrows(self, row: Row) -> tuple[int, int, int, int] | None:
+        """Draw the velocity arrows into the overhead layer; return what it covers (None: nothing)."""
+        layer, scale = self.overhead, self.arrow_seconds
+        layer.clear()
+        for i in self._visible(row):
             p = row.poses[i, :2]
-            if np.hypot(*(p - centre)) > far:
-                continue
-            z = self.tops[i] + 2 * px
+            z = self.tops[i] + 2 * self.pixel
+            start = np.array([p[0], p[1], z])
             # The paper's look: a thick red ORCA arrow, a thin blue preferred one on top (both show if equal).
-            for v, colour, width in ((row.v_safe[i], ov.V_SAFE, 2.5 * px), (row.v_pref[i], ov.V_PREF, 1.2 * px)):
-                if np.hypot(*v) * scale >= 2 * px:  # standing still: no arrow
-                    ov.add_arrow(self.scene, np.array([p[0], p[1], z]),
-                                 np.array([p[0] + v[0] * scale, p[1] + v[1] * scale, z]), colour, width)
-                z += 2 * px
+            for v, colour, width in ((row.v_safe[i], ov.V_SAFE, 3.0), (row.v_pref[i], ov.V_PREF, 1.0)):
+                ov.arrow(layer.draw, layer, start, start + [v[0] * scale, v[1] * scale, 0.0], colour, width)
+        return layer.box()
 
     def close(self) -> None:
         if self._mjr is not None:
