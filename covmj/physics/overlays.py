@@ -132,34 +132,56 @@ class Camera:
         return px, depth
 
 
-class Layer:
-    """Shapes on the floor, drawn in screen space: an RGBA image the renderer blends in where the floor shows.
+Box = tuple[int, int, int, int]  # x0, y0, x1, y1 pixels (PIL's bounding box)
 
-    ``base`` keeps what lasts (charging strip, swept paths); each frame starts from it (``begin``).
+
+def union(a: Box | None, b: Box | None) -> Box | None:
+    """The bounding box of two boxes (either may be None)."""
+    if a is None or b is None:
+        return a if b is None else b
+    return (min(a[0], b[0]), min(a[1], b[1]), max(a[2], b[2]), max(a[3], b[3]))
+
+
+class Layer:
+    """Shapes on the floor, drawn in screen space: RGBA images the renderer blends in where the floor shows.
+
+    ``lasting`` keeps what stays (charging strip, swept paths; whoever draws there calls ``touch`` with the
+    box the drawing functions return); ``image`` holds this frame's shapes (``begin`` clears it).
     Widths are in pixels unless the function says metres.
     """
 
     def __init__(self, camera: Camera) -> None:
         self.camera = camera
         size = (camera.width, camera.height)
-        self.base = Image.new("RGBA", size, (0, 0, 0, 0))
-        self.base_draw = ImageDraw.Draw(self.base)
-        self.image = self.base.copy()
+        self.lasting = Image.new("RGBA", size, (0, 0, 0, 0))
+        self.lasting_draw = ImageDraw.Draw(self.lasting)
+        self.image = Image.new("RGBA", size, (0, 0, 0, 0))
         self.draw = ImageDraw.Draw(self.image)
-        self._drawn: tuple[int, int, int, int] | None = None
+        self._drawn: Box | None = None
+        self._dirty: Box | None = None
 
     def begin(self) -> None:
-        """Start a frame from the lasting layer (restoring only what the last frame drew on)."""
+        """Start a frame: clear what the last one drew."""
         if self._drawn is not None:
-            self.image.paste(self.base.crop(self._drawn), self._drawn[:2])
-        lasting = self.base.getbbox()
-        if lasting is not None:  # what ``base_draw`` added since
-            self.image.paste(self.base.crop(lasting), lasting[:2])
+            self.image.paste((0, 0, 0, 0), self._drawn)
 
-    def box(self) -> tuple[int, int, int, int] | None:
-        """The bounding box (x0, y0, x1, y1) of what this frame shows (None: nothing)."""
+    def box(self) -> Box | None:
+        """The bounding box of this frame's shapes (None: nothing)."""
         self._drawn = self.image.getbbox()
         return self._drawn
+
+    def touch(self, box: Box | None) -> None:
+        """Note that ``lasting`` changed within ``box``."""
+        self._dirty = union(self._dirty, box)
+
+    def take_changes(self) -> Box | None:
+        """Where ``lasting`` changed since the last call."""
+        box, self._dirty = self._dirty, None
+        if box is None:
+            return None
+        w, h = self.lasting.size
+        box = (max(box[0], 0), max(box[1], 0), min(box[2], w), min(box[3], h))
+        return box if box[0] < box[2] and box[1] < box[3] else None
 
     def pixels(self, points: np.ndarray) -> list[list[tuple[float, float]]]:
         """Runs of pixel coordinates of ``points`` (PIL's convention: integers are pixel centres), split at
@@ -182,14 +204,19 @@ class Layer:
         _, depth = self.camera.project(np.asarray(point, dtype=float)[None])
         return metres * self.camera.focal / max(float(depth[0]), 1e-6)
 
-    def array(self, box: tuple[int, int, int, int]) -> np.ndarray:
-        """The frame's layer within ``box`` as an (h, w, 4) uint8 array."""
-        return np.asarray(self.image.crop(box))
+    def array(self, box: Box, lasting: bool = False) -> np.ndarray:
+        """This frame's shapes (or the lasting ones) within ``box`` as an (h, w, 4) uint8 array."""
+        return np.asarray((self.lasting if lasting else self.image).crop(box))
 
-    def clear(self) -> None:
-        """Forget everything, the lasting part too (for a layer redrawn from scratch every frame)."""
-        self.base.paste((0, 0, 0, 0), (0, 0, *self.base.size))
-        self.image.paste((0, 0, 0, 0), (0, 0, *self.image.size))
+
+def _extent(runs: list[list[tuple[float, float]]], width: float) -> Box | None:
+    pts = [p for run in runs for p in run]
+    if not pts:
+        return None
+    xy = np.asarray(pts)
+    m = width / 2 + 2
+    lo, hi = np.floor(xy.min(axis=0) - m), np.ceil(xy.max(axis=0) + m)
+    return (int(lo[0]), int(lo[1]), int(hi[0]) + 1, int(hi[1]) + 1)
 
 
 def _fill(colour: RGB, alpha: int) -> tuple[int, int, int, int]:
@@ -197,29 +224,35 @@ def _fill(colour: RGB, alpha: int) -> tuple[int, int, int, int]:
 
 
 def polyline(draw: ImageDraw.ImageDraw, layer: Layer, points: np.ndarray, colour: RGB, width: float,
-             closed: bool = False, alpha: int = 255) -> None:
-    """A polyline through ``points`` (k, 2 or 3) (m), ``width`` px wide, with round joints."""
+             closed: bool = False, alpha: int = 255) -> Box | None:
+    """A polyline through ``points`` (k, 2 or 3) (m), ``width`` px wide, with round joints; returns its box."""
     pts = np.asarray(points, dtype=float)
     if closed and len(pts) > 2:
         pts = np.vstack([pts, pts[:1]])
-    for run in layer.pixels(pts):
+    runs = layer.pixels(pts)
+    for run in runs:
         if len(run) >= 2:
             draw.line(run, fill=_fill(colour, alpha), width=max(1, int(round(width))), joint="curve")
+    return _extent(runs, width)
 
 
 def band(draw: ImageDraw.ImageDraw, layer: Layer, points: np.ndarray, colour: RGB, width_m: float,
-         alpha: int = 255) -> None:
+         alpha: int = 255) -> Box | None:
     """A polyline ``width_m`` metres wide (as seen at its first point), e.g. the footprint a robot swept."""
     pts = np.asarray(points, dtype=float)
-    if len(pts):
-        polyline(draw, layer, pts, colour, layer.metres(pts[0], width_m), alpha=alpha)
+    if not len(pts):
+        return None
+    return polyline(draw, layer, pts, colour, layer.metres(pts[0], width_m), alpha=alpha)
 
 
-def polygon(draw: ImageDraw.ImageDraw, layer: Layer, vertices: np.ndarray, colour: RGB, alpha: int = 255) -> None:
-    """A filled polygon on the floor."""
-    for run in layer.pixels(vertices):
+def polygon(draw: ImageDraw.ImageDraw, layer: Layer, vertices: np.ndarray, colour: RGB,
+            alpha: int = 255) -> Box | None:
+    """A filled polygon on the floor; returns its box."""
+    runs = layer.pixels(vertices)
+    for run in runs:
         if len(run) >= 3:
             draw.polygon(run, fill=_fill(colour, alpha))
+    return _extent(runs, 0.0)
 
 
 def ring(draw: ImageDraw.ImageDraw, layer: Layer, centre: np.ndarray, radius_m: float, colour: RGB,
@@ -265,40 +298,18 @@ def arrow(draw: ImageDraw.ImageDraw, layer: Layer, start: np.ndarray, end: np.nd
     draw.polygon([(x1, y1), tuple(base + wing), tuple(base - wing)], fill=_fill(colour, 255))
 
 
-def hull(points: np.ndarray) -> np.ndarray:
-    """Convex hull (k, 2) of 2-D points, counter-clockwise (monotone chain)."""
-    p = sorted(map(tuple, np.asarray(points, dtype=float).tolist()))
-    if len(p) <= 2:
-        return np.asarray(p)
-
-    def half(seq: list) -> list:
-        out: list = []
-        for q in seq:
-            while len(out) >= 2 and ((out[-1][0] - out[-2][0]) * (q[1] - out[-2][1])
-                                     - (out[-1][1] - out[-2][1]) * (q[0] - out[-2][0])) <= 0:
-                out.pop()
-            out.append(q)
-        return out
-
-    return np.asarray(half(p)[:-1] + half(p[::-1])[:-1])
-
-
-def blend(frame: np.ndarray, layer: np.ndarray, where: np.ndarray | None = None) -> None:
-    """Blend an RGBA ``layer`` into ``frame`` (same height and width) in place; with ``where`` (bool), only there.
-
-    Only the drawn pixels are touched (lines cover a few per cent of a frame).
-    """
-    alpha = layer[..., 3]
-    rows, cols = np.nonzero(alpha)
-    if where is not None and len(rows):
-        keep = where[rows, cols]
-        rows, cols = rows[keep], cols[keep]
-    if len(rows) == 0:
-        return
-    a = alpha[rows, cols].astype(np.uint16)[:, None]
+def mix_pixels(under: np.ndarray, colour: np.ndarray, alpha: np.ndarray) -> np.ndarray:
+    """``colour`` (k, 3) over ``under`` (k, 3) with opacity ``alpha`` (k,) 0-255, as uint8 (k, 3)."""
+    a = alpha.astype(np.uint16)[:, None]
     a += a >> 7  # 0..255 -> 0..256, so that ">> 8" below divides exactly at both ends
-    mixed = (frame[rows, cols].astype(np.uint16) * (256 - a) + layer[rows, cols, :3].astype(np.uint16) * a) >> 8
-    frame[rows, cols] = mixed
+    return ((under.astype(np.uint16) * (256 - a) + colour.astype(np.uint16) * a) >> 8).astype(np.uint8)
+
+
+def blend(frame: np.ndarray, layer: np.ndarray) -> None:
+    """Blend an RGBA ``layer`` into ``frame`` (same height and width) in place, touching only drawn pixels."""
+    rows, cols = np.nonzero(layer[..., 3])
+    if len(rows):
+        frame[rows, cols] = mix_pixels(frame[rows, cols], layer[rows, cols, :3], layer[rows, cols, 3])
 
 
 # ------------------------------------------------------------------------------------------ scene geoms
@@ -408,7 +419,7 @@ def draw_caption(frame: np.ndarray, text: str, legend: Sequence[tuple[str, RGB]]
     _write(frame[:height], text, pad, pad, size, (255, 255, 255))
     if legend:
         frame[h - height:] = _darken(frame[h - height:])
-        blend(frame[h - height:], _legend_sprite(tuple(legend), w, size, pad), None)
+        blend(frame[h - height:], _legend_sprite(tuple(legend), w, size, pad))
     return frame
 
 

@@ -226,10 +226,12 @@ class Playback:
         self.markers: list[_Marker] = []
         self._pending: list[Collision] = []
         self.fixed_cells: list[Polygon] | None = None
+        self._cells_key: tuple | None = None
+        self._cells: tuple[list[Polygon], np.ndarray] | None = None
         self.crossing = self._crossing_plan()
         if layer is not None and "states" in overlays and getattr(cast.scenario, "recharging", None):
-            ov.polygon(layer.base_draw, layer, np.asarray(cast.scenario.recharging.charging_area), ov.CHARGING_STRIP,
-                       alpha=190)
+            layer.touch(ov.polygon(layer.lasting_draw, layer, np.asarray(cast.scenario.recharging.charging_area),
+                                   ov.CHARGING_STRIP, alpha=190))
 
     def _crossing_plan(self) -> _Crossing | None:
         cr = getattr(self.cast.scenario, "crossing", None)
@@ -288,7 +290,8 @@ class Playback:
         for k in sweeping:
             i = agents[k]
             seg = np.stack([self.previous.poses[i, :2], row.poses[i, :2]])
-            ov.band(self.layer.base_draw, self.layer, seg, self.cast.base[i], 2 * self.cast.radii[i], alpha=90)
+            self.layer.touch(ov.band(self.layer.lasting_draw, self.layer, seg, self.cast.base[i],
+                                     2 * self.cast.radii[i], alpha=90))
 
     def _midpoints(self, row: Row, agents: np.ndarray) -> np.ndarray:
         return row.poses[agents, :2].reshape(-1, self.cast.pair_size, 2).mean(axis=1)
@@ -323,8 +326,12 @@ class Playback:
             gens = row.poses[agents, :2]
         if len(gens) == 0:
             return None
-        state = coverage.coverage_state(gens, self.cast.cells_region)
-        return state.cells, state.centroids
+        # Generators that stood still (to a tenth of a millimetre) keep their cells: no new tessellation.
+        key = (kind, np.round(gens, 4).tobytes())
+        if key != self._cells_key:
+            state = coverage.coverage_state(gens, self.cast.cells_region)
+            self._cells_key, self._cells = key, (state.cells, state.centroids)
+        return self._cells
 
     def trails(self) -> Iterator[tuple[int, np.ndarray]]:
         """(agent, (k, 2) positions oldest first) for each agent, split where it jumped (teleported)."""

@@ -40,7 +40,8 @@ MAX_FPS = 25.0  # frames per second at most: the frame interval is the fewest ti
 CAMERAS = ("top", "perspective")
 _FLOOR_OVERLAYS = frozenset({"cells", "trails", "states", "collisions"})
 _AWAY = 1.0e4  # m: where agents go while the empty scene's depth is taken
-_RING = np.linspace(0.0, 2 * np.pi, 16, endpoint=False)
+_RING_XY = np.column_stack([np.cos(np.linspace(0, 2 * np.pi, 16, endpoint=False)),
+                            np.sin(np.linspace(0, 2 * np.pi, 16, endpoint=False))])
 
 
 class RenderError(RuntimeError):
@@ -175,6 +176,13 @@ class FrameRenderer:
         """
         self.set_poses(np.full((self.world.n, 3), _AWAY))
         empty = self._draw(self.option, depth=True).copy()
+        self._empty = self._rgb[::-1].copy()  # the empty scene's colours, top row first
+        self._ground = self._empty.copy()
+        self._ground_drawn = np.zeros(self._empty.shape[:2], dtype=bool)
+        self._lasting = (np.zeros(0, dtype=np.intp), np.zeros(0, dtype=np.intp))  # rows, cols drawn on for good
+        self._hidden = Image.new("L", (self.options.width, self.options.height), 0)
+        self._hidden_draw = ImageDraw.Draw(self._hidden)
+        self._hidden_box: ov.Box | None = None
         floor_only = mujoco.MjvOption()
         floor_only.geomgroup[:] = 0
         floor_only.geomgroup[0] = 1  # the floor plane; border lines and walls are in group 2
@@ -274,12 +282,7 @@ class FrameRenderer:
         mujoco.mjr_readPixels(self._rgb, None, self.viewport, self._mjr)
         frame = np.flipud(self._rgb).copy()
         if self.layer is not None:
-            self._paint(playback)
-            box = self.layer.box()  # blend only where the layer drew
-            if box is not None:
-                x0, y0, x1, y1 = box
-                shows = self._bare_floor[y0:y1, x0:x1] & ~self._silhouettes(row, box)
-                ov.blend(frame[y0:y1, x0:x1], self.layer.array(box), shows)
+            self._floor(frame, playback)
         if "velocities" in self.overlays:
             box = self._arrows(row)
             if box is not None:
@@ -289,26 +292,70 @@ class FrameRenderer:
             frame = ov.draw_caption(frame, caption(self.cast, playback), self.cast.legend(self.overlays))
         return frame
 
-    def _silhouettes(self, row: Row, box: tuple[int, int, int, int]) -> np.ndarray:
-        """Where the agents hide the floor within ``box``: each agent as the hull of its body circle seen at
-        floor and top height (a cylinder of its enclosing radius), bool (h, w) of the box."""
+    def _floor(self, frame: np.ndarray, pb: Playback) -> None:
+        """Put the floor shapes into ``frame`` where the floor shows (pixel by pixel: lines are sparse).
+
+        The ground (the empty scene's floor with the lasting shapes blended in) is kept up to date where the
+        lasting shapes changed; a frame copies the ground's drawn pixels, then blends its own shapes over the
+        ground, wherever the bare floor showed in the empty scene and no agent hides it now (the floor looks
+        the same with or without agents: no shadows, no reflections).
+        """
+        layer = self.layer
+        assert layer is not None and pb.row is not None
+        changed = layer.take_changes()
+        if changed is not None:
+            x0, y0, x1, y1 = changed
+            lasting = layer.array(changed, lasting=True)
+            ground = self._empty[y0:y1, x0:x1].copy()
+            ov.blend(ground, lasting)
+            self._ground[y0:y1, x0:x1] = ground
+            new = (lasting[..., 3] > 0) & ~self._ground_drawn[y0:y1, x0:x1]
+            self._ground_drawn[y0:y1, x0:x1] |= new
+            r, c = np.nonzero(new)
+            self._lasting = (np.concatenate([self._lasting[0], r + y0]), np.concatenate([self._lasting[1], c + x0]))
+        self._paint(pb)
+        hidden = self._silhouettes(pb.row)
+        r, c = self._lasting
+        if len(r):
+            keep = self._bare_floor[r, c] & (hidden[r, c] == 0)
+            r, c = r[keep], c[keep]
+            frame[r, c] = self._ground[r, c]
+        box = layer.box()
+        if box is None:
+            return
         x0, y0, x1, y1 = box
-        mask = Image.new("1", (x1 - x0, y1 - y0), 0)
-        draw = ImageDraw.Draw(mask)
-        camera = self.layer.camera
-        ring = np.column_stack([np.cos(_RING), np.sin(_RING)])
+        shapes = layer.array(box)
+        rr, cc = np.nonzero(shapes[..., 3])
+        r, c = rr + y0, cc + x0
+        keep = self._bare_floor[r, c] & (hidden[r, c] == 0)
+        rr, cc, r, c = rr[keep], cc[keep], r[keep], c[keep]
+        frame[r, c] = ov.mix_pixels(self._ground[r, c], shapes[rr, cc, :3], shapes[rr, cc, 3])
+
+    def _silhouettes(self, row: Row) -> np.ndarray:
+        """Where the agents hide the floor, uint8 (h, w) nonzero there: each agent as a cylinder of its enclosing
+        radius from the floor to its top — two projected discs and the band between them."""
+        image, draw, camera = self._hidden, self._hidden_draw, self.layer.camera
+        if self._hidden_box is not None:
+            image.paste(0, self._hidden_box)
         for i in self._visible(row):
             x, y = row.poses[i, :2]
-            circle = np.array([x, y]) + self._body_radii[i] * ring
-            pts = np.vstack([np.column_stack([circle, np.zeros(len(ring))]),
-                             np.column_stack([circle, np.full(len(ring), self.tops[i])])])
+            r = self._body_radii[i]
+            circle = np.column_stack([x + r * _RING_XY[:, 0], y + r * _RING_XY[:, 1]])
+            pts = np.vstack([np.column_stack([circle, np.zeros(len(circle))]),
+                             np.column_stack([circle, np.full(len(circle), self.tops[i])]),
+                             [[x, y, 0.0], [x, y, self.tops[i]]]])
             px, depth = camera.project(pts)
             if np.any(depth <= 1e-3):
                 continue
-            outline = ov.hull(px - 0.5 - [x0, y0])
-            if len(outline) >= 3:
-                draw.polygon([tuple(q) for q in outline.tolist()], fill=1)
-        return np.asarray(mask, dtype=bool)
+            px -= 0.5
+            k = len(circle)
+            bottom, top, ends = px[:k], px[k:2 * k], px[2 * k:]
+            draw.polygon([tuple(q) for q in bottom.tolist()], fill=255)
+            draw.polygon([tuple(q) for q in top.tolist()], fill=255)
+            width = min(np.ptp(bottom, axis=0).min(), np.ptp(top, axis=0).min())
+            draw.line([tuple(q) for q in ends.tolist()], fill=255, width=max(1, int(width)))
+        self._hidden_box = image.getbbox()
+        return np.asarray(image)
 
     def _visible(self, row: Row) -> np.ndarray:
         """Agents near the mission space (parked obstacle pools wait far outside it)."""
@@ -351,7 +398,7 @@ class FrameRenderer:
     def _arrows(self, row: Row) -> tuple[int, int, int, int] | None:
         """Draw the velocity arrows into the overhead layer; return what it covers (None: nothing)."""
         layer, scale = self.overhead, self.arrow_seconds
-        layer.clear()
+        layer.begin()
         for i in self._visible(row):
             p = row.poses[i, :2]
             z = self.tops[i] + 2 * self.pixel
@@ -422,11 +469,14 @@ class Video:
 
     Args:
         scenario: the run's ``Scenario``; seed: its seed (the world is composed again from both).
-        path: ``.mp4`` or ``.gif`` file to write (None: keep no file, only ``last_frame``; for tests).
+        path: ``.mp4`` or ``.gif`` file to write (None: keep no file, only ``last_frame``).
         options: ``VideoOptions``.
+        events: a live run's growing list of labelled collision events (``sim.events``), read with
+            ``take_events``, never changed; a recorded run's come through ``playback.add_collisions``.
     """
 
-    def __init__(self, scenario: Any, seed: int, path: str | Path | None, options: VideoOptions | None = None) -> None:
+    def __init__(self, scenario: Any, seed: int, path: str | Path | None, options: VideoOptions | None = None,
+                 events: Sequence[Any] = ()) -> None:
         self.options = options if options is not None else VideoOptions()
         world = render_world(scenario, seed)
         self.ctrl_dt = world.ctrl_dt
@@ -440,6 +490,14 @@ class Video:
         self.frames = 0
         self.last_frame: np.ndarray | None = None
         self.names = list(world.names)
+        self._events, self._seen = events, 0
+
+    def take_events(self) -> None:
+        """Hand the playback the live events that came since the last call."""
+        new = self._events[self._seen:]
+        if new:
+            self._seen += len(new)
+            self.playback.add_collisions(collision_of_event(e) for e in new)
 
     def add(self, row: Row) -> np.ndarray | None:
         """Take the next row; return the frame when this row is rendered (every ``every`` ticks)."""
@@ -453,6 +511,14 @@ class Video:
         self.last_frame = frame
         return frame
 
+    def feed(self, row: Row) -> None:
+        """Take the next row without rendering (stills: ``snapshot`` at the chosen rows)."""
+        self.playback.update(row)
+
+    def snapshot(self) -> np.ndarray:
+        """The frame of the last row fed, not written to the video."""
+        return self.renderer.render(self.playback)
+
     def close(self) -> None:
         if self._writer is not None:
             self._writer.close()
@@ -460,24 +526,10 @@ class Video:
 
 
 class VideoRecorder(Video):
-    """A ``Simulation`` listener: render the run's tick records as they come.
-
-    Args:
-        scenario, seed, path, options: as ``Video``.
-        events: the run's growing list of labelled collision events (``sim.events``), read, never changed.
-    """
-
-    def __init__(self, scenario: Any, seed: int, path: str | Path | None, options: VideoOptions | None = None,
-                 events: Sequence[Any] = ()) -> None:
-        super().__init__(scenario, seed, path, options)
-        self._events = events
-        self._seen = 0
+    """A ``Simulation`` listener: render the run's tick records as they come (arguments as ``Video``)."""
 
     def __call__(self, record: Any) -> None:
-        new = self._events[self._seen:]
-        if new:
-            self._seen += len(new)
-            self.playback.add_collisions(collision_of_event(e) for e in new)
+        self.take_events()
         self.add(Row.of(record))
 
 
