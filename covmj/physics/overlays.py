@@ -158,6 +158,7 @@ class Layer:
         self.image = Image.new("RGBA", size, (0, 0, 0, 0))
         self.draw = ImageDraw.Draw(self.image)
         self._drawn: Box | None = None
+        self._frame_box: Box | None = None
         self._dirty: Box | None = None
 
     def begin(self) -> None:
@@ -165,10 +166,19 @@ class Layer:
         if self._drawn is not None:
             self.image.paste((0, 0, 0, 0), self._drawn)
 
+    def add(self, box: Box | None) -> None:
+        """Note that this frame drew within ``box`` (what the drawing functions return)."""
+        self._frame_box = union(self._frame_box, box)
+
     def box(self) -> Box | None:
-        """The bounding box of this frame's shapes (None: nothing)."""
-        self._drawn = self.image.getbbox()
-        return self._drawn
+        """The bounding box of this frame's shapes, clipped to the frame (None: nothing)."""
+        box, self._frame_box = self._frame_box, None
+        if box is not None:
+            w, h = self.image.size
+            box = (max(box[0], 0), max(box[1], 0), min(box[2], w), min(box[3], h))
+            box = box if box[0] < box[2] and box[1] < box[3] else None
+        self._drawn = box
+        return box
 
     def touch(self, box: Box | None) -> None:
         """Note that ``lasting`` changed within ``box``."""
@@ -188,9 +198,12 @@ class Layer:
         points behind the camera."""
         px, depth = self.camera.project(points)
         px = px - 0.5
+        front = depth > 1e-3
+        if front.all():  # the usual case: nothing behind the camera
+            return [list(map(tuple, px.tolist()))]
         runs, run = [], []
-        for (x, y), d in zip(px.tolist(), depth.tolist()):
-            if d > 1e-3:
+        for (x, y), ok in zip(px.tolist(), front.tolist()):
+            if ok:
                 run.append((x, y))
             elif run:
                 runs.append(run)
@@ -256,46 +269,45 @@ def polygon(draw: ImageDraw.ImageDraw, layer: Layer, vertices: np.ndarray, colou
 
 
 def ring(draw: ImageDraw.ImageDraw, layer: Layer, centre: np.ndarray, radius_m: float, colour: RGB,
-         width: float, fill: bool = False) -> None:
+         width: float, fill: bool = False) -> Box | None:
     """A circle of ``radius_m`` metres about ``centre`` on the floor (an ellipse in perspective), outlined."""
     a = np.linspace(0.0, 2 * np.pi, 33)
     c = np.asarray(centre, dtype=float)
     pts = np.column_stack([c[0] + radius_m * np.cos(a), c[1] + radius_m * np.sin(a)])
-    if fill:
-        polygon(draw, layer, pts, colour)
-    else:
-        polyline(draw, layer, pts, colour, width)
+    return polygon(draw, layer, pts, colour) if fill else polyline(draw, layer, pts, colour, width)
 
 
-def cross(draw: ImageDraw.ImageDraw, layer: Layer, centre: np.ndarray, size: float, colour: RGB,
-          width: float) -> None:
-    """An ``x`` of half-size ``size`` px on the floor at ``centre`` (the centroid mark)."""
-    runs = layer.pixels(np.asarray(centre, dtype=float)[None])
-    if not runs:
-        return
-    x, y = runs[0][0]
+def crosses(draw: ImageDraw.ImageDraw, layer: Layer, centres: np.ndarray, size: float, colour: RGB,
+            width: float) -> Box | None:
+    """An ``x`` of half-size ``size`` px on the floor at each of ``centres`` (k, 2) (the centroid marks)."""
+    if len(centres) == 0:
+        return None
     w = max(1, int(round(width)))
-    draw.line([(x - size, y - size), (x + size, y + size)], fill=_fill(colour, 255), width=w)
-    draw.line([(x - size, y + size), (x + size, y - size)], fill=_fill(colour, 255), width=w)
+    runs = layer.pixels(np.asarray(centres, dtype=float))
+    for x, y in (p for run in runs for p in run):
+        draw.line([(x - size, y - size), (x + size, y + size)], fill=_fill(colour, 255), width=w)
+        draw.line([(x - size, y + size), (x + size, y - size)], fill=_fill(colour, 255), width=w)
+    return _extent(runs, 2 * size + width)
 
 
 def arrow(draw: ImageDraw.ImageDraw, layer: Layer, start: np.ndarray, end: np.ndarray, colour: RGB,
-          width: float) -> None:
+          width: float) -> Box | None:
     """An arrow from ``start`` to ``end`` (3-vectors, m) seen through the layer's camera, ``width`` px thick."""
     runs = layer.pixels(np.stack([start, end]))
     if len(runs) != 1 or len(runs[0]) != 2:
-        return
+        return None
     (x0, y0), (x1, y1) = runs[0]
     d = np.array([x1 - x0, y1 - y0])
     length = float(np.hypot(*d))
     if length < 1.0:
-        return
+        return None
     u, n = d / length, np.array([-d[1], d[0]]) / length
     head = min(length * 0.45, 3.0 * width + 3.0)
     base = np.array([x1, y1]) - u * head
     draw.line([(x0, y0), tuple(base)], fill=_fill(colour, 255), width=max(1, int(round(width))))
     wing = n * (1.2 * width + 2.0)
     draw.polygon([(x1, y1), tuple(base + wing), tuple(base - wing)], fill=_fill(colour, 255))
+    return _extent([[(x0, y0), (x1, y1), tuple(base + wing), tuple(base - wing)]], width)
 
 
 def mix_pixels(under: np.ndarray, colour: np.ndarray, alpha: np.ndarray) -> np.ndarray:

@@ -229,9 +229,6 @@ class Playback:
         self._cells_key: tuple | None = None
         self._cells: tuple[list[Polygon], np.ndarray] | None = None
         self.crossing = self._crossing_plan()
-        if layer is not None and "states" in overlays and getattr(cast.scenario, "recharging", None):
-            layer.touch(ov.polygon(layer.lasting_draw, layer, np.asarray(cast.scenario.recharging.charging_area),
-                                   ov.CHARGING_STRIP, alpha=190))
 
     def _crossing_plan(self) -> _Crossing | None:
         cr = getattr(self.cast.scenario, "crossing", None)

@@ -138,7 +138,12 @@ class FrameRenderer:
         top = next(c for c in spec.cameras if c.name == "top")
         # Metres per screen pixel on the floor under the top camera: arrow and marker sizes follow.
         self.pixel = 2 * float(top.pos[2]) * math.tan(math.radians(top.fovy) / 2) / options.height
+        strip = "states" in self.overlays and getattr(cast.scenario, "recharging", None) is not None
+        if strip:
+            _add_floor_patch(spec, "covmj_charging_strip", cast.scenario.recharging.charging_area)
         self.model = spec.compile()
+        if strip:
+            _light_patch(self.model, "covmj_charging_strip", ov.CHARGING_STRIP)
         self.data = mujoco.MjData(self.model)
         self._pose_layout()
         self._cover_geoms, self.tops = self._agent_geoms()
@@ -371,7 +376,7 @@ class FrameRenderer:
         if "trails" in self.overlays:
             for i, pts in pb.trails():
                 state = pb.row.states[i] if pb.row.states else ""
-                ov.polyline(draw, layer, pts, cast.colour(i, state), 2, alpha=170)
+                layer.add(ov.polyline(draw, layer, pts, cast.colour(i, state), 2, alpha=170))
         if "cells" in self.overlays:
             cells = pb.cells()
             if cells is not None:
@@ -383,17 +388,16 @@ class FrameRenderer:
                         continue
                     # Each sweeping pair's cell in its spiral member's colour; coverage cells grey.
                     colour = cast.base[cast.team_agents[team][k * cast.pair_size]] if sweeping else ov.CELL_EDGE
-                    ov.polyline(draw, layer, np.asarray(cell.exterior.coords), colour, 3 if sweeping else 2)
-                for q in centroids:
-                    ov.cross(draw, layer, q, 4, ov.CENTROID, 1.5)
+                    layer.add(ov.polyline(draw, layer, np.asarray(cell.exterior.coords), colour, 3 if sweeping else 2))
+                layer.add(ov.crosses(draw, layer, centroids, 4, ov.CENTROID, 1.5))
             for i, path in pb.planned_paths():
                 colour = ov.mix(cast.colour(i, "crossing"), (0, 0, 0), 0.3)
-                ov.polyline(draw, layer, path, colour, 3)
-                ov.ring(draw, layer, path[-1], 2 * float(cast.radii[i]) / 3, colour, 2)
+                layer.add(ov.polyline(draw, layer, path, colour, 3))
+                layer.add(ov.ring(draw, layer, path[-1], 2 * float(cast.radii[i]) / 3, colour, 2))
         if "collisions" in self.overlays:
             for mk in pb.markers:
-                ov.ring(draw, layer, mk.position, 1.6 * float(cast.radii[mk.agents[0]]),
-                        ov.COLLISION_COLOURS.get(mk.kind, (0, 0, 0)), 3)
+                layer.add(ov.ring(draw, layer, mk.position, 1.6 * float(cast.radii[mk.agents[0]]),
+                                  ov.COLLISION_COLOURS.get(mk.kind, (0, 0, 0)), 3))
 
     def _arrows(self, row: Row) -> tuple[int, int, int, int] | None:
         """Draw the velocity arrows into the overhead layer; return what it covers (None: nothing)."""
@@ -405,7 +409,7 @@ class FrameRenderer:
             start = np.array([p[0], p[1], z])
             # The paper's look: a thick red ORCA arrow, a thin blue preferred one on top (both show if equal).
             for v, colour, width in ((row.v_safe[i], ov.V_SAFE, 3.0), (row.v_pref[i], ov.V_PREF, 1.0)):
-                ov.arrow(layer.draw, layer, start, start + [v[0] * scale, v[1] * scale, 0.0], colour, width)
+                layer.add(ov.arrow(layer.draw, layer, start, start + [v[0] * scale, v[1] * scale, 0.0], colour, width))
         return layer.box()
 
     def close(self) -> None:
@@ -415,6 +419,26 @@ class FrameRenderer:
         if self._gl is not None:
             self._gl.free()
             self._gl = None
+
+
+def _add_floor_patch(spec: mujoco.MjSpec, name: str, polygon: Sequence[Sequence[float]]) -> None:
+    """A convex polygon painted on the floor: a 0.2 mm thin prism (a mesh) with a matte material of its own,
+    in the floor's geom group (the floor overlays still draw over it), below the border lines."""
+    v = np.asarray(polygon, dtype=float)
+    prism = np.vstack([np.column_stack([v, np.full(len(v), 0.0001)]), np.column_stack([v, np.full(len(v), 0.0003)])])
+    spec.add_mesh(name=name, uservert=prism.ravel().tolist())
+    spec.add_material(name=name, specular=0.0, shininess=0.0)
+    spec.worldbody.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_MESH, meshname=name, material=name,
+                            contype=0, conaffinity=0, group=0)
+
+
+def _light_patch(model: mujoco.MjModel, name: str, colour: ov.RGB) -> None:
+    """Give the patch's material the colour that shows as ``colour`` seen from above: divided by the light a
+    horizontal surface gets (head light and every light's ambient and diffuse, all pointing down)."""
+    head = model.vis.headlight
+    light = float(head.ambient[0] + head.diffuse[0] + np.sum(model.light_ambient[:, 0] + model.light_diffuse[:, 0]))
+    k = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_MATERIAL, name)
+    model.mat_rgba[k] = np.clip(ov.rgba(colour) / np.array([light, light, light, 1.0], dtype=np.float32), 0.0, 1.0)
 
 
 def caption(cast: Cast, pb: Playback) -> str:
