@@ -208,3 +208,57 @@ def test_camera_projects_like_a_pinhole_looking_down() -> None:
     # focal = 50 px (half the height at 45°); 1 m aside at 2 m depth is 25 px; +y is up the image.
     np.testing.assert_allclose(px, [[100, 50], [125, 50], [100, 25]])
     np.testing.assert_allclose(depth, [2, 2, 2])
+
+
+def _rows(n: int, poses: np.ndarray, dt: float = 0.05):
+    from covmj.physics.playback import Row
+
+    for k in range(1, n + 1):
+        yield Row(tick=k, t=round(k * dt, 6), poses=poses, v_pref=np.zeros((len(poses), 2)),
+                  v_safe=np.zeros((len(poses), 2)), cost=2.0, bound=1.0, states=("covering",) * len(poses))
+
+
+def test_a_collision_is_marked_between_the_pair_for_a_second_and_counted_by_kind() -> None:
+    from covmj.physics.playback import Cast, Collision, Playback
+    from covmj.physics.render import caption
+    from covmj.scenario import load_scenario
+
+    scenario = load_scenario("recharging")
+    radii = np.array([0.1, 0.3, 0.1, 0.1])
+    cast = Cast(scenario, [f"c{k}" for k in range(4)], ["coverers"] * 4, ["robot"] * 4, radii)
+    pb = Playback(cast, None, frozenset(ov.OVERLAYS), ctrl_dt=0.05)
+    pb.add_collisions([Collision(t=0.1, agents=(0, 1), kind="robot-robot"),
+                       Collision(t=0.3, agents=(2, -2), kind="agent-wall")])
+    poses = np.array([[0.2, 0.6, 0.0], [0.6, 0.6, 0.0], [0.05, 0.9, 0.0], [0.9, 0.9, 0.0]])
+    rows = list(_rows(30, poses))
+    for row in rows[:2]:
+        pb.update(row)
+    assert [m.kind for m in pb.markers] == ["robot-robot"]
+    # Split in the ratio of the radii: 0.1 / (0.1 + 0.3) of the way from agent 0 to agent 1.
+    np.testing.assert_allclose(pb.markers[0].position, [0.3, 0.6])
+    for row in rows[2:6]:
+        pb.update(row)
+    wall = [m for m in pb.markers if m.kind == "agent-wall"][0]
+    np.testing.assert_allclose(wall.position, [0.0, 0.9])  # the nearest border point
+    assert "collisions 2 (agent-wall 1, robot-robot 1)" in caption(cast, pb)
+    assert "H/bound 2.000" in caption(cast, pb)
+    for row in rows[6:23]:  # t = 1.15 s: the first marker's second is over, the wall's is not
+        pb.update(row)
+    assert [m.kind for m in pb.markers] == ["agent-wall"]
+
+
+def test_recharging_cells_are_those_of_the_covering_robots_only() -> None:
+    from covmj.physics.playback import Cast, Playback, Row
+    from covmj.scenario import load_scenario
+
+    scenario = load_scenario("recharging")
+    cast = Cast(scenario, [f"c{k}" for k in range(4)], ["coverers"] * 4, ["robot"] * 4, np.full(4, 0.07))
+    pb = Playback(cast, None, frozenset({"cells"}), ctrl_dt=0.05)
+    poses = np.array([[0.3, 0.3, 0], [0.9, 0.3, 0], [0.3, 0.9, 0], [0.9, 0.9, 0]], dtype=float)
+    pb.update(Row(tick=1, t=0.05, poses=poses, v_pref=np.zeros((4, 2)), v_safe=np.zeros((4, 2)), cost=1.0,
+                  bound=1.0, states=("covering", "away", "charging", "covering")))
+    cells, centroids = pb.cells()
+    assert len(cells) == 2  # two robots are away: the others' cells split the whole space
+    assert sum(c.area for c in cells) == pytest.approx(1.44)
+    # The diagonal splits the square into two triangles: centroids (0.4, 0.4) and (0.8, 0.8).
+    np.testing.assert_allclose(sorted(centroids[:, 0] + centroids[:, 1]), [0.8, 1.6], atol=1e-9)
