@@ -25,7 +25,7 @@ pairs red/blue, violet/yellow, orange/green.
 from __future__ import annotations
 
 import math
-from typing import Callable, Iterable, Sequence
+from typing import Iterable, Sequence
 
 import mujoco
 import numpy as np

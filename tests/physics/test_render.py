@@ -220,7 +220,7 @@ def _rows(n: int, poses: np.ndarray, dt: float = 0.05):
 
 def test_a_collision_is_marked_between_the_pair_for_a_second_and_counted_by_kind() -> None:
     from covmj.physics.playback import Cast, Collision, Playback
-    from covmj.physics.render import caption
+    from covmj.physics.frames import caption
     from covmj.scenario import load_scenario
 
     scenario = load_scenario("recharging")

@@ -1,0 +1,393 @@
+"""Frames of a run: a MuJoCo scene rendered offscreen from recorded poses, with the overlays drawn in.
+
+``FrameRenderer`` owns a copy of the run's model (plus what only videos show, such as the charging strip),
+its own ``MjData`` and its own OpenGL context; it never touches the running simulation. Per frame it sets
+every agent's recorded pose, calls ``mj_kinematics``, renders, and draws the overlays
+(``covmj.physics.overlays``) of a ``covmj.physics.playback.Playback``. ``covmj.physics.render`` turns its
+frames into videos.
+"""
+
+from __future__ import annotations
+
+import gc
+import math
+import os
+import sys
+import warnings
+from typing import TYPE_CHECKING, Any, Sequence
+
+import mujoco
+import numpy as np
+from PIL import Image, ImageDraw
+
+from covmj.geometry import yaw_from_quat
+from covmj.physics import overlays as ov
+from covmj.physics.playback import Cast, Playback, Row
+from covmj.physics.world import World
+
+if TYPE_CHECKING:  # pragma: no cover
+    from covmj.physics.render import VideoOptions
+
+_FLOOR_OVERLAYS = frozenset({"cells", "trails", "states", "collisions"})
+_AWAY = 1.0e4  # m: where agents go while the empty scene's depth is taken
+_RING_XY = np.column_stack([np.cos(np.linspace(0, 2 * np.pi, 16, endpoint=False)),
+                            np.sin(np.linspace(0, 2 * np.pi, 16, endpoint=False))])
+
+
+class RenderError(RuntimeError):
+    """No OpenGL backend could start (the message names ``MUJOCO_GL`` and its choices)."""
+
+
+def _gl_context(width: int, height: int, model: mujoco.MjModel) -> tuple[Any, mujoco.MjrContext]:
+    backend = os.environ.get("MUJOCO_GL", "unset")
+    cause, hook = None, sys.unraisablehook
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # glfw warns on stderr before failing; the error says it all
+            context = mujoco.GLContext(width, height)
+            context.make_current()
+            mjr = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100)
+    except Exception as err:  # each backend fails its own way (FatalError, NullFunctionError, RuntimeError...)
+        cause = str(err).strip().splitlines()[0][:120] if str(err).strip() else type(err).__name__
+        # A half-made GLContext fails again in __del__ when this traceback goes: keep that off stderr.
+        sys.unraisablehook = lambda unraisable: None
+    if cause is not None:
+        gc.collect()
+        sys.unraisablehook = hook
+        raise RenderError(f"cannot start OpenGL rendering with MUJOCO_GL={backend} ({cause}); set MUJOCO_GL to "
+                          "egl (headless), osmesa (software) or glfw (with a display)")
+    mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, mjr)
+    return context, mjr
+
+
+class FrameRenderer:
+    """Render ``Playback`` states of one world into RGB frames (own model copy, own ``MjData``, own GL context).
+
+    Args:
+        world: the run's world rebuilt (``render_world``); only its spec and index arrays are read.
+        cast: who is who (``playback.Cast``).
+        options: ``VideoOptions``.
+    """
+
+    def __init__(self, world: World, cast: Cast, options: VideoOptions) -> None:
+        self.world, self.cast, self.options = world, cast, options
+        self.overlays = options.overlays
+        spec = world.spec.copy()
+        spec.visual.global_.offwidth = max(options.width, spec.visual.global_.offwidth)
+        spec.visual.global_.offheight = max(options.height, spec.visual.global_.offheight)
+        top = next(c for c in spec.cameras if c.name == "top")
+        # Metres per screen pixel on the floor under the top camera: arrow and marker sizes follow.
+        self.pixel = 2 * float(top.pos[2]) * math.tan(math.radians(top.fovy) / 2) / options.height
+        strip = "states" in self.overlays and getattr(cast.scenario, "recharging", None) is not None
+        if strip:
+            _add_floor_patch(spec, "covmj_charging_strip", cast.scenario.recharging.charging_area)
+        self.model = spec.compile()
+        if strip:
+            _light_patch(self.model, "covmj_charging_strip", ov.CHARGING_STRIP)
+        self.data = mujoco.MjData(self.model)
+        self._pose_layout()
+        self._cover_geoms, self.tops = self._agent_geoms()
+        self._rgba = self.model.geom_rgba.copy()
+        self._gl, self._mjr = _gl_context(options.width, options.height, self.model)
+        self.scene = mujoco.MjvScene(self.model, maxgeom=self.model.ngeom + 4 * world.n + 256)
+        self.option = mujoco.MjvOption()
+        self.camera = mujoco.MjvCamera()
+        self.camera.type = mujoco.mjtCamera.mjCAMERA_FIXED
+        self.camera.fixedcamid = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_CAMERA, options.camera)
+        self.viewport = mujoco.MjrRect(0, 0, options.width, options.height)
+        self._rgb = np.empty((options.height, options.width, 3), dtype=np.uint8)
+        self._depth = np.empty((options.height, options.width), dtype=np.float32)
+        camera = self._camera_model()
+        self.layer: ov.Layer | None = None
+        if self.overlays & _FLOOR_OVERLAYS:
+            self.layer = ov.Layer(camera)
+            self._bare_floor = self._static_floor()
+        self.overhead = ov.Layer(camera)
+        self._body_radii = np.asarray(world.body_radii, dtype=float)
+        self.arrow_seconds = ov.arrow_scale(cast.diagonal, float(np.max(world.max_speeds)) if world.n else 1.0)
+
+    # ---------------------------------------------------------------------------------------- building
+    def _camera_model(self) -> ov.Camera:
+        mujoco.mj_kinematics(self.model, self.data)
+        mujoco.mj_camlight(self.model, self.data)
+        k = self.camera.fixedcamid
+        return ov.Camera(self.data.cam_xpos[k], self.data.cam_xmat[k], float(self.model.cam_fovy[k]),
+                         self.options.width, self.options.height)
+
+    def _static_floor(self) -> np.ndarray:
+        """Where the bare floor shows in the scene without agents (not under a border line or wall), top row first.
+
+        The camera is fixed, so this holds for every frame; the agents' silhouettes are taken out per frame.
+        """
+        self.set_poses(np.full((self.world.n, 3), _AWAY))
+        empty = self._draw(self.option, depth=True).copy()
+        self._empty = self._rgb[::-1].copy()  # the empty scene's colours, top row first
+        self._ground = self._empty.copy()
+        self._ground_drawn = np.zeros(self._empty.shape[:2], dtype=bool)
+        self._lasting = (np.zeros(0, dtype=np.intp), np.zeros(0, dtype=np.intp))  # rows, cols drawn on for good
+        self._hidden = Image.new("L", (self.options.width, self.options.height), 0)
+        self._hidden_draw = ImageDraw.Draw(self._hidden)
+        self._hidden_box: ov.Box | None = None
+        floor_only = mujoco.MjvOption()
+        floor_only.geomgroup[:] = 0
+        floor_only.geomgroup[0] = 1  # the floor plane; border lines and walls are in group 2
+        bare = self._draw(floor_only, depth=True)
+        return (bare == empty)[::-1].copy()
+
+    def _draw(self, option: mujoco.MjvOption, depth: bool = False) -> np.ndarray:
+        """Render the current data with ``option``; return the depth buffer (or the RGB one), bottom row first."""
+        self._gl.make_current()
+        mujoco.mjv_updateScene(self.model, self.data, option, None, self.camera, mujoco.mjtCatBit.mjCAT_ALL,
+                               self.scene)
+        mujoco.mjr_render(self.viewport, self.scene, self._mjr)
+        mujoco.mjr_readPixels(self._rgb, self._depth if depth else None, self.viewport, self._mjr)
+        return self._depth if depth else self._rgb
+
+    def _pose_layout(self) -> None:
+        """Where each agent's pose goes in qpos (the ``World`` layout, read off this model at qpos0)."""
+        w, m, d = self.world, self.model, self.data
+        mujoco.mj_resetData(m, d)
+        mujoco.mj_kinematics(m, d)
+        ho = w.holonomic_index
+        self._ho_offset = d.xpos[w.base_bodies[ho], :2].copy()
+        self._ho_yaw = yaw_from_quat(d.xquat[w.base_bodies[ho]]) if len(ho) else np.zeros(0)
+        self._root_z = m.qpos0[w.root_qpos + 2].copy()
+
+    def _agent_geoms(self) -> tuple[list[np.ndarray], np.ndarray]:
+        """Per agent, the visual geoms that show its colour from above (its top cover), and its top height (m).
+
+        The cover is the highest visual geom of the agent's base body at least half the agent's width (a
+        Khepera's top, a Pioneer's plate, a human's shoulders), with every base geom of the same colour.
+        """
+        m, d, w = self.model, self.data, self.world
+        mujoco.mj_kinematics(m, d)
+        aabb = m.geom_aabb.reshape(-1, 6)
+        covers, tops = [], np.zeros(w.n)
+        for i in range(w.n):
+            base = w.base_bodies[i]
+            geoms = np.flatnonzero((m.body_rootid[m.geom_bodyid] == base) & (m.geom_group == 2))
+            if len(geoms) == 0:
+                covers.append(np.zeros(0, dtype=int))
+                continue
+            rot = d.geom_xmat[geoms].reshape(-1, 3, 3)
+            centre = d.geom_xpos[geoms] + np.einsum("gij,gj->gi", rot, aabb[geoms, :3])
+            half = np.einsum("gij,gj->gi", np.abs(rot), aabb[geoms, 3:])
+            top = centre[:, 2] + half[:, 2]
+            base_z = d.xpos[base, 2]
+            tops[i] = float(top.max() - base_z)
+            wide = (half[:, :2].max(axis=1) >= 0.5 * w.radii[i]) & (m.geom_bodyid[geoms] == base)
+            if not wide.any():
+                covers.append(np.zeros(0, dtype=int))
+                continue
+            best = geoms[wide][np.argmax(top[wide])]
+            same = geoms[wide & np.all(m.geom_rgba[geoms] == m.geom_rgba[best], axis=1)]
+            covers.append(same)
+        return covers, tops
+
+    # ---------------------------------------------------------------------------------------- one frame
+    def set_poses(self, poses: np.ndarray) -> None:
+        """Put every agent at its recorded (x, y, yaw) in this renderer's own data."""
+        w, qpos = self.world, self.data.qpos
+        dd, ho = w.diff_drive_index, w.holonomic_index
+        if len(dd):
+            p = poses[dd]
+            adr = w.root_qpos
+            qpos[adr], qpos[adr + 1], qpos[adr + 2] = p[:, 0], p[:, 1], self._root_z
+            qpos[adr + 3], qpos[adr + 4], qpos[adr + 5], qpos[adr + 6] = \
+                np.cos(p[:, 2] / 2), 0.0, 0.0, np.sin(p[:, 2] / 2)
+        if len(ho):
+            p = poses[ho]
+            adr = w.base_qpos
+            qpos[adr[:, 0]] = p[:, 0] - self._ho_offset[:, 0]
+            qpos[adr[:, 1]] = p[:, 1] - self._ho_offset[:, 1]
+            qpos[adr[:, 2]] = p[:, 2] - self._ho_yaw
+        mujoco.mj_kinematics(self.model, self.data)
+        mujoco.mj_camlight(self.model, self.data)
+
+    def render(self, playback: Playback) -> np.ndarray:
+        """The frame (height, width, 3) uint8 of the playback's current row."""
+        row = playback.row
+        if row is None:
+            raise ValueError("playback: has no row yet")
+        self._gl.make_current()  # several renderers may live in one process
+        self.set_poses(row.poses)
+        if "states" in self.overlays and row.states:
+            for i, geoms in enumerate(self._cover_geoms):
+                self.model.geom_rgba[geoms] = ov.rgba(self.cast.colour(i, row.states[i]))
+        mujoco.mjv_updateScene(self.model, self.data, self.option, None, self.camera, mujoco.mjtCatBit.mjCAT_ALL,
+                               self.scene)
+        if "collisions" in self.overlays:
+            for mk in playback.markers:
+                i, j = mk.agents
+                z = self.tops[i] if j < 0 else min(self.tops[i], self.tops[j])
+                r = 0.6 * (self.cast.radii[i] if j < 0 else min(self.cast.radii[i], self.cast.radii[j]))
+                ov.add_marker(self.scene, np.array([*mk.position, z]), max(r, 3 * self.pixel),
+                              ov.COLLISION_COLOURS.get(mk.kind, (0, 0, 0)))
+        mujoco.mjr_render(self.viewport, self.scene, self._mjr)
+        mujoco.mjr_readPixels(self._rgb, None, self.viewport, self._mjr)
+        frame = np.flipud(self._rgb).copy()
+        if self.layer is not None:
+            self._floor(frame, playback)
+        if "velocities" in self.overlays:
+            box = self._arrows(row)
+            if box is not None:
+                x0, y0, x1, y1 = box
+                ov.blend(frame[y0:y1, x0:x1], self.overhead.array(box))
+        if "caption" in self.overlays:
+            frame = ov.draw_caption(frame, caption(self.cast, playback), self.cast.legend(self.overlays))
+        return frame
+
+    def _floor(self, frame: np.ndarray, pb: Playback) -> None:
+        """Put the floor shapes into ``frame`` where the floor shows (pixel by pixel: lines are sparse).
+
+        The ground (the empty scene's floor with the lasting shapes blended in) is kept up to date where the
+        lasting shapes changed; a frame copies the ground's drawn pixels, then blends its own shapes over the
+        ground, wherever the bare floor showed in the empty scene and no agent hides it now (the floor looks
+        the same with or without agents: no shadows, no reflections).
+        """
+        layer = self.layer
+        assert layer is not None and pb.row is not None
+        changed = layer.take_changes()
+        if changed is not None:
+            x0, y0, x1, y1 = changed
+            lasting = layer.array(changed, lasting=True)
+            ground = self._empty[y0:y1, x0:x1].copy()
+            ov.blend(ground, lasting)
+            self._ground[y0:y1, x0:x1] = ground
+            new = (lasting[..., 3] > 0) & ~self._ground_drawn[y0:y1, x0:x1]
+            self._ground_drawn[y0:y1, x0:x1] |= new
+            r, c = np.nonzero(new)
+            self._lasting = (np.concatenate([self._lasting[0], r + y0]), np.concatenate([self._lasting[1], c + x0]))
+        self._paint(pb)
+        hidden = self._silhouettes(pb.row)
+        r, c = self._lasting
+        if len(r):
+            keep = self._bare_floor[r, c] & (hidden[r, c] == 0)
+            r, c = r[keep], c[keep]
+            frame[r, c] = self._ground[r, c]
+        box = layer.box()
+        if box is None:
+            return
+        x0, y0, x1, y1 = box
+        shapes = layer.array(box)
+        rr, cc = np.nonzero(shapes[..., 3])
+        r, c = rr + y0, cc + x0
+        keep = self._bare_floor[r, c] & (hidden[r, c] == 0)
+        rr, cc, r, c = rr[keep], cc[keep], r[keep], c[keep]
+        frame[r, c] = ov.mix_pixels(self._ground[r, c], shapes[rr, cc, :3], shapes[rr, cc, 3])
+
+    def _silhouettes(self, row: Row) -> np.ndarray:
+        """Where the agents hide the floor, uint8 (h, w) nonzero there: each agent as a cylinder of its enclosing
+        radius from the floor to its top — two projected discs and the band between them."""
+        image, draw, camera = self._hidden, self._hidden_draw, self.layer.camera
+        if self._hidden_box is not None:
+            image.paste(0, self._hidden_box)
+        for i in self._visible(row):
+            x, y = row.poses[i, :2]
+            r = self._body_radii[i]
+            circle = np.column_stack([x + r * _RING_XY[:, 0], y + r * _RING_XY[:, 1]])
+            pts = np.vstack([np.column_stack([circle, np.zeros(len(circle))]),
+                             np.column_stack([circle, np.full(len(circle), self.tops[i])]),
+                             [[x, y, 0.0], [x, y, self.tops[i]]]])
+            px, depth = camera.project(pts)
+            if np.any(depth <= 1e-3):
+                continue
+            px -= 0.5
+            k = len(circle)
+            bottom, top, ends = px[:k], px[k:2 * k], px[2 * k:]
+            draw.polygon([tuple(q) for q in bottom.tolist()], fill=255)
+            draw.polygon([tuple(q) for q in top.tolist()], fill=255)
+            width = min(np.ptp(bottom, axis=0).min(), np.ptp(top, axis=0).min())
+            draw.line([tuple(q) for q in ends.tolist()], fill=255, width=max(1, int(width)))
+        self._hidden_box = image.getbbox()
+        return np.asarray(image)
+
+    def _visible(self, row: Row) -> np.ndarray:
+        """Agents near the mission space (parked obstacle pools wait far outside it)."""
+        centre = self.world.mission_space.vertices.mean(axis=0)
+        return np.flatnonzero(np.hypot(*(row.poses[:, :2] - centre).T) <= 2 * self.cast.diagonal)
+
+    def _paint(self, pb: Playback) -> None:
+        """Draw this frame's floor shapes into the layer (widths in pixels)."""
+        layer, cast = self.layer, self.cast
+        assert layer is not None and pb.row is not None
+        layer.begin()
+        draw = layer.draw
+        if "trails" in self.overlays:
+            for i, pts in pb.trails():
+                state = pb.row.states[i] if pb.row.states else ""
+                layer.add(ov.polyline(draw, layer, pts, cast.colour(i, state), 2, alpha=170))
+        if "cells" in self.overlays:
+            cells = pb.cells()
+            if cells is not None:
+                polygons, centroids = cells
+                team = cast.coverage_team
+                sweeping = team is not None and cast.team_kind[team] == "pair_sweeping"
+                for k, cell in enumerate(polygons):
+                    if cell.is_empty:
+                        continue
+                    # Each sweeping pair's cell in its spiral member's colour; coverage cells grey.
+                    colour = cast.base[cast.team_agents[team][k * cast.pair_size]] if sweeping else ov.CELL_EDGE
+                    layer.add(ov.polyline(draw, layer, np.asarray(cell.exterior.coords), colour, 3 if sweeping else 2))
+                layer.add(ov.crosses(draw, layer, centroids, 4, ov.CENTROID, 1.5))
+            for i, path in pb.planned_paths():
+                colour = ov.mix(cast.colour(i, "crossing"), (0, 0, 0), 0.3)
+                layer.add(ov.polyline(draw, layer, path, colour, 3))
+                layer.add(ov.ring(draw, layer, path[-1], 2 * float(cast.radii[i]) / 3, colour, 2))
+        if "collisions" in self.overlays:
+            for mk in pb.markers:
+                layer.add(ov.ring(draw, layer, mk.position, 1.6 * float(cast.radii[mk.agents[0]]),
+                                  ov.COLLISION_COLOURS.get(mk.kind, (0, 0, 0)), 3))
+
+    def _arrows(self, row: Row) -> tuple[int, int, int, int] | None:
+        """Draw the velocity arrows into the overhead layer; return what it covers (None: nothing)."""
+        layer, scale = self.overhead, self.arrow_seconds
+        layer.begin()
+        for i in self._visible(row):
+            p = row.poses[i, :2]
+            z = self.tops[i] + 2 * self.pixel
+            start = np.array([p[0], p[1], z])
+            # The paper's look: a thick red ORCA arrow, a thin blue preferred one on top (both show if equal).
+            for v, colour, width in ((row.v_safe[i], ov.V_SAFE, 3.0), (row.v_pref[i], ov.V_PREF, 1.0)):
+                layer.add(ov.arrow(layer.draw, layer, start, start + [v[0] * scale, v[1] * scale, 0.0], colour, width))
+        return layer.box()
+
+    def close(self) -> None:
+        if self._mjr is not None:
+            self._mjr.free()
+            self._mjr = None
+        if self._gl is not None:
+            self._gl.free()
+            self._gl = None
+
+
+def _add_floor_patch(spec: mujoco.MjSpec, name: str, polygon: Sequence[Sequence[float]]) -> None:
+    """A convex polygon painted on the floor: a 0.2 mm thin prism (a mesh) with a matte material of its own,
+    in the floor's geom group (the floor overlays still draw over it), below the border lines."""
+    v = np.asarray(polygon, dtype=float)
+    prism = np.vstack([np.column_stack([v, np.full(len(v), 0.0001)]), np.column_stack([v, np.full(len(v), 0.0003)])])
+    spec.add_mesh(name=name, uservert=prism.ravel().tolist())
+    spec.add_material(name=name, specular=0.0, shininess=0.0)
+    spec.worldbody.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_MESH, meshname=name, material=name,
+                            contype=0, conaffinity=0, group=0)
+
+
+def _light_patch(model: mujoco.MjModel, name: str, colour: ov.RGB) -> None:
+    """Give the patch's material the colour that shows as ``colour`` seen from above: divided by the light a
+    horizontal surface gets (head light and every light's ambient and diffuse, all pointing down)."""
+    head = model.vis.headlight
+    light = float(head.ambient[0] + head.diffuse[0] + np.sum(model.light_ambient[:, 0] + model.light_diffuse[:, 0]))
+    k = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_MATERIAL, name)
+    model.mat_rgba[k] = np.clip(ov.rgba(colour) / np.array([light, light, light, 1.0], dtype=np.float32), 0.0, 1.0)
+
+
+def caption(cast: Cast, pb: Playback) -> str:
+    """The caption line: scenario and case, simulated time, H / bound, collisions so far by kind."""
+    s = cast.scenario
+    row = pb.row
+    ratio = pb.ratio()
+    total = sum(pb.counts.values())
+    kinds = ", ".join(f"{k} {v}" for k, v in sorted(pb.counts.items()))
+    return (f"{s.name}{f' case {s.case}' if s.case else ''}   t {row.t:6.2f} s   "
+            f"H/bound {'n/a' if not math.isfinite(ratio) else f'{ratio:.3f}'}   "
+            f"collisions {total}{f' ({kinds})' if kinds else ''}")
