@@ -1,21 +1,21 @@
 """What a video draws on top of the MuJoCo scene: colours that mean something, and pure drawing functions.
 
-Three surfaces, each suited to what it carries:
+Four surfaces, each suited to what it carries:
 
 - the **floor layer** (``Layer``): shapes given in world coordinates on the floor, projected through the
-  frame's camera (``Camera``) and drawn in screen space; ``covmj.physics.render`` blends the layer in only where
-  the rendered pixel is the floor (the depth buffer says no body is in front), so it shows in every camera
-  and hides behind the bodies. Everything that lies on the floor goes there: Voronoi cells and centroids,
-  swept and planned paths, trails, the charging strip, collision rings. Hundreds of scene geoms would cost
-  more than the frame itself on a software OpenGL (each geom is a draw call of 20-250 us with llvmpipe), and
-  a floor texture re-uploaded every frame costs about 10 ms.
+  frame's camera (``Camera``) and drawn in screen space; ``covmj.physics.frames`` puts them in only where the
+  floor shows (the bare floor of the empty scene, found once from its depth buffer, minus the agents'
+  silhouettes), so they show in every camera and hide behind the bodies. Everything that lies on the floor
+  goes there: Voronoi cells and centroids, swept and planned paths, trails, collision rings. Hundreds of
+  scene geoms would cost more than the frame itself on a software OpenGL (each geom is a draw call of
+  20-250 us with llvmpipe), and a floor texture re-uploaded every frame costs about 10 ms.
 - the **overhead layer**: velocity arrows at the height of the bodies' tops, projected through the same
   camera and drawn over the frame (they are above the bodies they belong to; a MuJoCo arrow geom costs
   about 0.3 ms on llvmpipe, one drawn here a few microseconds).
-- the **scene** (``add_marker``): a few geoms added to an ``mujoco.MjvScene`` after ``mjv_updateScene``:
-  the collision markers at the contact.
-- the **frame** (``draw_caption``): text drawn into the rendered RGB image with Pillow (MuJoCo's own
-  overlay text has one fixed font and no colour swatches).
+- the **scene**: the charging strip as a thin floor mesh (``covmj.physics.frames``) and the collision
+  markers (``add_marker``), geoms added after ``mjv_updateScene``.
+- the **frame** (``draw_caption``): text drawn into the rendered RGB image from Pillow's font, glyph by
+  glyph (MuJoCo's own overlay text has one fixed font and no colour swatches).
 
 Colours follow the paper's figures where it gives them (Fig. 3-5): blue preferred and red ORCA velocities,
 grey Voronoi cells, a blue charging strip, red recharging robots, blue humans and obstacles, the sweeping
