@@ -232,7 +232,9 @@ class FrameRenderer:
             box = self._arrows(row)
             if box is not None:
                 x0, y0, x1, y1 = box
-                ov.blend(frame[y0:y1, x0:x1], self.overhead.array(box))
+                rr, cc, rgb, alpha = self.overhead.drawn(box)
+                r, c = rr + y0, cc + x0
+                frame[r, c] = ov.mix_pixels(frame[r, c], rgb, alpha)
         if "caption" in self.overlays:
             frame = ov.draw_caption(frame, caption(self.cast, playback), self.cast.legend(self.overlays))
         return frame
@@ -250,7 +252,7 @@ class FrameRenderer:
         changed = layer.take_changes()
         if changed is not None:
             x0, y0, x1, y1 = changed
-            lasting = layer.array(changed, lasting=True)
+            lasting = layer.lasting_array(changed)
             ground = self._empty[y0:y1, x0:x1].copy()
             ov.blend(ground, lasting)
             self._ground[y0:y1, x0:x1] = ground
@@ -269,12 +271,11 @@ class FrameRenderer:
         if box is None:
             return
         x0, y0, x1, y1 = box
-        shapes = layer.array(box)
-        rr, cc = np.nonzero(shapes[..., 3])
+        rr, cc, rgb, alpha = layer.drawn(box)
         r, c = rr + y0, cc + x0
         keep = self._bare_floor[r, c] & (hidden[r, c] == 0)
-        rr, cc, r, c = rr[keep], cc[keep], r[keep], c[keep]
-        frame[r, c] = ov.mix_pixels(self._ground[r, c], shapes[rr, cc, :3], shapes[rr, cc, 3])
+        r, c = r[keep], c[keep]
+        frame[r, c] = ov.mix_pixels(self._ground[r, c], rgb[keep], alpha[keep])
 
     def _silhouettes(self, row: Row) -> np.ndarray:
         """Where the agents hide the floor, uint8 (h, w) nonzero there: each agent as a cylinder of its enclosing

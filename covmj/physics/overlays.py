@@ -155,8 +155,14 @@ class Layer:
         size = (camera.width, camera.height)
         self.lasting = Image.new("RGBA", size, (0, 0, 0, 0))
         self.lasting_draw = ImageDraw.Draw(self.lasting)
-        self.image = Image.new("RGBA", size, (0, 0, 0, 0))
+        # This frame's shapes as one byte per pixel, an index into the layer's own palette (0: nothing):
+        # a quarter of the bytes to read back per frame than RGBA.
+        self.image = Image.new("L", size, 0)
         self.draw = ImageDraw.Draw(self.image)
+        self.draw.covmj_ink = self.ink  # type: ignore[attr-defined]
+        self._inks: dict[tuple[RGB, int], int] = {}
+        self._rgb = np.zeros((256, 3), dtype=np.uint8)
+        self._alpha = np.zeros(256, dtype=np.uint8)
         self._drawn: Box | None = None
         self._frame_box: Box | None = None
         self._dirty: Box | None = None
@@ -164,7 +170,7 @@ class Layer:
     def begin(self) -> None:
         """Start a frame: clear what the last one drew."""
         if self._drawn is not None:
-            self.image.paste((0, 0, 0, 0), self._drawn)
+            self.image.paste(0, self._drawn)
 
     def add(self, box: Box | None) -> None:
         """Note that this frame drew within ``box`` (what the drawing functions return)."""
@@ -217,9 +223,27 @@ class Layer:
         _, depth = self.camera.project(np.asarray(point, dtype=float)[None])
         return metres * self.camera.focal / max(float(depth[0]), 1e-6)
 
-    def array(self, box: Box, lasting: bool = False) -> np.ndarray:
-        """This frame's shapes (or the lasting ones) within ``box`` as an (h, w, 4) uint8 array."""
-        return np.asarray((self.lasting if lasting else self.image).crop(box))
+    def ink(self, colour: RGB, alpha: int) -> int:
+        """The palette index of ``colour`` at opacity ``alpha`` (0-255), added on first use."""
+        key = (tuple(colour), int(alpha))
+        if key not in self._inks:
+            if len(self._inks) >= 255:
+                raise ValueError("overlays: more than 255 colours in one layer")
+            k = len(self._inks) + 1
+            self._inks[key] = k
+            self._rgb[k], self._alpha[k] = key[0], key[1]
+        return self._inks[key]
+
+    def drawn(self, box: Box) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """This frame's drawn pixels within ``box``: rows, cols (in the box), colours (k, 3), opacities (k,)."""
+        index = np.asarray(self.image.crop(box))
+        rows, cols = np.nonzero(index)
+        ink = index[rows, cols]
+        return rows, cols, self._rgb[ink], self._alpha[ink]
+
+    def lasting_array(self, box: Box) -> np.ndarray:
+        """The lasting shapes within ``box`` as an (h, w, 4) uint8 RGBA array."""
+        return np.asarray(self.lasting.crop(box))
 
 
 def _extent(runs: list[list[tuple[float, float]]], width: float) -> Box | None:
@@ -232,8 +256,10 @@ def _extent(runs: list[list[tuple[float, float]]], width: float) -> Box | None:
     return (int(lo[0]), int(lo[1]), int(hi[0]) + 1, int(hi[1]) + 1)
 
 
-def _fill(colour: RGB, alpha: int) -> tuple[int, int, int, int]:
-    return (*colour, alpha)
+def _fill(draw: ImageDraw.ImageDraw, colour: RGB, alpha: int) -> int | tuple[int, int, int, int]:
+    """What ``draw`` paints ``colour`` at ``alpha`` with: a palette index on a frame layer, else RGBA."""
+    ink = getattr(draw, "covmj_ink", None)
+    return ink(colour, alpha) if ink is not None else (*colour, alpha)
 
 
 def polyline(draw: ImageDraw.ImageDraw, layer: Layer, points: np.ndarray, colour: RGB, width: float,
@@ -245,7 +271,7 @@ def polyline(draw: ImageDraw.ImageDraw, layer: Layer, points: np.ndarray, colour
     runs = layer.pixels(pts)
     for run in runs:
         if len(run) >= 2:
-            draw.line(run, fill=_fill(colour, alpha), width=max(1, int(round(width))), joint="curve")
+            draw.line(run, fill=_fill(draw, colour, alpha), width=max(1, int(round(width))), joint="curve")
     return _extent(runs, width)
 
 
@@ -264,7 +290,7 @@ def polygon(draw: ImageDraw.ImageDraw, layer: Layer, vertices: np.ndarray, colou
     runs = layer.pixels(vertices)
     for run in runs:
         if len(run) >= 3:
-            draw.polygon(run, fill=_fill(colour, alpha))
+            draw.polygon(run, fill=_fill(draw, colour, alpha))
     return _extent(runs, 0.0)
 
 
@@ -285,8 +311,8 @@ def crosses(draw: ImageDraw.ImageDraw, layer: Layer, centres: np.ndarray, size: 
     w = max(1, int(round(width)))
     runs = layer.pixels(np.asarray(centres, dtype=float))
     for x, y in (p for run in runs for p in run):
-        draw.line([(x - size, y - size), (x + size, y + size)], fill=_fill(colour, 255), width=w)
-        draw.line([(x - size, y + size), (x + size, y - size)], fill=_fill(colour, 255), width=w)
+        draw.line([(x - size, y - size), (x + size, y + size)], fill=_fill(draw, colour, 255), width=w)
+        draw.line([(x - size, y + size), (x + size, y - size)], fill=_fill(draw, colour, 255), width=w)
     return _extent(runs, 2 * size + width)
 
 
@@ -304,9 +330,9 @@ def arrow(draw: ImageDraw.ImageDraw, layer: Layer, start: np.ndarray, end: np.nd
     u, n = d / length, np.array([-d[1], d[0]]) / length
     head = min(length * 0.45, 3.0 * width + 3.0)
     base = np.array([x1, y1]) - u * head
-    draw.line([(x0, y0), tuple(base)], fill=_fill(colour, 255), width=max(1, int(round(width))))
+    draw.line([(x0, y0), tuple(base)], fill=_fill(draw, colour, 255), width=max(1, int(round(width))))
     wing = n * (1.2 * width + 2.0)
-    draw.polygon([(x1, y1), tuple(base + wing), tuple(base - wing)], fill=_fill(colour, 255))
+    draw.polygon([(x1, y1), tuple(base + wing), tuple(base - wing)], fill=_fill(draw, colour, 255))
     return _extent([[(x0, y0), (x1, y1), tuple(base + wing), tuple(base - wing)]], width)
 
 
@@ -384,6 +410,7 @@ def _legend_sprite(legend: tuple[tuple[str, RGB], ...], width: int, size: int, p
 
 
 _GLYPHS: dict[tuple[str, int], tuple[np.ndarray, float]] = {}
+_WORDS: dict[tuple[str, int], tuple[np.ndarray, float]] = {}
 
 
 def _glyph(ch: str, size: int) -> tuple[np.ndarray, float]:
@@ -398,23 +425,46 @@ def _glyph(ch: str, size: int) -> tuple[np.ndarray, float]:
     return _GLYPHS[key]
 
 
+def _word(word: str, size: int) -> tuple[np.ndarray, float]:
+    """A word's coverage mask, composed from its glyphs, and its advance (px); cached (numbers change, the
+    words around them do not)."""
+    key = (word, size)
+    if key not in _WORDS:
+        if len(_WORDS) > 4096:
+            _WORDS.clear()
+        glyphs = [_glyph(ch, size) for ch in word]
+        advance = sum(g[1] for g in glyphs)
+        mask = np.zeros((size + size // 2, int(math.ceil(advance)) + 2), dtype=np.uint8)
+        x = 0.0
+        for g, a in glyphs:
+            x0 = int(round(x))
+            np.maximum(mask[:, x0:x0 + g.shape[1]], g[:, :mask.shape[1] - x0], out=mask[:, x0:x0 + g.shape[1]])
+            x += a
+        _WORDS[key] = (mask, advance)
+    return _WORDS[key]
+
+
 def _write(strip: np.ndarray, text: str, x: float, y: int, size: int, colour: RGB) -> None:
-    """Write ``text`` into ``strip`` (h, w, 3) in place at (x, y), glyph by glyph from the cache.
+    """Write ``text`` into ``strip`` (h, w, 3) in place at (x, y), word by word from the cache.
 
     Rendering a whole caption line with FreeType every frame costs more than the frame's other overlays.
     """
     h, w = strip.shape[:2]
     ink = np.array(colour, dtype=np.uint16)
-    for ch in text:
-        mask, advance = _glyph(ch, size)
+    space = _glyph(" ", size)[1]
+    for k, word in enumerate(text.split(" ")):
+        if k:
+            x += space
+        if not word:
+            continue
+        mask, advance = _word(word, size)
         x0 = int(round(x))
         gh, gw = min(mask.shape[0], h - y), min(mask.shape[1], w - x0)
         if gw <= 0:
             break
-        if ch != " ":
-            a = mask[:gh, :gw, None].astype(np.uint16)
-            box = strip[y:y + gh, x0:x0 + gw]
-            box[...] = ((box.astype(np.uint16) * (255 - a) + ink * a + 127) // 255).astype(np.uint8)
+        a = mask[:gh, :gw, None].astype(np.uint16)
+        box = strip[y:y + gh, x0:x0 + gw]
+        box[...] = ((box.astype(np.uint16) * (255 - a) + ink * a + 127) // 255).astype(np.uint8)
         x += advance
 
 
