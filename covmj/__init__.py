@@ -32,3 +32,9 @@ def __getattr__(name: str) -> Any:
 
         return getattr(importlib.import_module(_LAZY[name]), name)
     raise AttributeError(f"module 'covmj' has no attribute {name!r}")
+
+
+# Gymnasium ids covmj/Perturbation-v0 and covmj/Coverage-v0 (string entry points: MuJoCo is not imported here).
+from covmj.envs import register_envs as _register_envs  # noqa: E402
+
+_register_envs()

@@ -3,11 +3,19 @@
 from __future__ import annotations
 
 import argparse
+import os
+import shutil
+import signal
 import sys
+import tempfile
+import threading
+import warnings
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Sequence
+from typing import Any, Iterator, Sequence
 
-from covmj.scenario import ScenarioError, bundled_scenarios, load_scenario
+from covmj.recorder import check_result_dir, deferred_interrupts, on_grid
+from covmj.scenario import ScenarioError, bundled_scenarios, check_duration, load_scenario
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -24,7 +32,7 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--duration", type=float, default=None, help="simulated seconds (default: the file's)")
     run.add_argument("--no-avoidance", action="store_true", help="send preferred velocities straight to tracking")
     run.add_argument("--out", type=Path, default=None, help="output folder (default: runs/<scenario>[-case]-s<seed>)")
-    run.add_argument("--video", action="store_true", help="also render DIR/video.mp4 (options below)")
+    run.add_argument("--video", action="store_true", help="also render DIR/video.mp4 (video options below)")
     _video_options(run)
     run.add_argument("--quiet", action="store_true", help="no progress bar")
 
@@ -42,6 +50,7 @@ def _parser() -> argparse.ArgumentParser:
     mjcf.add_argument("-o", "--output", type=Path, required=True, help="the .xml file to write")
 
     sub.add_parser("list", help="list the bundled scenarios and their cases")
+    _experiment_parsers(sub)
     return parser
 
 
@@ -58,31 +67,237 @@ def _video_options(parser: argparse.ArgumentParser) -> None:
                    "control period (at most 25 fps)")
 
 
-def _video(args):
+def _video(args: argparse.Namespace) -> Any:
     from covmj.physics.render import VideoOptions
 
     return VideoOptions(width=args.width, height=args.height, speed=args.speed, camera=args.camera,
                         overlays=args.overlays)
 
 
+def _experiment_parsers(sub) -> None:
+    sweep = sub.add_parser("sweep", help="run many seeds, cases, presets and parameter values; resumable",
+                           description="Run one task per (case, preset, avoidance, parameter values, seed) on a "
+                           "local process pool or Ray; write DIR/runs/<id>/, DIR/runs.csv, DIR/manifest.json. "
+                           "The same command again skips finished runs. See docs/experiments.md.")
+    sweep.add_argument("scenario", help="a scenario file, or the name of a bundled one")
+    sweep.add_argument("--case", action="append", default=None, metavar="NAME",
+                       help="a case to run (repeatable), or 'all' (default: the base scenario)")
+    sweep.add_argument("--preset", action="append", default=None, metavar="NAME",
+                       help="paper or covmj (repeatable; default covmj = no overrides)")
+    sweep.add_argument("--runs", type=int, required=True, help="seeds per setting")
+    sweep.add_argument("--seed0", type=int, default=0, help="first seed (default 0)")
+    sweep.add_argument("--avoidance", choices=("on", "off", "both"), default="on")
+    sweep.add_argument("--set", action="append", default=[], metavar="KEY=V1,V2",
+                       help="sweep a scenario key over values (TOML scalars), e.g. sensing.noise=0.01,0.05")
+    sweep.add_argument("--duration", type=float, default=None, help="simulated seconds (default: the file's)")
+    sweep.add_argument("--workers", type=int, default=None, help="parallel runs (default: CPU count)")
+    sweep.add_argument("--ray", nargs="?", const="", default=None, metavar="ADDRESS",
+                       help="run on Ray: a local instance, or a cluster at ADDRESS (auto or HOST:PORT)")
+    sweep.add_argument("--out", type=Path, required=True, help="the sweep folder")
+    sweep.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    report = sub.add_parser("report", help="figures (PNG + SVG) and Markdown tables from a sweep folder")
+    report.add_argument("sweep", type=Path, help="a folder written by covmj sweep")
+    report.add_argument("-o", "--output", type=Path, required=True, help="the folder to write")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; return the exit status (0 ok, 1 the run failed, 2 bad input, 130/143 interrupted).
+
+    Every failure is one line on stderr, ``covmj: error: ...``; warnings are one line each.
+    """
     args = _parser().parse_args(argv)
+    state = _State()
+    with _one_line_warnings(), _interrupts(state):
+        try:
+            return _dispatch(args, state)
+        except (KeyboardInterrupt, _Terminated):
+            return _interrupted(state)
+        except Exception as err:
+            if state.signal is not None:  # an interrupt inside an import or a C extension, re-raised as its error
+                return _interrupted(state)
+            if isinstance(err, ValueError):  # ScenarioError included: bad input
+                _error(err)
+                return 2
+            if isinstance(err, RuntimeError) and "MUJOCO_GL" in str(err):  # no OpenGL backend, or an unknown one
+                _error(err if "egl" in str(err) else f"{err}; expected egl (headless), osmesa (software) or glfw "
+                       "(with a display)")
+                return 2
+            if isinstance(err, OSError):  # e.g. the disk filled while writing
+                _error(f"{err.filename or ''}{': ' if err.filename else ''}{err.strerror or err}")
+                return 1
+            if os.environ.get("COVMJ_TRACEBACK"):  # a bug in covmj: still one line, the traceback on request
+                raise
+            _error(f"internal error: {type(err).__name__}: {err} (set COVMJ_TRACEBACK=1 to see where; please report)")
+            return 1
+
+
+class _State:
+    """What an interrupt message needs to know: the signal, the simulation (for its time), what was written."""
+
+    signal: int | None = None
+    sim: Any = None
+    written: Path | None = None
+
+
+class _Terminated(BaseException):
+    """SIGTERM, raised like KeyboardInterrupt so that the same cleanup runs."""
+
+
+@contextmanager
+def _interrupts(state: _State) -> Iterator[None]:
+    """Turn SIGINT / SIGTERM into exceptions, noting the signal in ``state``; a second one is ignored."""
+    if threading.current_thread() is not threading.main_thread():  # signal handlers live in the main thread
+        yield
+        return
+
+    def handler(signum: int, frame: Any) -> None:
+        if state.signal is not None:
+            return  # already stopping: a second Ctrl-C must not cut the cleanup short
+        state.signal = signum
+        raise KeyboardInterrupt() if signum == signal.SIGINT else _Terminated()
+
+    previous = {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
-        if args.command == "list":
-            return _list()
-        if args.command == "render":
-            return _render(args)
-        scenario = load_scenario(args.scenario, case=args.case)
-        if args.command == "mjcf":
-            return _mjcf(scenario, args)
-        return _run(scenario, args)
-    except (ScenarioError, ValueError) as err:
-        return _error(err)
-    except RuntimeError as err:  # ``import mujoco`` refuses a MUJOCO_GL it does not know
-        if "MUJOCO_GL" not in str(err):
-            raise
-        return _error(f"{str(err).strip().splitlines()[0]}; expected egl (headless), osmesa (software) or "
-                      "glfw (with a display)")
+        yield
+    finally:
+        for sig, old in previous.items():
+            signal.signal(sig, old)
+
+
+@contextmanager
+def _one_line_warnings() -> Iterator[None]:
+    def show(message, category, filename, lineno, file=None, line=None) -> None:  # noqa: ANN001 (warnings' API)
+        print(f"covmj: warning: {_one_line(str(message))}", file=sys.stderr)
+
+    with warnings.catch_warnings():
+        warnings.showwarning = show
+        yield
+
+
+def _interrupted(state: _State) -> int:
+    where = f"the result is in {state.written}" if state.written is not None else "nothing written"
+    print(f"covmj: interrupted at t = {_last_t(state.sim):g} s; {where}", file=sys.stderr)
+    return 143 if state.signal == signal.SIGTERM else 130
+
+
+def _last_t(sim: Any) -> float:
+    """Time of the last completed tick, on the control grid (0 before the first)."""
+    if sim is None or sim.last_record is None:
+        return 0.0
+    return on_grid(sim.last_record.t, sim.world.ctrl_dt)
+
+
+def _error(err: object) -> None:
+    print(f"covmj: error: {_one_line(str(err))}", file=sys.stderr)
+
+
+def _one_line(text: str) -> str:
+    return " / ".join(part.strip() for part in text.strip().splitlines() if part.strip())
+
+
+def _dispatch(args: argparse.Namespace, state: _State) -> int:
+    if args.command == "list":
+        return _list()
+    if args.command in ("sweep", "report"):  # a sweep folder is resumed in place: its own checks
+        return _experiment(args)
+    if args.command == "render":
+        if args.out is not None:
+            check_output_file(args.out, "--out")
+        return _render(args)
+    # Output paths first: a run must never be lost to a place it cannot be written.
+    if args.command == "mjcf":
+        check_output_file(args.output, "-o")
+    elif args.out is not None:
+        check_output_dir(args.out)
+    scenario = load_scenario(args.scenario, case=args.case)
+    if args.command == "mjcf":
+        return _mjcf(scenario, args)
+    return _run(scenario, args, state)
+
+
+def check_output_dir(path: str | Path, what: str = "--out") -> None:
+    """Raise ``ValueError`` (one line naming ``what``) unless a result folder can be written at ``path``.
+
+    It must be absent, an empty folder or an earlier result (it is replaced as a whole), not below a file,
+    and its parent (or nearest existing ancestor) writable. Cheap: call it before any work.
+    """
+    path = Path(path)
+    try:
+        check_result_dir(path)
+    except ValueError as err:
+        raise ValueError(f"{what} {err}") from None
+    _check_writable_place(path, what)
+
+
+def check_output_folder(path: str | Path, what: str) -> None:
+    """Raise ``ValueError`` (one line) unless ``path`` is, or can be made, a folder we may write in."""
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise ValueError(f"{what} {path}: is a file, not a folder")
+    _check_writable_place(path, what, include_self=True)
+
+
+def check_output_file(path: str | Path, what: str = "-o") -> None:
+    """Raise ``ValueError`` (one line naming ``what``) unless a file can be written at ``path``."""
+    path = Path(path)
+    if path.is_dir():
+        raise ValueError(f"{what} {path}: is a folder; expected a file name")
+    _check_writable_place(path, what)
+
+
+def _check_writable_place(path: Path, what: str, include_self: bool = False) -> None:
+    ancestor = path.absolute() if include_self else path.absolute().parent
+    while not ancestor.exists():
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise ValueError(f"{what} {path}: {ancestor} is a file, not a folder")
+    try:  # a real probe: permission bits say nothing to root, read-only mounts or full quotas
+        os.rmdir(tempfile.mkdtemp(dir=ancestor, prefix=".covmj-probe-"))
+    except OSError as err:
+        raise ValueError(f"{what} {path}: cannot write in {ancestor}: {err.strerror or err}") from None
+
+
+def _experiment(args) -> int:
+    check_output_folder(args.output if args.command == "report" else args.out, "-o" if args.command == "report" else "--out")
+    if args.command == "report":
+        from covmj.experiments.report import make_report
+
+        written = make_report(args.sweep, args.output)
+        print(f"wrote {len(written)} files to {args.output}")
+        return 0
+    from covmj.experiments import backends, tasks
+    from covmj.experiments.sweep import SweepInterrupted, run_sweep
+
+    todo = tasks.expand(args.scenario, cases=args.case or [None], preset_names=args.preset or ["covmj"],
+                        avoidance=args.avoidance, sets=args.set, runs=args.runs, seed0=args.seed0,
+                        duration=args.duration)
+    workers = args.workers if args.workers is not None else (os.cpu_count() or 1)
+    where = backends.backend(workers, ray=args.ray is not None, address=args.ray or None)
+    try:
+        done = run_sweep(todo, args.out, where, quiet=args.quiet, command=_sweep_command(args))
+    except SweepInterrupted as err:
+        print(f"covmj: {err}", file=sys.stderr)
+        return 130
+    print(f"{done.total} runs in {args.out}: {done.skipped} already done, {done.ran} ran "
+          f"({done.failed} failed) in {done.wall_s:.1f} s; table {args.out / 'runs.csv'}")
+    return 1 if done.failed else 0
+
+
+def _sweep_command(args) -> list[str]:
+    """The sweep as one canonical command line (what to run again to resume), for the manifest."""
+    cmd = ["covmj", "sweep", args.scenario]
+    for flag, values in (("--case", args.case or []), ("--preset", args.preset or []), ("--set", args.set)):
+        for v in values:
+            cmd += [flag, v]
+    cmd += ["--runs", str(args.runs), "--seed0", str(args.seed0), "--avoidance", args.avoidance]
+    if args.duration is not None:
+        cmd += ["--duration", f"{args.duration:g}"]
+    if args.workers is not None:
+        cmd += ["--workers", str(args.workers)]
+    if args.ray is not None:
+        cmd += ["--ray"] + ([args.ray] if args.ray else [])
+    return cmd + ["--out", str(args.out)]
 
 
 def _list() -> int:
@@ -93,58 +308,124 @@ def _list() -> int:
     return 0
 
 
-def _mjcf(scenario, args) -> int:
+def _simulation(scenario, **options: Any):
+    """A ``Simulation`` of ``scenario``; its errors name the scenario file (composing the world checks what
+    only the compiled model knows)."""
     from covmj.sim import Simulation
 
-    sim = Simulation(scenario, seed=args.seed)
-    args.output.parent.mkdir(parents=True, exist_ok=True)
-    args.output.write_text(sim.world.to_xml())
+    where = Path(scenario.path).name or scenario.name
+    try:
+        return Simulation(scenario, **options)
+    except ValueError as err:
+        raise ScenarioError(str(err) if where in str(err) else f"{where}: {err}") from None
+
+
+def _mjcf(scenario, args) -> int:
+    sim = _simulation(scenario, seed=args.seed)
+    write_file_atomically(args.output, sim.world.to_xml().encode())
     print(f"wrote {args.output} ({sim.world.n} agents); view it with: python -m mujoco.viewer --mjcf={args.output}")
     return 0
 
 
-def _run(scenario, args) -> int:
-    from covmj.sim import Simulation
-
-    sim = Simulation(scenario, seed=args.seed, avoidance=False if args.no_avoidance else None,
-                     duration=args.duration)
-    label = scenario.name + (f"-{scenario.case}" if scenario.case else "") + f"-s{sim.seed}"
-    out = args.out if args.out is not None else Path("runs") / label
-    video = None
-    if args.video:
-        from covmj.physics.render import RenderError, VideoRecorder
-
-        # A view of the run built from the scenario and seed; it reads the tick records and the events only.
-        try:
-            video = VideoRecorder(scenario, sim.seed, out / "video.mp4", _video(args), events=sim.events)
-        except RenderError as err:
-            return _error(err)
-        sim.listeners.append(video)
+def write_file_atomically(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` through a temporary file beside it and a rename; the file follows the umask."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
-        result = sim.run(progress=not args.quiet)
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+        mask = os.umask(0)
+        os.umask(mask)
+        os.chmod(tmp, 0o666 & ~mask)  # mkstemp makes 0600
+        os.replace(tmp, path)
     finally:
-        if video is not None:
-            video.close()
-    result.write(out)
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def _run(scenario, args, state: _State) -> int:
+    where = Path(scenario.path).name or scenario.name
+    if args.duration is None:
+        duration = None
+    else:
+        try:
+            duration = check_duration(args.duration, scenario.physics.ctrl_dt, "--duration")
+        except ValueError as err:  # the file's control period is half of the conflict: name the file
+            raise ScenarioError(f"{where}: {err}") from None
+    video = _video(args) if args.video else None  # bad video options are refused before the run
+    seed = scenario.scenario.seed if args.seed is None else args.seed
+    label = scenario.name + (f"-{scenario.case}" if scenario.case else "") + f"-s{seed}"
+    out = args.out if args.out is not None else Path("runs") / label
+    check_output_dir(out)
+    sim = _simulation(scenario, seed=args.seed, avoidance=False if args.no_avoidance else None, duration=duration)
+    return run_to_folder(sim, out, progress=not args.quiet, video=video, state=state)
+
+
+def run_to_folder(sim: Any, out: str | Path, *, progress: bool = False, video: Any = None,
+                  state: _State | None = None) -> int:
+    """Run ``sim`` to its end and write its result folder ``out``; print the table; return the exit status.
+
+    A run that diverges or fails still writes what it has (``summary.json`` with ``status`` "diverged" or
+    "failed", the series up to the last good tick) and prints one ``covmj: error:`` line (status 1).
+    Interrupts propagate (``KeyboardInterrupt``); nothing is written then. ``video``: also render
+    ``out/video.mp4`` with these ``covmj.physics.render.VideoOptions``, drawn from the tick records (a view of the
+    run: it changes nothing in it).
+    """
+    from covmj.physics.divergence import Diverged, quiet_mujoco
+
+    out = Path(out)
+    state = state if state is not None else _State()
+    state.sim = sim
+    scratch = Path(tempfile.mkdtemp(prefix="covmj-video-")) if video is not None else None
+    options, video = video, None
+    try:
+        if scratch is not None:
+            from covmj.physics.render import VideoRecorder
+
+            # Built from the scenario and seed; it reads the tick records and the events, nothing else.
+            video = VideoRecorder(sim.scenario, sim.seed, scratch / "video.mp4", options, events=sim.events)
+            sim.listeners.append(video)
+        failure: Exception | None = None
+        with quiet_mujoco():
+            try:
+                result = sim.run(progress=progress)
+            except Diverged as err:
+                failure, result = err, sim.result("diverged", str(err))
+            except (KeyboardInterrupt, _Terminated):
+                raise
+            except Exception as err:  # write what the run has, then report it
+                if os.environ.get("COVMJ_TRACEBACK"):
+                    raise
+                failure = err
+                result = sim.result("failed", _one_line(f"{type(err).__name__}: {err}")) if sim.tick_count else None
+            finally:
+                if video is not None:
+                    video.close()
+        extra = {"video.mp4": scratch / "video.mp4"} if video is not None and video.frames else None
+        if result is not None:
+            with deferred_interrupts():  # an interrupt now waits, so that its message says what was written
+                result.write(out, extra=extra)
+                state.written = out
+    finally:
+        if scratch is not None:
+            shutil.rmtree(scratch, ignore_errors=True)
+    if failure is not None:
+        status = result.summary["status"] if result is not None else "failed"
+        where = f"wrote {out} (status \"{status}\")" if result is not None else "nothing written"
+        what = failure if isinstance(failure, Diverged) else f"run failed at t = {_last_t(sim):g} s: {failure}"
+        _error(f"{what}; {where}")
+        return 1
     print(format_summary(result.summary))
-    print(f"wrote {out / 'summary.json'}, {out / 'run.npz'}" + (f", {out / 'video.mp4'}" if video else ""))
+    print(f"wrote {out / 'summary.json'}, {out / 'run.npz'}" + (f", {out / 'video.mp4'}" if extra else ""))
     return 0
 
 
-def _render(args) -> int:
-    from covmj.physics.render import RenderError, render_run
+def _render(args: argparse.Namespace) -> int:
+    from covmj.physics.render import render_run
 
-    try:
-        path = render_run(args.run_dir, args.out, _video(args))
-    except RenderError as err:
-        return _error(err)
+    path = render_run(args.run_dir, args.out, _video(args))
     print(f"wrote {path}")
     return 0
-
-
-def _error(err: Exception | str) -> int:
-    print(f"covmj: error: {err}", file=sys.stderr)
-    return 2
 
 
 def format_summary(summary: dict) -> str:
