@@ -1,4 +1,4 @@
-"""The ``covmj`` command line: run scenarios headless, write composed worlds, list what is bundled."""
+"""The ``covmj`` command line: run scenarios headless, render recorded runs, write composed worlds, list what is bundled."""
 
 from __future__ import annotations
 
@@ -32,10 +32,16 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--duration", type=float, default=None, help="simulated seconds (default: the file's)")
     run.add_argument("--no-avoidance", action="store_true", help="send preferred velocities straight to tracking")
     run.add_argument("--out", type=Path, default=None, help="output folder (default: runs/<scenario>[-case]-s<seed>)")
-    run.add_argument("--video", action="store_true", help="also render DIR/video.mp4 from the top camera")
-    run.add_argument("--video-every", type=int, default=4,
-                     help="render one frame per N control ticks (default 4: 20 fps at 4x real time)")
+    run.add_argument("--video", action="store_true", help="also render DIR/video.mp4 (video options below)")
+    _video_options(run)
     run.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    render = sub.add_parser("render", help="render a recorded run (DIR/run.npz + summary.json) to a video",
+                            description="Re-render a run written by `covmj run` from its run.npz and summary.json: "
+                            "the same frames as `covmj run --video` (set MUJOCO_GL=egl when headless).")
+    render.add_argument("run_dir", type=Path, help="a folder written by `covmj run`")
+    render.add_argument("--out", type=Path, default=None, help="the .mp4 or .gif to write (default: RUN_DIR/video.mp4)")
+    _video_options(render)
 
     mjcf = sub.add_parser("mjcf", help="write the composed MuJoCo world of a scenario (for python -m mujoco.viewer)")
     mjcf.add_argument("scenario")
@@ -46,6 +52,26 @@ def _parser() -> argparse.ArgumentParser:
     sub.add_parser("list", help="list the bundled scenarios and their cases")
     _experiment_parsers(sub)
     return parser
+
+
+def _video_options(parser: argparse.ArgumentParser) -> None:
+    """The options every video takes (``covmj.physics.render.VideoOptions``)."""
+    g = parser.add_argument_group("video")
+    g.add_argument("--overlays", default="all", help="comma list of cells,velocities,trails,states,collisions,caption; "
+                   "'all' (default: those that apply) or 'none'")
+    g.add_argument("--camera", default="top", choices=("top", "perspective"), help="camera (default top)")
+    g.add_argument("--width", type=int, default=640, help="frame width in pixels (default 640)")
+    g.add_argument("--height", type=int, default=360, help="frame height in pixels (default 360)")
+    g.add_argument("--speed", type=float, default=4.0,
+                   help="playback speed-up over simulated time (default 4); the frame rate follows from it and the "
+                   "control period (at most 25 fps)")
+
+
+def _video(args: argparse.Namespace) -> Any:
+    from covmj.physics.render import VideoOptions
+
+    return VideoOptions(width=args.width, height=args.height, speed=args.speed, camera=args.camera,
+                        overlays=args.overlays)
 
 
 def _experiment_parsers(sub) -> None:
@@ -92,6 +118,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                 return _interrupted(state)
             if isinstance(err, ValueError):  # ScenarioError included: bad input
                 _error(err)
+                return 2
+            if isinstance(err, RuntimeError) and "MUJOCO_GL" in str(err):  # no OpenGL backend, or an unknown one
+                _error(err if "egl" in str(err) else f"{err}; expected egl (headless), osmesa (software) or glfw "
+                       "(with a display)")
                 return 2
             if isinstance(err, OSError):  # e.g. the disk filled while writing
                 _error(f"{err.filename or ''}{': ' if err.filename else ''}{err.strerror or err}")
@@ -171,6 +201,10 @@ def _dispatch(args: argparse.Namespace, state: _State) -> int:
         return _list()
     if args.command in ("sweep", "report"):  # a sweep folder is resumed in place: its own checks
         return _experiment(args)
+    if args.command == "render":
+        if args.out is not None:
+            check_output_file(args.out, "--out")
+        return _render(args)
     # Output paths first: a run must never be lost to a place it cannot be written.
     if args.command == "mjcf":
         check_output_file(args.output, "-o")
@@ -318,38 +352,38 @@ def _run(scenario, args, state: _State) -> int:
             duration = check_duration(args.duration, scenario.physics.ctrl_dt, "--duration")
         except ValueError as err:  # the file's control period is half of the conflict: name the file
             raise ScenarioError(f"{where}: {err}") from None
-    if args.video_every < 1:
-        raise ValueError(f"--video-every: expected an integer >= 1, got {args.video_every}")
+    video = _video(args) if args.video else None  # bad video options are refused before the run
     seed = scenario.scenario.seed if args.seed is None else args.seed
     label = scenario.name + (f"-{scenario.case}" if scenario.case else "") + f"-s{seed}"
     out = args.out if args.out is not None else Path("runs") / label
     check_output_dir(out)
     sim = _simulation(scenario, seed=args.seed, avoidance=False if args.no_avoidance else None, duration=duration)
-    return run_to_folder(sim, out, progress=not args.quiet, video_every=args.video_every if args.video else None,
-                         state=state)
+    return run_to_folder(sim, out, progress=not args.quiet, video=video, state=state)
 
 
-def run_to_folder(sim: Any, out: str | Path, *, progress: bool = False, video_every: int | None = None,
+def run_to_folder(sim: Any, out: str | Path, *, progress: bool = False, video: Any = None,
                   state: _State | None = None) -> int:
     """Run ``sim`` to its end and write its result folder ``out``; print the table; return the exit status.
 
     A run that diverges or fails still writes what it has (``summary.json`` with ``status`` "diverged" or
     "failed", the series up to the last good tick) and prints one ``covmj: error:`` line (status 1).
-    Interrupts propagate (``KeyboardInterrupt``); nothing is written then. ``video_every``: also render
-    ``out/video.mp4``, one frame per that many ticks.
+    Interrupts propagate (``KeyboardInterrupt``); nothing is written then. ``video``: also render
+    ``out/video.mp4`` with these ``covmj.physics.render.VideoOptions``, drawn from the tick records (a view of the
+    run: it changes nothing in it).
     """
     from covmj.physics.divergence import Diverged, quiet_mujoco
 
     out = Path(out)
     state = state if state is not None else _State()
     state.sim = sim
-    scratch = Path(tempfile.mkdtemp(prefix="covmj-video-")) if video_every is not None else None
-    video = None
+    scratch = Path(tempfile.mkdtemp(prefix="covmj-video-")) if video is not None else None
+    options, video = video, None
     try:
         if scratch is not None:
             from covmj.physics.render import VideoRecorder
 
-            video = VideoRecorder(sim.world, scratch / "video.mp4", every=video_every)
+            # Built from the scenario and seed; it reads the tick records and the events, nothing else.
+            video = VideoRecorder(sim.scenario, sim.seed, scratch / "video.mp4", options, events=sim.events)
             sim.listeners.append(video)
         failure: Exception | None = None
         with quiet_mujoco():
@@ -383,6 +417,14 @@ def run_to_folder(sim: Any, out: str | Path, *, progress: bool = False, video_ev
         return 1
     print(format_summary(result.summary))
     print(f"wrote {out / 'summary.json'}, {out / 'run.npz'}" + (f", {out / 'video.mp4'}" if extra else ""))
+    return 0
+
+
+def _render(args: argparse.Namespace) -> int:
+    from covmj.physics.render import render_run
+
+    path = render_run(args.run_dir, args.out, _video(args))
+    print(f"wrote {path}")
     return 0
 
 

@@ -1,65 +1,241 @@
-"""Videos of runs: a listener that renders a world's top-down camera into an MP4 after every tick record.
+"""Videos of runs, always drawn from recorded data: the live listener and ``covmj render`` are one code path.
 
-Rendering needs an OpenGL context: set ``MUJOCO_GL=egl`` (headless, GPU or Mesa on CPU) before the
-first ``import mujoco`` of the process. covmj never sets it for you.
+A video is a view of a run, not part of it. ``Video`` builds the run's world again from the scenario and
+seed (same composition, same model), gives it its own ``MjData``, and for each frame sets every agent's
+recorded pose (x, y, yaw) and calls ``mj_kinematics``; it never reads or writes the running simulation.
+``VideoRecorder`` is a listener fed the tick records as a run makes them; ``render_run`` feeds the same
+rows from ``run.npz`` + ``summary.json``. Both round the records as ``run.npz`` stores them, so their
+frames are the same, and a run's results do not depend on whether it was filmed.
+
+Overlays (``covmj.physics.overlays``, ``covmj.physics.playback``) are switched by name: ``cells``,
+``velocities``, ``trails``, ``states``, ``collisions``, ``caption``.
+
+Rendering needs an OpenGL context: set ``MUJOCO_GL`` (``egl`` headless, ``osmesa`` software, ``glfw`` with
+a display) before the first ``import mujoco`` of the process. covmj never sets it for you; without a
+working backend ``RenderError`` says so in one line.
 """
 
 from __future__ import annotations
 
+import json
+import math
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Sequence
 
-import mujoco
+import numpy as np
 
+from covmj.physics import overlays as ov
+from covmj.physics.frames import FrameRenderer, RenderError
+from covmj.physics.playback import Cast, Playback, Row, collision_of_event, collisions_of_summary, rows_of
 from covmj.physics.world import World
 
+__all__ = ["MAX_FPS", "CAMERAS", "RenderError", "VideoOptions", "Video", "VideoRecorder", "FrameRenderer",
+           "open_run", "render_run", "render_world"]
 
-class VideoRecorder:
-    """Render every ``every``-th control tick from camera ``camera`` and write an MP4 on ``close()``.
+MAX_FPS = 25.0  # frames per second at most: the frame interval is the fewest ticks that keep below it
+CAMERAS = ("top", "perspective")
 
-    | argument | unit | meaning                                                                    |
-    |----------|------|----------------------------------------------------------------------------|
-    | world    | -    | the world to render (``sim.world``)                                       |
-    | path     | -    | output file (``.mp4``)                                                     |
-    | width    | px   | frame width (at most the model's offscreen width, 1280)                    |
-    | height   | px   | frame height (at most 720)                                                  |
-    | every    | -    | render one frame per ``every`` control ticks                               |
-    | fps      | 1/s  | playback rate; ``fps * every * ctrl_dt`` is the speed-up over real time      |
+
+@dataclass(frozen=True)
+class VideoOptions:
+    """How a video looks.
+
+    | option   | unit | meaning                                                                        |
+    |----------|------|--------------------------------------------------------------------------------|
+    | width    | px   | frame width (even, 16-4096)                                                    |
+    | height   | px   | frame height (even, 16-4096)                                                   |
+    | speed    | -    | playback speed-up over simulated time; frames come every ``every(ctrl_dt)``    |
+    |          |      | ticks at ``fps(ctrl_dt)`` frames per second (at most ``MAX_FPS``)              |
+    | camera   | -    | ``top`` or ``perspective``                                                     |
+    | overlays | -    | names from ``overlays.OVERLAYS`` (``overlays.parse_overlays``)                 |
     """
 
-    def __init__(self, world: World, path: str | Path, *, width: int = 640, height: int = 360, every: int = 2,
-                 fps: int = 20, camera: str = "top") -> None:
-        if every < 1:
-            raise ValueError(f"every: expected an integer >= 1, got {every}")
-        self.world = world
-        self.path = Path(path)
-        self.width, self.height, self.every, self.fps, self.camera = width, height, every, fps, camera
-        self._renderer: mujoco.Renderer | None = None
-        self._writer = None
-        self.frames = 0
+    width: int = 640
+    height: int = 360
+    speed: float = 4.0
+    camera: str = "top"
+    overlays: frozenset[str] = field(default_factory=lambda: frozenset(ov.OVERLAYS))
 
-    def __call__(self, record: Any) -> None:
-        """Render after the tick of ``record`` (a ``covmj.recorder.TickRecord``) when it is an ``every``-th one."""
-        if (record.tick - 1) % self.every:
+    def __post_init__(self) -> None:
+        for name in ("width", "height"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not 16 <= v <= 4096 or v % 2:
+                raise ValueError(f"{name}: expected an even number of pixels in [16, 4096], got {v!r}")
+        if isinstance(self.speed, bool) or not isinstance(self.speed, (int, float)) or not \
+                (math.isfinite(self.speed) and self.speed > 0):
+            raise ValueError(f"speed: expected a playback speed-up > 0, got {self.speed!r}")
+        if self.camera not in CAMERAS:
+            raise ValueError(f"camera: expected one of {', '.join(CAMERAS)}, got {self.camera!r}")
+        object.__setattr__(self, "overlays", ov.parse_overlays(self.overlays))
+
+    def every(self, ctrl_dt: float) -> int:
+        """Control ticks per frame: the fewest that keep the frame rate at or below ``MAX_FPS``."""
+        return max(1, math.ceil(self.speed / (ctrl_dt * MAX_FPS) - 1e-9))
+
+    def fps(self, ctrl_dt: float) -> float:
+        """Frames per second of playback."""
+        return self.speed / (self.every(ctrl_dt) * ctrl_dt)
+
+
+def render_world(scenario: Any, seed: int) -> World:
+    """The run's world again: the same scenario and seed compose the same model (starts do not matter)."""
+    from covmj.sim import place_agents
+
+    ph = scenario.physics
+    return World(scenario.mission_space.polygon, place_agents(scenario, np.random.default_rng(seed)),
+                 sim_dt=ph.sim_dt, ctrl_dt=ph.ctrl_dt, walls=ph.walls)
+
+
+class _Writer:
+    """Frames to ``.mp4`` (H.264, streamed) or ``.gif`` (kept until ``close``)."""
+
+    def __init__(self, path: Path, fps: float) -> None:
+        self.path, self.fps = path, fps
+        self.gif = path.suffix.lower() == ".gif"
+        if path.suffix.lower() not in (".mp4", ".gif"):
+            raise ValueError(f"out: expected a .mp4 or .gif file, got {str(path)!r}")
+        self._frames: list[np.ndarray] = []
+        self._mp4 = None
+
+    def append(self, frame: np.ndarray) -> None:
+        if self.gif:
+            self._frames.append(frame)
             return
-        if self._renderer is None:
+        if self._mp4 is None:
             import imageio.v2 as imageio
 
-            self._renderer = mujoco.Renderer(self.world.model, self.height, self.width)
             self.path.parent.mkdir(parents=True, exist_ok=True)
-            self._writer = imageio.get_writer(self.path, fps=self.fps, codec="libx264", quality=7,
-                                              macro_block_size=8)
-        # Positions only: mj_forward would also overwrite the solver warm start and change the run.
-        mujoco.mj_kinematics(self.world.model, self.world.data)
-        mujoco.mj_camlight(self.world.model, self.world.data)
-        self._renderer.update_scene(self.world.data, camera=self.camera)
-        self._writer.append_data(self._renderer.render())
+            self._mp4 = imageio.get_writer(self.path, fps=self.fps, codec="libx264", quality=7,
+                                           macro_block_size=2, ffmpeg_log_level="error")
+        self._mp4.append_data(frame)
+
+    def close(self) -> None:
+        if self._mp4 is not None:
+            self._mp4.close()
+            self._mp4 = None
+        if self.gif and self._frames:
+            import imageio.v3 as iio
+
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            iio.imwrite(self.path, np.stack(self._frames), duration=1000.0 / self.fps, loop=0)
+            self._frames = []
+
+
+class Video:
+    """Rows in, frames out: one video of one run (see the module docstring).
+
+    Args:
+        scenario: the run's ``Scenario``; seed: its seed (the world is composed again from both).
+        path: ``.mp4`` or ``.gif`` file to write (None: keep no file, only ``last_frame``).
+        options: ``VideoOptions``.
+        events: a live run's growing list of labelled collision events (``sim.events``), read with
+            ``take_events``, never changed; a recorded run's come through ``playback.add_collisions``.
+    """
+
+    def __init__(self, scenario: Any, seed: int, path: str | Path | None, options: VideoOptions | None = None,
+                 events: Sequence[Any] = ()) -> None:
+        self.options = options if options is not None else VideoOptions()
+        world = render_world(scenario, seed)
+        self.ctrl_dt = world.ctrl_dt
+        self.every = self.options.every(self.ctrl_dt)
+        self.fps = self.options.fps(self.ctrl_dt)
+        self.cast = Cast(scenario, world.names, world.teams, world.categories, world.radii)
+        self.renderer = FrameRenderer(world, self.cast, self.options)
+        self.playback = Playback(self.cast, self.renderer.layer, self.options.overlays, self.ctrl_dt)
+        self.path = Path(path) if path is not None else None
+        self._writer = _Writer(self.path, self.fps) if self.path is not None else None
+        self.frames = 0
+        self.last_frame: np.ndarray | None = None
+        self.names = list(world.names)
+        self._events, self._seen = events, 0
+
+    def take_events(self) -> None:
+        """Hand the playback the live events that came since the last call."""
+        new = self._events[self._seen:]
+        if new:
+            self._seen += len(new)
+            self.playback.add_collisions(collision_of_event(e) for e in new)
+
+    def add(self, row: Row) -> np.ndarray | None:
+        """Take the next row; return the frame when this row is rendered (every ``every`` ticks)."""
+        self.playback.update(row)
+        if row.tick % self.every:
+            return None
+        frame = self.renderer.render(self.playback)
+        if self._writer is not None:
+            self._writer.append(frame)
         self.frames += 1
+        self.last_frame = frame
+        return frame
+
+    def feed(self, row: Row) -> None:
+        """Take the next row without rendering (stills: ``snapshot`` at the chosen rows)."""
+        self.playback.update(row)
+
+    def snapshot(self) -> np.ndarray:
+        """The frame of the last row fed, not written to the video."""
+        return self.renderer.render(self.playback)
 
     def close(self) -> None:
         if self._writer is not None:
             self._writer.close()
-            self._writer = None
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
+        self.renderer.close()
+
+
+class VideoRecorder(Video):
+    """A ``Simulation`` listener: render the run's tick records as they come (arguments as ``Video``)."""
+
+    def __call__(self, record: Any) -> None:
+        self.take_events()
+        self.add(Row.of(record))
+
+
+def open_run(run_dir: str | Path, path: str | Path | None, options: VideoOptions | None = None) -> tuple[Video, list[Row]]:
+    """A ``Video`` of the recorded run in ``run_dir`` (``run.npz`` + ``summary.json``), its collisions given,
+    and the rows to feed it.
+
+    Raises:
+        ValueError: naming the file, when ``run_dir`` lacks what a video needs or its scenario no longer matches.
+    """
+    from covmj.scenario import load_scenario
+
+    run_dir = Path(run_dir)
+    npz, js = run_dir / "run.npz", run_dir / "summary.json"
+    for f in (npz, js):
+        if not f.is_file():
+            raise ValueError(f"{f}: no such file (covmj render needs a folder written by covmj run)")
+    with np.load(npz, allow_pickle=False) as z:
+        series = {k: z[k] for k in z.files}
+    summary = json.loads(js.read_text())
+    missing = [k for k in ("t", "poses", "v_pref", "v_safe", "cost", "bound", "states", "names", "seed")
+               if k not in series]
+    if missing:
+        raise ValueError(f"{npz}: lacks {', '.join(missing)} (written by an older covmj?)")
+    path_in = str(series["scenario_path"]) if "scenario_path" in series else ""
+    # The recorded path if it still exists, else the bundled scenario of that name.
+    name = path_in if path_in and Path(path_in).is_file() else str(series.get("scenario", summary.get("scenario")))
+    case = str(series["case"]) if "case" in series else summary.get("case")
+    scenario = load_scenario(name, case=case or None)
+    video = Video(scenario, int(series["seed"]), path, options)
+    names = [str(s) for s in series["names"]]
+    if names != video.names:
+        video.close()
+        raise ValueError(f"{npz}: its agents differ from those of scenario {name!r} (was the file changed?)")
+    video.playback.add_collisions(collisions_of_summary(summary, names))
+    return video, list(rows_of(series))
+
+
+def render_run(run_dir: str | Path, out: str | Path | None = None, options: VideoOptions | None = None) -> Path:
+    """Render the recorded run in ``run_dir`` to ``out`` (``.mp4`` or ``.gif``; default ``run_dir/video.mp4``).
+
+    The frames equal those ``covmj run --video`` drew live with the same options.
+    """
+    video, rows = open_run(run_dir, Path(out) if out is not None else Path(run_dir) / "video.mp4", options)
+    try:
+        for row in rows:
+            video.add(row)
+    finally:
+        video.close()
+    assert video.path is not None
+    return video.path
