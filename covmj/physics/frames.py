@@ -148,7 +148,10 @@ class FrameRenderer:
         w, m, d = self.world, self.model, self.data
         mujoco.mj_resetData(m, d)
         mujoco.mj_kinematics(m, d)
-        ho = w.holonomic_index
+        # holonomic agents and planar diff drives share the planar base (slides and a yaw hinge)
+        ho = np.concatenate([w.holonomic_index, w.planar_index])
+        self._ho_index = ho
+        self._ho_qpos = np.concatenate([w.base_qpos, w.planar_qpos]).reshape(-1, 3)
         self._ho_offset = d.xpos[w.base_bodies[ho], :2].copy()
         self._ho_yaw = yaw_from_quat(d.xquat[w.base_bodies[ho]]) if len(ho) else np.zeros(0)
         self._root_z = m.qpos0[w.root_qpos + 2].copy()
@@ -188,7 +191,7 @@ class FrameRenderer:
     def set_poses(self, poses: np.ndarray) -> None:
         """Put every agent at its recorded (x, y, yaw) in this renderer's own data."""
         w, qpos = self.world, self.data.qpos
-        dd, ho = w.diff_drive_index, w.holonomic_index
+        dd, ho = w.wheeled_index, self._ho_index
         if len(dd):
             p = poses[dd]
             adr = w.root_qpos
@@ -197,7 +200,7 @@ class FrameRenderer:
                 np.cos(p[:, 2] / 2), 0.0, 0.0, np.sin(p[:, 2] / 2)
         if len(ho):
             p = poses[ho]
-            adr = w.base_qpos
+            adr = self._ho_qpos
             qpos[adr[:, 0]] = p[:, 0] - self._ho_offset[:, 0]
             qpos[adr[:, 1]] = p[:, 1] - self._ho_offset[:, 1]
             qpos[adr[:, 2]] = p[:, 2] - self._ho_yaw
