@@ -22,6 +22,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from covmj.control.causes import CAUSES
 from covmj.control.taxonomy import LabelledEvent
 
 
@@ -165,6 +166,7 @@ class Recorder:
             "collisions": {
                 "total": len(events),
                 "by_kind": dict(sorted(counts.items())),
+                "by_cause": by_cause(events),
                 "events": [e.as_dict() for e in events],
             },
             "min_clearance_m": _finite_or_none(info.min_clearance),
@@ -177,6 +179,12 @@ class Recorder:
             "metrics": dict(metrics),
         }
         return Result(summary=summary, series=series)
+
+
+def by_cause(events: Sequence[LabelledEvent]) -> dict[str, int]:
+    """Collision counts for every cause in ``covmj.control.causes.CAUSES`` (zeros included)."""
+    counts = Counter(e.cause for e in events)
+    return {c: int(counts.get(c, 0)) for c in CAUSES}
 
 
 def _metadata_arrays(info: RunInfo) -> dict[str, np.ndarray]:

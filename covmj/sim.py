@@ -19,7 +19,7 @@ from typing import Callable, Iterable, Mapping, Protocol
 import numpy as np
 from shapely.geometry import Point, Polygon
 
-from covmj.control import coverage, nonholonomic, orca, sensing, taxonomy
+from covmj.control import causes, coverage, nonholonomic, orca, sensing, taxonomy
 from covmj.geometry import ConvexPolygon, convex_polygon
 from covmj.control.behaviours import REGISTRY, Behaviour, RunSeries, Setup, Tick
 from covmj.physics.actuation import Tracker
@@ -170,6 +170,11 @@ class Simulation:
         self._groups: list[str] = list(self.world.teams)
         self._tally = _Tally(n)
         self._counter = CollisionCounter(self.world)
+        # What the last τ of ticks knew, for the cause of each collision (covmj.control.causes).
+        self._diagnostics = causes.diagnostics_for(
+            scenario.avoidance, scenario.sensing.noise, ~self.world.holonomic & scenario.avoidance.nonholonomic,
+            self.world.ctrl_dt, self.avoidance)
+        self._lp_outcome: np.ndarray | None = None
         self._counter.subscribe(self._label_event)
         self._recorder = Recorder(self.world.names, self.world.teams, self.world.radii)
         self.events: list[taxonomy.LabelledEvent] = []
@@ -293,8 +298,12 @@ class Simulation:
         self.estimates, self.cooperates, self._groups = estimates, cooperates, groups  # read by _avoid, labels
         v_safe = self._avoid(poses, v_pref, views) if self.avoidance else v_pref.copy()
         self.tracker.plan(v_safe, poses)
+        self._diagnostics.begin_tick(self.time, poses[:, :2], self.world.velocities()[:, :2],
+                                     causes.sensing_errors(poses[:, :2], estimates, views), v_safe,
+                                     self._lp_outcome if self.avoidance else None, cooperates.any(axis=1))
         self._physics()
         poses = self.world.poses()
+        self._diagnostics.track(self.time, poses[:, :2])
         self._check_border(poses[:, :2])
         record = self._record(poses, v_pref, v_safe)
         self._tally.wall_time += time.perf_counter() - started  # listeners (e.g. video) are not the loop's time
@@ -366,11 +375,13 @@ class Simulation:
             polygons[i] = body.rotated(poses[i, 2])
         p = setup.parameters
         if views is None:
-            v = orca.new_velocities(p, self.estimates, velocities, v_pref, alpha, polygons)
+            v, outcome = orca.new_velocities_with_outcomes(p, self.estimates, velocities, v_pref, alpha, polygons)
         else:
-            v = np.empty_like(v_pref)
+            v, outcome = np.empty_like(v_pref), np.zeros(n, dtype=np.int8)
             for i in range(n):  # every observer solves with its own view (footnote 2 of the paper)
-                v[i] = orca.new_velocities(p, views[i], velocities, v_pref, alpha, polygons)[i]
+                vi, oi = orca.new_velocities_with_outcomes(p, views[i], velocities, v_pref, alpha, polygons)
+                v[i], outcome[i] = vi[i], oi[i]
+        self._lp_outcome = outcome
         non_reactive = ~self.cooperates.any(axis=1)  # obstacles: they follow their own velocity
         v[non_reactive] = v_pref[non_reactive]
         return v
@@ -410,7 +421,11 @@ class Simulation:
         return record
 
     def _label_event(self, event: CollisionEvent) -> None:
-        self.events.append(taxonomy.label(event, self._groups, self.cooperates, self.phase))
+        positions = self.world.positions()
+        self._diagnostics.track(self.time, positions)
+        why = self._diagnostics.explain(event.agents, positions, self.world.velocities()[:, :2], self.cooperates)
+        self.events.append(taxonomy.label(event, self._groups, self.cooperates, self.phase, why.cause,
+                                          why.as_dict()))
 
     # ------------------------------------------------------------------ the whole run
     def run(self, progress: bool = False) -> Result:

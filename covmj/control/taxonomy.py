@@ -15,7 +15,7 @@ as ``covmj.physics.collisions.CollisionEvent``) into a ``LabelledEvent``.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Protocol, Sequence
+from typing import Any, Mapping, Protocol, Sequence
 
 import numpy as np
 
@@ -38,20 +38,29 @@ class LabelledEvent:
     phase: int
     relation: str  # "intragroup", "intergroup" or "agent-wall"
     cooperative: bool
+    cause: str = "unexplained"  # one of covmj.control.causes.CAUSES
+    evidence: Mapping[str, Any] | None = None  # what the cause was decided on (causes.Explanation.as_dict)
 
     def as_dict(self) -> dict[str, Any]:
         e = self.event
-        return {"t": round(float(e.t), 6), "agents": list(e.names), "kind": e.kind, "phase": self.phase,
-                "relation": self.relation, "cooperative": self.cooperative, "depth_m": round(float(e.depth), 6)}
+        out = {"t": round(float(e.t), 6), "agents": list(e.names), "kind": e.kind, "phase": self.phase,
+               "relation": self.relation, "cooperative": self.cooperative, "depth_m": round(float(e.depth), 6),
+               "cause": self.cause}
+        if self.evidence is not None:
+            out["evidence"] = dict(self.evidence)
+        return out
 
 
-def label(event: Contact, groups: Sequence[str], cooperates: np.ndarray, phase: int) -> LabelledEvent:
-    """Label ``event`` with the groups and the cooperation matrix of the tick it happened in."""
+def label(event: Contact, groups: Sequence[str], cooperates: np.ndarray, phase: int, cause: str = "unexplained",
+          evidence: Mapping[str, Any] | None = None) -> LabelledEvent:
+    """Label ``event`` with the groups and the cooperation matrix of the tick it happened in, and its
+    cause (``covmj.control.causes``) with the evidence for it."""
     i, j = event.agents
     if j < 0:  # the physics numbers walls below zero
-        return LabelledEvent(event=event, phase=phase, relation="agent-wall", cooperative=False)
+        return LabelledEvent(event=event, phase=phase, relation="agent-wall", cooperative=False, cause=cause,
+                             evidence=evidence)
     return LabelledEvent(event=event, phase=phase, relation=relation(groups[i], groups[j]),
-                         cooperative=bool(cooperates[i, j] and cooperates[j, i]))
+                         cooperative=bool(cooperates[i, j] and cooperates[j, i]), cause=cause, evidence=evidence)
 
 
 def responsibility(cooperates: np.ndarray, alpha_cooperative: float = 0.5,

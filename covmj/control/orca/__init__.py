@@ -53,10 +53,14 @@ import numpy as np
 from covmj.control.orca import kernels as _k
 from covmj.control.orca.inputs import SOLVERS, Parameters, State, checked_state, pack_state, parameters, \
     positions_count, velocity_polygon
+from covmj.control.orca.kernels import HARD_CONFLICT, LP2_SOLVED, LP3_RAN
 from covmj.control.orca.reference import solve_qp
 from covmj.geometry import ConvexPolygon
 
 __all__ = [
+    "HARD_CONFLICT",
+    "LP2_SOLVED",
+    "LP3_RAN",
     "SOLVERS",
     "OrcaInfo",
     "Parameters",
@@ -65,6 +69,7 @@ __all__ = [
     "linear_program3",
     "new_velocities",
     "new_velocities_with_info",
+    "new_velocities_with_outcomes",
     "orca_line",
     "parameters",
     "solve",
@@ -99,7 +104,8 @@ class OrcaInfo:
         return self.line_points[i, :k], self.line_directions[i, :k]
 
 
-def _run(p: Parameters, st: State, record: bool) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
+def _run(p: Parameters, st: State, record: bool, outcome: np.ndarray | None = None
+         ) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
     n = p.n
     k_max = int(p.max_neighbors.max()) if n else 0
     max_vc = int(np.max(np.diff(st.vc_start))) if n else 0
@@ -110,8 +116,10 @@ def _run(p: Parameters, st: State, record: bool) -> tuple[np.ndarray, tuple[np.n
                np.full((n, k_max), -1, dtype=np.int64), np.zeros(n, dtype=np.bool_), np.zeros(n))
     else:
         out = _NO_RECORD
+    if outcome is None:
+        outcome = np.zeros(n, dtype=np.int8)
     _k.solve_all(st.pos, st.vel, st.pref, st.resp_mode, st.resp_scalar, st.resp_mat, st.vc_lines, st.vc_start,
-                 p.kernel_args, record, out_vel, out)
+                 p.kernel_args, record, out_vel, out, outcome)
     return out_vel, out
 
 
@@ -145,6 +153,19 @@ def new_velocities(params: Parameters, positions: np.ndarray, velocities: np.nda
     """
     return _velocities(params, pack_state(params, positions, velocities, pref_velocities, responsibility,
                                           velocity_polygons))
+
+
+def new_velocities_with_outcomes(params: Parameters, positions: np.ndarray, velocities: np.ndarray,
+                                 pref_velocities: np.ndarray, responsibility: float | np.ndarray | None = None,
+                                 velocity_polygons: Sequence[ConvexPolygon | None] | None = None,
+                                 ) -> tuple[np.ndarray, np.ndarray]:
+    """Like :func:`new_velocities` (``"lp"`` solver) but also return each agent's LP outcome (n,) int8:
+    ``LP2_SOLVED`` (0), ``LP3_RAN`` (1: LP2 infeasible) or ``HARD_CONFLICT`` (2: the hard lines conflict).
+    As cheap as :func:`new_velocities` (no lines are copied out); what ``covmj.control.causes`` reads."""
+    outcome = np.zeros(params.n, dtype=np.int8)
+    vel = _run(params, pack_state(params, positions, velocities, pref_velocities, responsibility,
+                                  velocity_polygons), record=False, outcome=outcome)[0]
+    return vel, outcome
 
 
 def new_velocities_with_info(params: Parameters, positions: np.ndarray, velocities: np.ndarray,

@@ -20,6 +20,9 @@ from covmj.control.orca.evasion import evasion_target
 EPS = 1e-5
 #: RVO2's ``RVO_MAX_LEAF_SIZE`` of the agent kd-tree.
 MAX_LEAF_SIZE = 10
+#: Per-agent outcomes of one ORCA solve (``solve_all``'s ``out_outcome``): LP2 found a velocity; LP2 was
+#: infeasible and LP3 ran; LP3 ran because the hard lines (velocity polygon, border) conflicted.
+LP2_SOLVED, LP3_RAN, HARD_CONFLICT = 0, 1, 2
 
 
 @njit(cache=True)
@@ -209,14 +212,16 @@ def solve_lines(lines, n_lines, n_strict, n_hard, radius, opt_x, opt_y, proj, bo
 
     ``[0, n_strict)`` are the velocity-constraint lines (always hard), ``[n_strict, n_hard)`` the other
     hard lines (mission border); when the hard lines themselves conflict, or when ``border_hard`` is
-    false (a virtual border), LP3 keeps only the strict ones hard. Returns ``(x, y, used_lp3)``.
+    false (a virtual border), LP3 keeps only the strict ones hard. Returns ``(x, y, outcome)``:
+    ``outcome`` is one of ``LP2_SOLVED``, ``LP3_RAN``, ``HARD_CONFLICT`` (LP3 ran because the hard lines
+    themselves conflict).
     """
     fail, x, y = linear_program2(lines, n_lines, radius, opt_x, opt_y, False)
     if fail >= n_lines:
-        return x, y, False
+        return x, y, LP2_SOLVED
     keep = n_hard if (fail >= n_hard and border_hard) else n_strict
     x, y = linear_program3(lines, n_lines, keep, fail, radius, x, y, proj)
-    return x, y, True
+    return x, y, LP3_RAN if fail >= n_hard else HARD_CONFLICT
 
 
 # --------------------------------------------------------------------------------------- kd-tree
@@ -480,12 +485,13 @@ def record_agent(i, lines, nl, n_strict, n_hard, x, y, used, nb_idx, count, out)
     out_counts[i, 2] = nl
     for s in range(count):
         out_nbrs[i, s] = nb_idx[s]
-    out_lp3[i] = used
+    out_lp3[i] = used != LP2_SOLVED
     out_pen[i] = pen
 
 
 @njit(cache=True)
-def solve_all(pos, vel, pref, resp_mode, resp_scalar, resp_mat, vc_lines, vc_start, params, record, out_vel, out):
+def solve_all(pos, vel, pref, resp_mode, resp_scalar, resp_mat, vc_lines, vc_start, params, record, out_vel, out,
+              out_outcome):
     """Compute every agent's new velocity from the old state (RVO2 ``doStep``'s first loop).
 
     Per agent, RVO2's ``computeNewVelocity`` sections: neighbour search, hard lines (velocity polygon,
@@ -494,7 +500,8 @@ def solve_all(pos, vel, pref, resp_mode, resp_scalar, resp_mat, vc_lines, vc_sta
     border_radii, evasion_horizon, border, inv_dt, border_hard, evade)``; ``border`` holds the (m, 4)
     mission-space edges of a CCW convex polygon (m may be 0). Agent i owns velocity-polygon rows
     ``vc_start[i]:vc_start[i+1]``. With ``record``, ``out`` = (lines, counts ``(n_strict, n_hard,
-    n_lines)``, neighbours, LP3 flags, largest penetration) is filled.
+    n_lines)``, neighbours, LP3 flags, largest penetration) is filled. ``out_outcome`` (n,) int8 always
+    receives each agent's ``LP2_SOLVED`` / ``LP3_RAN`` / ``HARD_CONFLICT`` (cheap: one byte per agent).
     """
     radii, vmax, inv_tau, tau_obst, neighbor_dist, max_neighbors, border_radii, horizon, border, inv_dt, \
         border_hard, evade = params
@@ -540,5 +547,6 @@ def solve_all(pos, vel, pref, resp_mode, resp_scalar, resp_mat, vc_lines, vc_sta
         x, y, used = solve_lines(lines, nl, n_strict, n_hard, vmax[i], opt_x, opt_y, proj, border_hard)
         out_vel[i, 0] = x
         out_vel[i, 1] = y
+        out_outcome[i] = used
         if record:
             record_agent(i, lines, nl, n_strict, n_hard, x, y, used, nb_idx, count, out)
