@@ -92,6 +92,10 @@ class Avoidance:
     soft_border: bool = False  # true: when avoidance is infeasible, overstep the (virtual) border, not hit agents
     evade_noncooperative: bool = True  # plan ahead against agents that ignore the avoider (false: ORCA alone)
     evasion_horizon: float = 12.0  # s, how far ahead the evasion planner looks (long: dead ends show late)
+    # Anti-squeeze trials (covmj.control.squeeze), off: measured no better (docs/reproduction.md, "Collision study")
+    share_evasion: bool = False  # cooperative neighbours of an evading robot take the larger share of avoidance
+    evasion_share: float = 0.8  # that share, α of the neighbour toward the evader, in [0.5, 1)
+    yield_in_lp3: bool = False  # no coverage pull for the close cooperative neighbours of a robot in LP3
 
 
 @dataclass(frozen=True)
@@ -392,6 +396,8 @@ def _check(s: Scenario, where: str) -> None:
     for name in ("alpha_cooperative", "alpha_noncooperative"):
         value = getattr(avoidance, name)
         _require(0 <= value <= 1, where, f"avoidance.{name}", f"expected a number in [0, 1], got {value:g}")
+    _require(0.5 <= avoidance.evasion_share < 1, where, "avoidance.evasion_share",
+             f"expected a number in [0.5, 1), got {avoidance.evasion_share:g}")
     _positive(coverage.gain, where, "coverage.gain")
     _positive(coverage.converged_distance, where, "coverage.converged_distance")
     _non_negative(coverage.converged_hold, where, "coverage.converged_hold")

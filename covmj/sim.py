@@ -19,7 +19,7 @@ from typing import Callable, Iterable, Mapping, Protocol
 import numpy as np
 from shapely.geometry import Point, Polygon
 
-from covmj.control import causes, coverage, nonholonomic, orca, sensing, taxonomy
+from covmj.control import causes, coverage, nonholonomic, orca, sensing, squeeze, taxonomy
 from covmj.geometry import ConvexPolygon, convex_polygon
 from covmj.control.behaviours import REGISTRY, Behaviour, RunSeries, Setup, Tick
 from covmj.physics.actuation import Tracker
@@ -370,6 +370,7 @@ class Simulation:
         velocities = self.world.velocities()[:, :2]
         alpha = taxonomy.responsibility(self.cooperates, av.alpha_cooperative, av.alpha_noncooperative)
         alpha[:, self.parked] = 0.0  # parked obstacles are out of the game
+        v_pref = self._unsqueeze(alpha, v_pref)
         polygons: list[ConvexPolygon | None] = [None] * n
         for i, body in setup.body_polygons.items():  # S_AHV turns with the robot's heading
             polygons[i] = body.rotated(poses[i, 2])
@@ -385,6 +386,19 @@ class Simulation:
         non_reactive = ~self.cooperates.any(axis=1)  # obstacles: they follow their own velocity
         v[non_reactive] = v_pref[non_reactive]
         return v
+
+    def _unsqueeze(self, alpha: np.ndarray, v_pref: np.ndarray) -> np.ndarray:
+        """The anti-squeeze switches of ``[avoidance]`` (``covmj.control.squeeze``): α edited in place; the
+        preferred velocities ORCA aims for returned (the recorded ones stay the behaviours')."""
+        av = self.scenario.avoidance
+        if av.share_evasion:
+            evaders = squeeze.evading(self.cooperates, self.parked, self.estimates, av.neighbor_dist)
+            squeeze.share_evasion(alpha, self.cooperates, evaders, av.evasion_share)
+        if av.yield_in_lp3 and self._lp_outcome is not None and self._lp_outcome.any():
+            reach = 4.0 * float(self.avoiders.parameters.radii.max())
+            still = squeeze.yielders(self._lp_outcome > 0, self.cooperates, self.estimates, reach)
+            v_pref = np.where(still[:, None], 0.0, v_pref)
+        return v_pref
 
     def _check_border(self, positions: np.ndarray) -> None:
         """Count onsets of an agent's centre leaving the mission space; track the footprint's excursion.

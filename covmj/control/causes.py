@@ -1,8 +1,11 @@
 """Why a collision happened: a cause for every onset, from what the stack knew in the last time horizon.
 
 The simulation fills a ``Diagnostics`` ring buffer once per control tick (cheap: a few numbers per agent)
-and asks ``Diagnostics.explain`` at each collision onset. The rules, checked over the last
-``ceil(τ / ctrl_dt)`` ticks (τ = ``avoidance.time_horizon``) and reported in this order of precedence:
+and asks ``Diagnostics.explain`` at each collision onset. The rules are checked over the last
+``ceil(τ / ctrl_dt)`` ticks (τ = ``avoidance.time_horizon``). Without avoidance the cause is
+``no-avoidance``; otherwise it is whichever of ``infeasible``, ``sensing``, ``tracking`` went wrong first
+in the window (ties: the one that held on more ticks, then that order), else ``noncooperative``, else
+``unexplained``:
 
 =================  ============================================================================================
 cause              rule (agents a, b of the pair; a wall contact has one agent)
@@ -13,7 +16,9 @@ infeasible         LP2 was infeasible for a or b on some tick of the window (LP3
 sensing            an estimate of a or b (any observer's) was off by more than the radius' noise inflation
 tracking           a or b left the holonomic plan by more than its allowance: ε (``tracking_error``, for
                    differential drives in nonholonomic mode) plus ``safety_margin``; the deviation of a tick
-                   is ``|p(t) - (p(t0) + v_safe(t0) (t - t0))|``, p(t0) the pose at the tick's start
+                   is ``|p(t) - (p(t0) + v_safe(t0) (t - t0))|``, p(t0) the pose at the tick's start.
+                   Against a wall both limits are the border margin (the border radius has no ε, noise
+                   or safety margin)
 noncooperative     a ignores b (α_ab = 0) and drove into it (closing speed > ``CLOSING_SPEED``), and b could
                    not have been expected to avoid it: b ignores a too, or a's velocity changed by more than
                    ``VELOCITY_CHANGE`` in the window (ORCA assumes it constant), or a came within b's
@@ -48,12 +53,14 @@ VELOCITY_CHANGE = 0.01
 class Allowances:
     """What the avoidance radii were enlarged by, per agent (m): the limits the rules compare against.
 
-    ``tracking`` = ε + safety margin, ``sensing`` = the noise inflation (0 when the radii are not inflated).
+    ``tracking`` = ε + safety margin, ``sensing`` = the noise inflation (0 when the radii are not inflated);
+    against a wall the border radius carries neither: ``wall`` = the border margin (>= 0) is all there is.
     """
 
     tracking: np.ndarray
     sensing: np.ndarray
     neighbor_dist: float
+    wall: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -157,19 +164,31 @@ class Diagnostics:
         lp3 = (self.outcome[slots][:, idx] > 0).sum(axis=0) if len(slots) else np.zeros(len(idx), int)
         track = self.tracking[slots][:, idx].max(axis=0) if len(slots) else np.zeros(len(idx))
         sense = self.sensing[slots][:, idx].max(axis=0) if len(slots) else np.zeros(len(idx))
-        holds = []
+        # The first tick (oldest = 0) at which each of the stack's own mechanisms went wrong, if it did.
+        allow = self.allowances
+        sensing_limit = allow.sensing[idx] if j >= 0 else np.full(1, allow.wall)
+        tracking_limit = allow.tracking[idx] if j >= 0 else np.full(1, allow.wall)
+        flags = {"infeasible": self.outcome[slots][:, idx] > 0,
+                 "sensing": self.sensing[slots][:, idx] > sensing_limit + 1e-12,
+                 "tracking": self.tracking[slots][:, idx] > tracking_limit}
+        first = {c: _first(f) for c, f in flags.items()}
+        ticks = {c: int(f.any(axis=1).sum()) for c, f in flags.items()}
+        holds = {c for c, k in first.items() if k is not None}
         if not self.avoidance:
-            holds.append("no-avoidance")
-        if np.any(lp3 > 0):
-            holds.append("infeasible")
-        if np.any(sense > self.allowances.sensing[idx] + 1e-12):
-            holds.append("sensing")
-        if np.any(track > self.allowances.tracking[idx]):
-            holds.append("tracking")
+            holds.add("no-avoidance")
         if self._noncooperative(i, j, slots, positions, velocities, cooperates):
-            holds.append("noncooperative")
+            holds.add("noncooperative")
         ordered = tuple(c for c in CAUSES if c in holds)
-        return Explanation(cause=ordered[0] if ordered else "unexplained", holds=ordered,
+        if not self.avoidance:
+            cause = "no-avoidance"
+        elif any(k is not None for k in first.values()):
+            # What went wrong first; one often follows from another (bad estimates or a jerk off the plan
+            # make LP2 infeasible, LP3's jumps leave the plan), so the earliest is the cause. Ties (e.g. both
+            # already at the window's start): the one that held on more ticks, then CAUSES order.
+            cause = min((k, -ticks[c], CAUSES.index(c), c) for c, k in first.items() if k is not None)[3]
+        else:
+            cause = "noncooperative" if "noncooperative" in holds else "unexplained"
+        return Explanation(cause=cause, holds=ordered,
                            window_s=len(slots) * self.ctrl_dt, lp3_ticks=tuple(int(x) for x in lp3),
                            max_tracking_m=tuple(float(x) for x in track), max_sensing_m=tuple(float(x) for x in sense))
 
@@ -201,6 +220,12 @@ class Diagnostics:
         return len(slots) < self.ticks or not bool(in_range.all())
 
 
+def _first(flags: np.ndarray) -> int | None:
+    """Index of the first row (tick) of ``flags`` (ticks, agents) with a true entry; None if none."""
+    rows = np.flatnonzero(flags.any(axis=1)) if flags.size else ()
+    return int(rows[0]) if len(rows) else None
+
+
 def window_ticks(time_horizon: float, ctrl_dt: float) -> int:
     """Control ticks in one time horizon (at least 1)."""
     return max(1, int(math.ceil(time_horizon / ctrl_dt - 1e-9)))
@@ -225,5 +250,5 @@ def diagnostics_for(avoidance: Any, noise: float, tracked_nonholonomic: np.ndarr
     allowances = Allowances(
         tracking=np.where(nh, avoidance.tracking_error, 0.0) + avoidance.safety_margin,
         sensing=np.full(n, noise if avoidance.inflate_by_noise else 0.0),
-        neighbor_dist=float(avoidance.neighbor_dist))
+        neighbor_dist=float(avoidance.neighbor_dist), wall=max(float(avoidance.border_margin), 0.0))
     return Diagnostics(n, window_ticks(avoidance.time_horizon, ctrl_dt), ctrl_dt, allowances, avoidance=enabled)
