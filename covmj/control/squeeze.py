@@ -53,5 +53,7 @@ def yielders(lp3: np.ndarray, cooperates: np.ndarray, positions: np.ndarray, rea
     mutual = cooperates & cooperates.T
     for i in np.flatnonzero(lp3):
         d = positions - positions[i]
-        out |= mutual[i] & (np.hypot(d[:, 0], d[:, 1]) < reach)
+        near = mutual[i] & (np.hypot(d[:, 0], d[:, 1]) < reach)
+        near[i] = False
+        out |= near
     return out
