@@ -197,3 +197,21 @@ def test_evasion_share_out_of_range_is_a_one_line_error() -> None:
     raw = scene([team("a", (0.6, 1.0, 0.0))], avoidance={"evasion_share": 1.0})
     with pytest.raises(ScenarioError, match=r"^<scenario>: avoidance.evasion_share: expected a number in \[0.5, 1\), got 1$"):
         scenario_from_dict(raw)
+
+
+def test_the_kernels_lp_outcome_matches_the_recorded_lp3_flags() -> None:
+    from covmj.control import orca
+
+    rng = np.random.default_rng(7)
+    n = 40  # a crowded square: some agents need LP3, the border makes hard lines
+    pos = rng.uniform(0.1, 1.9, (n, 2))
+    vel = rng.uniform(-0.1, 0.1, (n, 2))
+    pref = rng.uniform(-0.13, 0.13, (n, 2))
+    p = orca.parameters(n, 0.06, 0.13, time_horizon=1.5, time_step=0.05, neighbor_dist=1.0, max_neighbors=10,
+                        mission_space=[[0, 0], [2, 0], [2, 2], [0, 2]])
+    v, outcome = orca.new_velocities_with_outcomes(p, pos, vel, pref)
+    info = orca.new_velocities_with_info(p, pos, vel, pref)
+    np.testing.assert_array_equal(v, orca.new_velocities(p, pos, vel, pref))
+    np.testing.assert_array_equal(outcome > 0, info.used_lp3)
+    assert 0 < np.count_nonzero(outcome) < n
+    assert set(np.unique(outcome)) <= {orca.LP2_SOLVED, orca.LP3_RAN, orca.HARD_CONFLICT}
