@@ -116,7 +116,7 @@ def test_result_files_are_written_and_readable(tmp_path: Path) -> None:
                 "min_clearance_m", "boundary_violations", "coverage_cost_final", "coverage_lower_bound",
                 "coverage_ratio_final", "metrics"):
         assert key in summary
-    assert set(summary["collisions"]) == {"total", "by_kind", "events"}
+    assert set(summary["collisions"]) == {"total", "by_kind", "by_cause", "events"}
     data = np.load(tmp_path / "run.npz")
     assert data["poses"].shape[0] == len(data["t"]) == 20
     assert not list(tmp_path.glob(".*.tmp"))  # atomic writes leave no temporaries
