@@ -78,7 +78,9 @@ def report(rows: list[dict[str, Any]]) -> str:
         rr = sum(r["by_kind"].get("robot-robot", 0) > 0 for r in rs)
         depth = max((r["max_depth_m"] for r in rs), default=0.0)
         fmt = lambda c: ", ".join(f"{k} {v}" for k, v in sorted(c.items())) or "-"  # noqa: E731
-        lines.append(f"| {case} | {method} | {len(rs)} ({seeds[0]}-{seeds[-1]}) | {contact} | {rr} | {fmt(kinds)} "
+        span = f"{seeds[0]}-{seeds[-1]}" if seeds == list(range(seeds[0], seeds[-1] + 1)) else \
+            f"{len(seeds)} of {seeds[0]}-{seeds[-1]}"
+        lines.append(f"| {case} | {method} | {len(rs)} ({span}) | {contact} | {rr} | {fmt(kinds)} "
                      f"| {fmt(causes)} | {1000 * depth:.3f} |")
     return "\n".join(lines)
 

@@ -370,17 +370,17 @@ class Simulation:
         velocities = self.world.velocities()[:, :2]
         alpha = taxonomy.responsibility(self.cooperates, av.alpha_cooperative, av.alpha_noncooperative)
         alpha[:, self.parked] = 0.0  # parked obstacles are out of the game
-        v_pref = self._unsqueeze(alpha, v_pref)
+        target = self._unsqueeze(alpha, v_pref)  # what ORCA aims for; obstacles below keep v_pref
         polygons: list[ConvexPolygon | None] = [None] * n
         for i, body in setup.body_polygons.items():  # S_AHV turns with the robot's heading
             polygons[i] = body.rotated(poses[i, 2])
         p = setup.parameters
         if views is None:
-            v, outcome = orca.new_velocities_with_outcomes(p, self.estimates, velocities, v_pref, alpha, polygons)
+            v, outcome = orca.new_velocities_with_outcomes(p, self.estimates, velocities, target, alpha, polygons)
         else:
             v, outcome = np.empty_like(v_pref), np.zeros(n, dtype=np.int8)
             for i in range(n):  # every observer solves with its own view (footnote 2 of the paper)
-                vi, oi = orca.new_velocities_with_outcomes(p, views[i], velocities, v_pref, alpha, polygons)
+                vi, oi = orca.new_velocities_with_outcomes(p, views[i], velocities, target, alpha, polygons)
                 v[i], outcome[i] = vi[i], oi[i]
         self._lp_outcome = outcome
         non_reactive = ~self.cooperates.any(axis=1)  # obstacles: they follow their own velocity
