@@ -64,7 +64,8 @@ def heavier(sim: Simulation, agent: str, factor: float) -> None:
     import mujoco
 
     m = sim.world.model
-    bodies = [b for b in range(m.nbody) if (mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, b) or "").startswith(f"{agent}/")]
+    names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, b) or "" for b in range(m.nbody)]
+    bodies = [b for b, name in enumerate(names) if name.startswith(f"{agent}/")]
     assert bodies
     m.body_mass[bodies] *= factor
 
@@ -195,7 +196,8 @@ def test_evasion_share_out_of_range_is_a_one_line_error() -> None:
     from covmj.scenario import ScenarioError
 
     raw = scene([team("a", (0.6, 1.0, 0.0))], avoidance={"evasion_share": 1.0})
-    with pytest.raises(ScenarioError, match=r"^<scenario>: avoidance.evasion_share: expected a number in \[0.5, 1\), got 1$"):
+    message = r"^<scenario>: avoidance.evasion_share: expected a number in \[0.5, 1\), got 1$"
+    with pytest.raises(ScenarioError, match=message):
         scenario_from_dict(raw)
 
 
