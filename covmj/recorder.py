@@ -27,6 +27,7 @@ from typing import Any, Iterator, Mapping, Sequence
 
 import numpy as np
 
+from covmj.control.causes import CAUSES
 from covmj.control.taxonomy import LabelledEvent
 
 
@@ -280,6 +281,7 @@ class Recorder:
             "collisions": {
                 "total": len(events),
                 "by_kind": dict(sorted(counts.items())),
+                "by_cause": by_cause(events),
                 "events": [e.as_dict() for e in events],
             },
             "min_clearance_m": _finite_or_none(info.min_clearance),
@@ -307,6 +309,12 @@ def _times_on_grid(metrics: dict[str, Any], dt: float) -> dict[str, Any]:
             value = on_grid(value, dt)
         out[key] = value
     return out
+
+
+def by_cause(events: Sequence[LabelledEvent]) -> dict[str, int]:
+    """Collision counts for every cause in ``covmj.control.causes.CAUSES`` (zeros included)."""
+    counts = Counter(e.cause for e in events)
+    return {c: int(counts.get(c, 0)) for c in CAUSES}
 
 
 def _metadata_arrays(info: RunInfo) -> dict[str, np.ndarray]:

@@ -105,6 +105,10 @@ class Avoidance:
     soft_border: bool = False  # true: when avoidance is infeasible, overstep the (virtual) border, not hit agents
     evade_noncooperative: bool = True  # plan ahead against agents that ignore the avoider (false: ORCA alone)
     evasion_horizon: float = 12.0  # s, how far ahead the evasion planner looks (long: dead ends show late)
+    # Anti-squeeze trials (covmj.control.squeeze), off: measured no better (docs/reproduction.md, "Collision study")
+    share_evasion: bool = False  # cooperative neighbours of an evading robot take the larger share of avoidance
+    evasion_share: float = 0.8  # that share, α of the neighbour toward the evader, in [0.5, 1)
+    yield_in_lp3: bool = False  # no coverage pull for the close cooperative neighbours of a robot in LP3
 
 
 @dataclass(frozen=True)
@@ -491,6 +495,8 @@ def _check(s: Scenario, where: str) -> None:
     for name in ("alpha_cooperative", "alpha_noncooperative"):
         value = getattr(avoidance, name)
         _require(0 <= value <= 1, where, f"avoidance.{name}", f"expected a number in [0, 1], got {value:g}")
+    _require(0.5 <= avoidance.evasion_share < 1, where, "avoidance.evasion_share",
+             f"expected a number in [0.5, 1), got {avoidance.evasion_share:g}")
     _positive(coverage.gain, where, "coverage.gain")
     _check_gain(s, region, where)
     _positive(coverage.converged_distance, where, "coverage.converged_distance")
@@ -659,6 +665,13 @@ def _check_team(team: Team, k: int, s: Scenario, region: Polygon, where: str) ->
     if team.start_poses is not None:
         _require(len(team.start_poses) == team.count, where, f"{key}.start_poses",
                  f"expected {team.count} poses (one per agent), got {len(team.start_poses)}")
+        for m, (_, _, yaw) in enumerate(team.start_poses):
+            # A holonomic base's yaw is a hinge angle: huge values lose all precision in MuJoCo's state.
+            _require(abs(yaw) <= 2 * math.pi, where, f"{key}.start_poses[{m}]",
+                     f"expected a yaw in [-2 pi, 2 pi] rad, got {yaw:g}")
+    if team.start_yaw is not None:
+        _require(abs(team.start_yaw) <= 2 * math.pi, where, f"{key}.start_yaw",
+                 f"expected a yaw in [-2 pi, 2 pi] rad, got {team.start_yaw:g}")
 
 
 def _obstacle_radius_max(s: Scenario, region: Polygon) -> float:

@@ -19,7 +19,7 @@ from typing import Callable, Iterable, Mapping, Protocol
 import numpy as np
 from shapely.geometry import Point, Polygon
 
-from covmj.control import coverage, nonholonomic, orca, sensing, taxonomy
+from covmj.control import causes, coverage, nonholonomic, orca, sensing, squeeze, taxonomy
 from covmj.geometry import ConvexPolygon, convex_polygon
 from covmj.control.behaviours import REGISTRY, Behaviour, RunSeries, Setup, Tick
 from covmj.physics.actuation import Tracker
@@ -224,6 +224,11 @@ class Simulation:
         self._groups: list[str] = list(self.world.teams)
         self._tally = _Tally(n)
         self._counter = CollisionCounter(self.world)
+        # What the last τ of ticks knew, for the cause of each collision (covmj.control.causes).
+        self._diagnostics = causes.diagnostics_for(
+            scenario.avoidance, scenario.sensing.noise, ~self.world.holonomic & scenario.avoidance.nonholonomic,
+            self.world.ctrl_dt, self.avoidance)
+        self._lp_outcome: np.ndarray | None = None
         self._counter.subscribe(self._label_event)
         self._divergence = DivergenceCheck(self.world)
         self._recorder = Recorder(self.world.names, self.world.teams, self.world.radii)
@@ -353,6 +358,9 @@ class Simulation:
         v_safe = self._avoid(poses, v_pref, views) if self.avoidance else v_pref.copy()
         self.tracker.plan(v_safe, poses)
         t_end = on_grid(self.world.time + self.world.ctrl_dt, self.world.ctrl_dt)
+        self._diagnostics.begin_tick(self.time, poses[:, :2], self.world.velocities()[:, :2],
+                                     causes.sensing_errors(poses[:, :2], estimates, views), v_safe,
+                                     self._lp_outcome if self.avoidance else None, ~cooperates.non_reactive())
         try:
             self._physics()
         except ValueError:  # the collision counter sees time go back when MuJoCo reset a diverged state
@@ -360,6 +368,7 @@ class Simulation:
             raise
         self._divergence(t_end)  # raises covmj.physics.divergence.Diverged; the tick is not recorded
         poses = self.world.poses()
+        self._diagnostics.track(self.time, poses[:, :2])
         self._check_border(poses[:, :2])
         record = self._record(poses, v_pref, v_safe)
         self._tally.wall_time += time.perf_counter() - started  # listeners (e.g. video) are not the loop's time
@@ -426,21 +435,39 @@ class Simulation:
         av, n, setup = self.scenario.avoidance, self.world.n, self.avoiders
         velocities = self.world.velocities()[:, :2]
         alpha = taxonomy.responsibility(self.cooperates, av.alpha_cooperative, av.alpha_noncooperative)
-        if self.parked.any():
+        squeeze_switches = av.share_evasion or av.yield_in_lp3
+        if self.parked.any() or squeeze_switches:
             if np.ndim(alpha) == 0:
                 alpha = taxonomy.responsibility(self.cooperates.matrix(), av.alpha_cooperative, av.alpha_noncooperative)
             alpha[:, self.parked] = 0.0  # parked obstacles are out of the game
+        target = self._unsqueeze(alpha, v_pref) if squeeze_switches else v_pref  # what ORCA aims for
         polygons = setup.rotated(n, poses[:, 2])  # S_AHV turns with the robot's heading
         p = setup.parameters
         if views is None:
-            v = orca.new_velocities(p, self.estimates, velocities, v_pref, alpha, polygons)
+            v, outcome = orca.new_velocities_with_outcomes(p, self.estimates, velocities, target, alpha, polygons)
         else:
-            v = np.empty_like(v_pref)
+            v, outcome = np.empty_like(v_pref), np.zeros(n, dtype=np.int8)
             for i in range(n):  # every observer solves with its own view (footnote 2 of the paper)
-                v[i] = orca.new_velocities(p, views[i], velocities, v_pref, alpha, polygons)[i]
+                vi, oi = orca.new_velocities_with_outcomes(p, views[i], velocities, target, alpha, polygons)
+                v[i], outcome[i] = vi[i], oi[i]
+        self._lp_outcome = outcome
         non_reactive = self.cooperates.non_reactive()  # obstacles: they follow their own velocity
         v[non_reactive] = v_pref[non_reactive]
         return v
+
+    def _unsqueeze(self, alpha: np.ndarray, v_pref: np.ndarray) -> np.ndarray:
+        """The anti-squeeze switches of ``[avoidance]`` (``covmj.control.squeeze``): α edited in place; the
+        preferred velocities ORCA aims for returned (the recorded ones stay the behaviours')."""
+        av = self.scenario.avoidance
+        cooperates = self.cooperates.matrix()  # these switches work on the (n, n) matrix: off by default
+        if av.share_evasion:
+            evaders = squeeze.evading(cooperates, self.parked, self.estimates, av.neighbor_dist)
+            squeeze.share_evasion(alpha, cooperates, evaders, av.evasion_share)
+        if av.yield_in_lp3 and self._lp_outcome is not None and self._lp_outcome.any():
+            reach = 4.0 * float(self.avoiders.parameters.radii.max())
+            still = squeeze.yielders(self._lp_outcome > 0, cooperates, self.estimates, reach)
+            v_pref = np.where(still[:, None], 0.0, v_pref)
+        return v_pref
 
     def _check_border(self, positions: np.ndarray) -> None:
         """Count onsets of an agent's centre leaving the mission space; track the footprint's excursion.
@@ -477,7 +504,12 @@ class Simulation:
         return record
 
     def _label_event(self, event: CollisionEvent) -> None:
-        self.events.append(taxonomy.label(event, self._groups, self.cooperates, self.phase))
+        positions = self.world.positions()
+        self._diagnostics.track(self.time, positions)
+        why = self._diagnostics.explain(event.agents, positions, self.world.velocities()[:, :2],
+                                        self.cooperates.matrix())  # rare: once per collision onset
+        self.events.append(taxonomy.label(event, self._groups, self.cooperates, self.phase, why.cause,
+                                          why.as_dict()))
 
     # ------------------------------------------------------------------ the whole run
     def run(self, progress: bool = False) -> Result:

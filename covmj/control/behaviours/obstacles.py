@@ -138,7 +138,7 @@ class ObstacleStream(Behaviour):
 
     def metrics(self, run: RunSeries) -> dict:
         out: dict = {"obstacles_injected": self.injected}
-        if run.coverage_agents is not None:
+        if run.coverage_agents is not None and len(run.t):  # a run that failed at its first tick has no series
             out["settling"] = self._settling(run)
         return out
 
