@@ -22,7 +22,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from covmj.control.taxonomy import LabelledEvent
+from covmj.control.taxonomy import CLASSES, LabelledEvent
 
 
 @dataclass(frozen=True)
@@ -150,6 +150,8 @@ class Recorder:
         series = self.series()
         series.update(_metadata_arrays(info))
         counts = Counter(e.event.kind for e in events)
+        by_class = dict.fromkeys(CLASSES, 0)  # every class present, so tables and sums need no defaults
+        by_class.update(Counter(e.class_name for e in events))
         cost = series["cost"]
         final_h = float(cost[-1]) if len(cost) else math.nan
         final_bound = float(series["bound"][-1]) if len(cost) else math.nan
@@ -165,6 +167,7 @@ class Recorder:
             "collisions": {
                 "total": len(events),
                 "by_kind": dict(sorted(counts.items())),
+                "by_class": by_class,
                 "events": [e.as_dict() for e in events],
             },
             "min_clearance_m": _finite_or_none(info.min_clearance),

@@ -434,7 +434,8 @@ class Simulation:
         series = self._recorder.series()
         run = RunSeries(t=series["t"], poses=series["poses"], v_safe=series["v_safe"], cost=series["cost"],
                         bound=series["bound"], radii=self.world.radii, region=self.scenario.region,
-                        coverage_agents=self._primary.agents if self._primary is not None else None)
+                        coverage_agents=self._primary.agents if self._primary is not None else None,
+                        avoidance_radii=self.avoiders.parameters.radii)
         metrics: dict = {}
         for b in self.behaviours:
             metrics.update(b.metrics(run))

@@ -105,7 +105,7 @@ def test_a_run_with_collisions_keeps_the_collision_invariant() -> None:
     s = covmj.run(load_scenario("perturbation", case="iv"), seed=0, duration=5.0, avoidance=False).summary
     col = s["collisions"]
     assert col["total"] > 0
-    assert col["total"] == len(col["events"]) == sum(col["by_kind"].values())
+    assert col["total"] == len(col["events"]) == sum(col["by_kind"].values()) == sum(col["by_class"].values())
 
 
 def test_result_files_are_written_and_readable(tmp_path: Path) -> None:
@@ -116,7 +116,7 @@ def test_result_files_are_written_and_readable(tmp_path: Path) -> None:
                 "min_clearance_m", "boundary_violations", "coverage_cost_final", "coverage_lower_bound",
                 "coverage_ratio_final", "metrics"):
         assert key in summary
-    assert set(summary["collisions"]) == {"total", "by_kind", "events"}
+    assert set(summary["collisions"]) == {"total", "by_kind", "by_class", "events"}
     data = np.load(tmp_path / "run.npz")
     assert data["poses"].shape[0] == len(data["t"]) == 20
     assert not list(tmp_path.glob(".*.tmp"))  # atomic writes leave no temporaries

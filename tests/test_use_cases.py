@@ -59,7 +59,7 @@ def test_recharging_without_avoidance_collides(seed: int) -> None:
     assert s["avoidance"] is False
     col = s["collisions"]
     assert col["by_kind"].get("robot-robot", 0) > 0
-    assert col["total"] == len(col["events"]) == sum(col["by_kind"].values())
+    assert col["total"] == len(col["events"]) == sum(col["by_kind"].values()) == sum(col["by_class"].values())
     labels = {(e["relation"], e["cooperative"]) for e in s["collisions"]["events"]}
     assert labels <= {("intragroup", True), ("intergroup", False), ("intergroup", True)}
 

@@ -8,6 +8,9 @@
 - **relation**: ``intragroup`` when both agents belong to the same team at that moment, else
   ``intergroup`` (an on-off member away from its team is external to it); ``agent-wall`` for a wall.
 
+- **class**: ``phase<k>/<relation>/cooperative|noncooperative``, e.g. ``phase1/intragroup/cooperative``;
+  ``CLASSES`` lists every class a labelled event can have (a wall never cooperates).
+
 ``label`` turns a physical collision (any object with ``t``, ``agents``, ``names``, ``kind``, ``depth``, such
 as ``covmj.physics.collisions.CollisionEvent``) into a ``LabelledEvent``.
 """
@@ -39,10 +42,28 @@ class LabelledEvent:
     relation: str  # "intragroup", "intergroup" or "agent-wall"
     cooperative: bool
 
+    @property
+    def class_name(self) -> str:
+        """The event's taxonomy class, one of ``CLASSES``."""
+        return class_name(self.phase, self.relation, self.cooperative)
+
     def as_dict(self) -> dict[str, Any]:
         e = self.event
         return {"t": round(float(e.t), 6), "agents": list(e.names), "kind": e.kind, "phase": self.phase,
                 "relation": self.relation, "cooperative": self.cooperative, "depth_m": round(float(e.depth), 6)}
+
+
+RELATIONS = ("intragroup", "intergroup", "agent-wall")
+
+
+def class_name(phase: int, relation: str, cooperative: bool) -> str:
+    """``phase<k>/<relation>/cooperative|noncooperative``."""
+    return f"phase{phase}/{relation}/{'cooperative' if cooperative else 'noncooperative'}"
+
+
+#: Every taxonomy class, in a fixed order: phase (1, 2) x relation x cooperative (walls: noncooperative).
+CLASSES: tuple[str, ...] = tuple(class_name(p, r, c) for p in (1, 2) for r in RELATIONS for c in (True, False)
+                                 if not (r == "agent-wall" and c))
 
 
 def label(event: Contact, groups: Sequence[str], cooperates: np.ndarray, phase: int) -> LabelledEvent:

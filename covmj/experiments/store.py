@@ -55,7 +55,8 @@ def write_outcome(out: Path, outcome: Outcome) -> None:
     runs = out / RUNS
     runs.mkdir(parents=True, exist_ok=True)
     marker = runs / f"{task_id}{_FAILED}"
-    info = {"task": outcome.task, "task_wall_s": round(outcome.task_wall_s, 4), "worker_pid": outcome.pid}
+    info = {"task": outcome.task, "task_wall_s": round(outcome.task_wall_s, 4),
+            "task_cpu_s": round(outcome.task_cpu_s, 4), "worker_pid": outcome.pid}
     if outcome.error is not None:
         write_json(marker, {**info, "error": outcome.error, "traceback": outcome.trace})
         return

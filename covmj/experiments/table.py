@@ -1,7 +1,7 @@
 """The tidy table: one CSV row per run, its parameters and the summary's scalar figures.
 
 Columns: ``id, status, error, scenario, case, preset, avoidance, seed, duration``, one column per swept
-key (e.g. ``sensing.noise``), ``task_wall_s``, then the summary flattened with dotted names
+key (e.g. ``sensing.noise``), ``task_wall_s``, ``task_cpu_s``, then the summary flattened with dotted names
 (``collisions.total``, ``collisions.by_kind.robot-robot``, ``coverage_ratio_final``,
 ``metrics.swept_fraction.spiral``, ``metrics.recharges.0``, ...). Lists of numbers get their index;
 collision counts absent from a run are 0; the event list stays in summary.json.
@@ -45,6 +45,7 @@ def row(rec: dict[str, Any]) -> dict[str, Any]:
                            "duration": task["duration"] if task["duration"] is not None else ""}
     out.update(task["params"])
     out["task_wall_s"] = rec.get("task_wall_s", "")
+    out["task_cpu_s"] = rec.get("task_cpu_s", "")
     if "summary" in rec:
         out.update(flatten(rec["summary"]))
     return out

@@ -18,7 +18,8 @@ import numpy as np
 
 @dataclass
 class Outcome:
-    """A finished task: its summary and series, or the error; ``task_wall_s`` covers load + run."""
+    """A finished task: its summary and series, or the error; ``task_wall_s`` covers load + run, and
+    ``task_cpu_s`` the worker's CPU time for them (what the run costs on an idle core)."""
 
     task: dict[str, Any]
     summary: dict[str, Any] | None = None
@@ -26,6 +27,7 @@ class Outcome:
     error: str | None = None
     trace: str | None = None
     task_wall_s: float = 0.0
+    task_cpu_s: float = 0.0
     pid: int = 0
 
 
@@ -39,7 +41,7 @@ def execute(task: dict[str, Any]) -> Outcome:
     """Run one task; any exception becomes ``Outcome.error`` so one bad run never stops a sweep."""
     import covmj
 
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     try:
         scenario = covmj.load_scenario(task["scenario"], case=task["case"], duration=task["duration"],
                                        **task["overrides"])
@@ -48,5 +50,6 @@ def execute(task: dict[str, Any]) -> Outcome:
     except Exception as err:  # recorded, reported, and the sweep goes on
         out = Outcome(task, error=f"{type(err).__name__}: {err}", trace=traceback.format_exc())
     out.task_wall_s = time.perf_counter() - start
+    out.task_cpu_s = time.process_time() - cpu
     out.pid = os.getpid()
     return out

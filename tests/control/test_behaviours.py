@@ -159,3 +159,54 @@ def test_a_hook_runs_before_sensing_and_place_agent_parks_far_agents() -> None:
         sim.place_agent(7, 0.0, 0.0, 0.0, 0.0, 0.0)
     with pytest.raises(ValueError, match=r"expected finite numbers"):
         sim.place_agent(0, math.nan, 0.0, 0.0, 0.0, 0.0)
+
+
+CROWDED = """
+[scenario]
+name = "crowded"
+duration = 10.0
+[mission_space]
+polygon = [[0.0, 0.0], [0.4, 0.0], [0.4, 0.4], [0.0, 0.4]]
+[sensing]
+noise = 0.0
+[avoidance]
+tracking_error = 0.01
+safety_margin = 0.04
+[coverage]
+converged_distance = 0.05
+[[teams]]
+name = "k"
+model = "khepera3"
+count = 4
+behaviour = "coverage"
+start_poses = [[0.08, 0.08, 0.0], [0.32, 0.08, 0.0], [0.08, 0.32, 0.0], [0.32, 0.32, 0.0]]
+"""
+
+
+def test_orca_keeps_a_crowded_team_off_its_centroids_within_the_section_3_3_bound(tmp_path) -> None:
+    # Four Kheperas (r' = 0.064 + 4 cm margin + ε 1 cm) in a 0.4 m square: the centroids are 0.2 m apart,
+    # less than r'_i + r'_j, so ORCA must hold each robot off its centroid, by at most (r'_i + r'_j) / 2.
+    path = tmp_path / "crowded.toml"
+    path.write_text(CROWDED)
+    sim = Simulation(covmj.load_scenario(path), seed=0)
+    s = sim.run().summary
+    offset = s["metrics"]["centroid_offset"]
+    r = sim.avoiders.parameters.radii
+    assert offset["bound_m"] == pytest.approx(r.max(), abs=1e-6)
+    assert 0.01 < offset["max_m"] <= offset["bound_m"] and offset["within"] is True
+    assert s["collisions"]["total"] == 0
+
+
+def test_sweeping_pairs_are_one_group_as_section_4_3_has_it() -> None:
+    # A contact between members of two different pairs is intragroup and cooperative (Fig. 1, (3), (6)).
+    from covmj.control.taxonomy import label
+    from covmj.physics.collisions import CollisionEvent
+
+    sim = Simulation(covmj.load_scenario("sweeping"), seed=0, duration=1.0)
+    team = sim.behaviours[0]
+    assert set(team.groups()) == {team.name}
+    a, b = int(team.pairs[0, 0]), int(team.pairs[1, 1])
+    bump = CollisionEvent(t=0.1, agents=(a, b), names=("x", "y"), kind="robot-robot", depth=0.001, max_depth=0.001)
+    labelled = label(bump, team.groups(), sim.cooperates, phase=2)
+    assert (labelled.relation, labelled.cooperative, labelled.class_name) == (
+        "intragroup", True, "phase2/intragroup/cooperative")

@@ -101,7 +101,7 @@ class RunSeries:
 
     ``t`` (T,), ``poses`` (T, n, 3), ``v_safe`` (T, n, 2), ``cost`` and ``bound`` (T,) of the coverage team,
     ``radii`` (n,) footprint radii, ``region`` the mission space, ``coverage_agents`` the agents of the
-    primary coverage team (None without one).
+    primary coverage team (None without one), ``avoidance_radii`` (n,) ORCA's radii r′ (None: unknown).
     """
 
     t: np.ndarray
@@ -112,6 +112,7 @@ class RunSeries:
     radii: np.ndarray
     region: Polygon
     coverage_agents: np.ndarray | None
+    avoidance_radii: np.ndarray | None = None
 
 
 class Behaviour:

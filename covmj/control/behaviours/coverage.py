@@ -8,7 +8,7 @@ from typing import Literal
 import numpy as np
 
 from covmj.control import coverage
-from covmj.control.behaviours.base import Behaviour, Setup, Tick
+from covmj.control.behaviours.base import Behaviour, RunSeries, Setup, Tick
 
 
 @dataclass(frozen=True)
@@ -99,3 +99,25 @@ class CoverageBehaviour(Behaviour):
 
     def preferred(self, tick: Tick) -> np.ndarray:
         return self.coverage_velocities(tick)
+
+    def metrics(self, run: RunSeries) -> dict:
+        offset = centroid_offset(self, run)
+        return {} if offset is None else {"centroid_offset": offset}
+
+
+def centroid_offset(team: CoverageBehaviour, run: RunSeries) -> dict | None:
+    """Paper §3.3: with ORCA, a converged team stays off its centroids by at most (r′ᵢ + r′ⱼ)/2.
+
+    Read at the run's last tick on true positions, over the members covering then: ``max_m`` the largest
+    |cᵢ − pᵢ|, ``bound_m`` the worst case max (r′ᵢ + r′ⱼ)/2 over two of them, ``within`` max_m ≤ bound_m.
+    None when the team never converged, fewer than two members cover, or ORCA's radii are unknown.
+    """
+    members = team.agents[team.covering()]
+    if team.converged_at is None or run.avoidance_radii is None or len(members) < 2 or not len(run.t):
+        return None
+    points = run.poses[-1, members, :2].astype(float)
+    state = coverage.coverage_state(points, run.region)
+    offset = float(np.max(np.linalg.norm(state.centroids - state.points, axis=1)))
+    r = np.sort(np.asarray(run.avoidance_radii, dtype=float)[members])
+    bound = float(r[-1] + r[-2]) / 2.0
+    return {"max_m": round(offset, 6), "bound_m": round(bound, 6), "within": offset <= bound}

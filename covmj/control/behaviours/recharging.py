@@ -144,4 +144,5 @@ class RechargingBehaviour(CoverageBehaviour):
         return [_STATES[m] for m in self.mode]
 
     def metrics(self, run: RunSeries) -> dict:
-        return {"recharges": self.recharges.tolist(), "battery_final": self.battery.round(4).tolist()}
+        return {**super().metrics(run), "recharges": self.recharges.tolist(),
+                "battery_final": self.battery.round(4).tolist()}

@@ -69,7 +69,9 @@ class PairSweepingBehaviour(CoverageBehaviour):
         self.patterns = [sweeping.patterns[k % self.size] for k in range(len(self.agents))]
 
     def groups(self) -> list[str]:
-        return [f"{self.name}/pair{j}" for j in range(len(self.pairs)) for _ in range(self.size)]
+        # §4.3: the six robots form one covering team that subdivides into pairs; all of its contacts,
+        # within a pair or between pairs, are intragroup (collision scenarios (3) and (6) of Fig. 1).
+        return [self.name] * len(self.agents)
 
     def generator_positions(self, positions: np.ndarray) -> np.ndarray:
         return positions[self.agents][self.pairs].mean(axis=1)
