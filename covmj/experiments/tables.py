@@ -30,6 +30,8 @@ FIGURES = (  # (column of runs.csv, heading); a trailing "." averages the column
     ("metrics.recharges.", "recharges per robot"),
     ("metrics.swept_fraction.", "swept fraction"),
     ("metrics.settling.cost_ratio_at_stop", "H / bound at stop"),
+    ("metrics.centroid_offset.max_m", "max |c − p| at the end (m)"),  # §3.3: at most (r′ᵢ + r′ⱼ)/2
+    ("metrics.centroid_offset.bound_m", "§3.3 bound (r′ᵢ + r′ⱼ)/2 (m)"),
 )
 
 

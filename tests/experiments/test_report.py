@@ -7,6 +7,7 @@ from pathlib import Path
 import pytest
 
 from covmj.cli import main
+from covmj.control.taxonomy import CLASSES
 from covmj.experiments.backends import PoolBackend
 from covmj.experiments.sweep import run_sweep
 from covmj.experiments.tasks import expand
@@ -41,8 +42,9 @@ def test_report_makes_every_figure_and_table_the_data_allow(mixed_sweep: Path, t
     assert "ours, covmj preset | ours, paper preset" in md
     lower = md.split("## Who ends lower")[1]
     assert "case iii" in lower and "avoidance off lower (§4.1, Fig. 3f)" in lower
-    has_classes = any('"by_class"' in f.read_text() for f in mixed_sweep.glob("runs/*/summary.json"))
-    assert ("## Collisions by taxonomy class" in md) == has_classes  # the summary may not have it yet
+    classes = md.split("## Collisions by taxonomy class")[1].split("\n## ")[0]
+    header = next(line for line in classes.splitlines() if line.startswith("| setting"))
+    assert [c.strip() for c in header.strip("|").split("|")[1:]] == sorted(CLASSES)  # every class, zeros too
 
 
 def test_report_refuses_a_folder_that_is_not_a_sweep(tmp_path: Path, capsys) -> None:

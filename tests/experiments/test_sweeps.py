@@ -39,6 +39,9 @@ def test_pool_sweep_writes_complete_folders_a_manifest_and_a_table(pool_sweep: P
         assert float(r["coverage_cost_final"]) == pytest.approx(s["coverage_cost_final"], rel=1e-12)
         assert int(r["collisions.total"]) == s["collisions"]["total"]
         assert r["case"] == "i" and r["preset"] == "covmj" and r["avoidance"] == "true"
+        assert sum(int(v) for k, v in r.items() if k.startswith("collisions.by_class.")) == s["collisions"]["total"]
+        # The worker's CPU time is part of its wall time (one thread per worker).
+        assert 0 < float(r["task_cpu_s"]) <= float(r["task_wall_s"]) + 0.05
 
 
 def test_the_table_reads_with_pandas(pool_sweep: Path) -> None:
