@@ -68,6 +68,20 @@ def timing(sweep: Path, wall: float, workers: int, backend: str, load: tuple[flo
             "date": datetime.now(timezone.utc).isoformat(timespec="minutes")}
 
 
+def sweep_commit(sweep: Path, fresh: bool) -> str:
+    """The covmj commit the sweep's runs ran on: recorded in the folder when they start, read back after."""
+    path = sweep / "commit.txt"
+    if fresh or not path.is_file():
+        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True)
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "covmj", "scenarios"],
+                               cwd=ROOT, capture_output=True, text=True).stdout.strip()
+        if not fresh:
+            return head.stdout.strip() or "unknown"
+        sweep.mkdir(parents=True, exist_ok=True)
+        path.write_text((head.stdout.strip() or "unknown") + ("+modified" if dirty else "") + "\n")
+    return path.read_text().strip()
+
+
 def sweep_wall(sweep: Path) -> tuple[float, str]:
     """Wall time of the folder's last invocation (so far, while it still runs) and its backend."""
     last = json.loads((sweep / "manifest.json").read_text())["invocations"][-1]
@@ -121,6 +135,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--quiet", action="store_true")
     args = parser.parse_args(argv)
     todo = study_tasks(args.runs, args.duration)
+    commit = sweep_commit(args.sweep, fresh=not args.report_only)
     where = backends.backend(args.workers, ray=args.ray is not None, address=args.ray or None)
     load0 = os.getloadavg()[0]
     start = time.perf_counter()
@@ -140,8 +155,6 @@ def main(argv: list[str] | None = None) -> int:
         failed = done.failed
     make_report(args.sweep, OUT)
     (OUT / "timing.json").write_text(json.dumps(info, indent=2) + "\n")
-    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
-                            text=True).stdout.strip() or "unknown"
     report = (OUT / "report.md").read_text()
     DOC.write_text(splice(DOC.read_text(), generated(report, info, commit, args.runs)))
     print(f"{info['complete']} of {info['of']} runs complete ({failed} failed) in {wall / 60:.1f} min; "

@@ -210,3 +210,14 @@ def test_sweeping_pairs_are_one_group_as_section_4_3_has_it() -> None:
     labelled = label(bump, team.groups(), sim.cooperates, phase=2)
     assert (labelled.relation, labelled.cooperative, labelled.class_name) == (
         "intragroup", True, "phase2/intragroup/cooperative")
+
+
+def test_a_recharging_robot_leaves_during_deployment_as_section_4_1_has_it() -> None:
+    # §4.1: robots leave to recharge "during deployment and after convergence"; the bundled battery levels
+    # send the fourth robot off before the team first converges.
+    result = covmj.run(covmj.load_scenario("recharging"), seed=0, duration=12.0)
+    converged = result.summary["coverage_converged_at_s"]
+    away = (result.series["states"] != "covering").any(axis=1)
+    assert converged is not None and away.any()
+    assert result.series["t"][np.argmax(away)] < converged
+    assert (result.series["phase"][away] == 1).any()
