@@ -2,7 +2,8 @@
 
     python docs/make_figures.py [--seeds N]
 
-Runs the paper's use cases with covmj and writes docs/figures/*.png and docs/figures/results.json.
+Runs the paper's use cases with covmj and writes docs/figures/*.png and docs/figures/results.json: a few
+seeds, for a quick look. The study at the paper's counts, both methods, is docs/make_reproduction.py.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 import covmj
+from covmj.experiments.stats import envelope
 
 HERE = Path(__file__).resolve().parent / "figures"
 
@@ -23,11 +25,10 @@ def ratio_series(result) -> tuple[np.ndarray, np.ndarray]:
 
 
 def band(ax, t, runs, label, color) -> None:
-    runs = np.asarray(runs)
-    mean = runs.mean(axis=0)
-    half = 1.96 * runs.std(axis=0, ddof=1) / np.sqrt(len(runs)) if len(runs) > 1 else 0 * mean
+    # 95 % Student-t envelope on the mean (with 4 seeds, 1.96 SD/sqrt(n) would be 1.6 times too narrow).
+    mean, low, high = envelope(np.asarray(runs))
     ax.plot(t, mean, color=color, label=label)
-    ax.fill_between(t, mean - half, mean + half, color=color, alpha=0.25, lw=0)
+    ax.fill_between(t, low, high, color=color, alpha=0.25, lw=0)
 
 
 def main() -> None:
