@@ -44,13 +44,15 @@ def seeds(fast=FAST_SEEDS, slow=SLOW_SEEDS):
 # ----------------------------------------------------------------------------------------- recharging
 @pytest.mark.parametrize("seed", seeds())
 def test_recharging_with_avoidance_is_collision_free_and_converges(seed: int) -> None:
-    # Seeds 0-19 measured: no collision, no robot leaving the space; the paper had 1 collision in 10 runs.
+    # Seeds 0-9 measured (bundled battery levels): no collision, no robot leaving the space, 2 recharges per
+    # robot, final H / bound 1.039; the paper had 1 collision in 10 runs.
     s = summary("recharging", seed)
     assert_safe(s)
     recharges = s["metrics"]["recharges"]
     assert len(recharges) == 4 and min(recharges) >= 1, recharges  # every robot recharged
     assert sum(recharges) >= 6, recharges  # about twice each, as in the paper
     assert s["coverage_ratio_final"] < 1.3
+    assert s["metrics"]["centroid_offset"]["within"]  # §3.3: off the centroids by at most (r'_i + r'_j)/2
 
 
 @pytest.mark.parametrize("seed", seeds((0,), (1, 2)))
