@@ -18,6 +18,7 @@ import json
 import os
 import platform
 import re
+import shutil
 import subprocess
 import sys
 import time
@@ -79,6 +80,7 @@ def sweep_commit(sweep: Path, fresh: bool) -> str:
             return head.stdout.strip() or "unknown"
         sweep.mkdir(parents=True, exist_ok=True)
         path.write_text((head.stdout.strip() or "unknown") + ("+modified" if dirty else "") + "\n")
+        (sweep / "load.txt").write_text(f"{os.getloadavg()[0]:.2f}\n")  # the load when the runs started
     return path.read_text().strip()
 
 
@@ -105,8 +107,10 @@ def generated(report: str, info: dict, commit: str, runs: int | None) -> str:
         f"{info['runs']} runs at {scale}, both methods (preset `covmj` = covmj's defaults, `paper` = the paper's "
         f"method). {info['backend']} with {info['workers']} workers on {info['cpus']} CPUs: "
         f"**{info['wall_s'] / 60:.1f} min** wall, load average {info['load_average'][0]} at the start and "
-        f"{info['load_average'][1]} at the end (the machine was shared). The runs took {info['task_cpu_s'] / 60:.1f} "
-        f"CPU-min, so an idle {info['workers']}-core machine needs about {info['idle_estimate_s'] / 60:.1f} min; "
+        f"{info['load_average'][1]} at the end or when this was written (the machine was shared). "
+        f"The {info['runs']} runs took {info['task_cpu_s'] / 60:.1f} CPU-min, so an idle {info['workers']}-core "
+        f"machine needs about "
+        f"{info['idle_estimate_s'] / 60:.1f} min for them (the whole study: docs/experiments.md, \"Speed\"); "
         f"per run beyond the simulation loop: {info['driver_overhead_per_run_s']:.2f} s in the driver and "
         f"{100 * (info['load_overhead_fraction'] or 0):.1f} % of the task for loading. Figures and the full report: "
         f"[figures/reproduction/report.md](figures/reproduction/report.md); timing in "
@@ -142,7 +146,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.report_only:
         wall, backend = sweep_wall(args.sweep)
         done_runs = sum(store.is_done(args.sweep, t.id) for t in todo)
-        info = {**timing(args.sweep, wall, args.workers, backend, (load0, load0)), "complete": done_runs,
+        started = args.sweep / "load.txt"
+        load_start = float(started.read_text()) if started.is_file() else load0
+        info = {**timing(args.sweep, wall, args.workers, backend, (load_start, load0)), "complete": done_runs,
                 "of": len(todo)}
         failed = 0
     else:
@@ -153,6 +159,7 @@ def main(argv: list[str] | None = None) -> int:
         info = timing(args.sweep, wall, args.workers, type(where).__name__, (load0, os.getloadavg()[0]))
         info.update(skipped=done.skipped, failed=done.failed, complete=done.total - done.failed, of=done.total)
         failed = done.failed
+    shutil.rmtree(OUT / "figures", ignore_errors=True)  # no figure left from an earlier, different sweep
     make_report(args.sweep, OUT)
     (OUT / "timing.json").write_text(json.dumps(info, indent=2) + "\n")
     report = (OUT / "report.md").read_text()

@@ -72,7 +72,8 @@ def test_summary_counts_and_labels_events() -> None:
     assert col["by_kind"] == {"agent-wall": 1, "robot-obstacle": 1, "robot-robot": 1}
     assert list(col["by_class"]) == list(CLASSES) and sum(col["by_class"].values()) == col["total"]
     assert {k: n for k, n in col["by_class"].items() if n} == {
-        "phase1/intergroup/noncooperative": 1, "phase1/intragroup/cooperative": 1, "phase1/agent-wall/noncooperative": 1}
+        "phase1/intergroup/noncooperative": 1, "phase1/intragroup/cooperative": 1,
+        "phase1/agent-wall/noncooperative": 1}
     labels = [(e["relation"], e["cooperative"]) for e in col["events"]]
     assert labels == [("intergroup", False), ("intragroup", True), ("agent-wall", False)]
     s = result.summary

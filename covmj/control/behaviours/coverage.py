@@ -108,8 +108,9 @@ class CoverageBehaviour(Behaviour):
 def centroid_offset(team: CoverageBehaviour, run: RunSeries) -> dict | None:
     """Paper §3.3: with ORCA, a converged team stays off its centroids by at most (r′ᵢ + r′ⱼ)/2.
 
-    Read at the run's last tick on true positions, over the members covering then: ``max_m`` the largest
-    |cᵢ − pᵢ|, ``bound_m`` the worst case max (r′ᵢ + r′ⱼ)/2 over two of them, ``within`` max_m ≤ bound_m.
+    Read at the run's last tick on true positions, over the members covering then: ``max_m`` the
+    largest |cᵢ − pᵢ|, ``bound_m`` the worst case, max (r′ᵢ + r′ⱼ)/2 over two of them; ``within``:
+    max_m ≤ bound_m.
     None when the team never converged, fewer than two members cover, or ORCA's radii are unknown.
     """
     members = team.agents[team.covering()]
