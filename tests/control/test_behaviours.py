@@ -171,7 +171,7 @@ polygon = [[0.0, 0.0], [0.4, 0.0], [0.4, 0.4], [0.0, 0.4]]
 noise = 0.0
 [avoidance]
 tracking_error = 0.01
-safety_margin = 0.04
+safety_margin = 0.03
 [coverage]
 converged_distance = 0.05
 [[teams]]
@@ -184,7 +184,7 @@ start_poses = [[0.08, 0.08, 0.0], [0.32, 0.08, 0.0], [0.08, 0.32, 0.0], [0.32, 0
 
 
 def test_orca_keeps_a_crowded_team_off_its_centroids_within_the_section_3_3_bound(tmp_path) -> None:
-    # Four Kheperas (r' = 0.064 + 4 cm margin + ε 1 cm) in a 0.4 m square: the centroids are 0.2 m apart,
+    # Four Kheperas (r' = 0.064 + 3 cm margin + ε 1 cm) in a 0.4 m square: the centroids are 0.2 m apart,
     # less than r'_i + r'_j, so ORCA must hold each robot off its centroid, by at most (r'_i + r'_j) / 2.
     path = tmp_path / "crowded.toml"
     path.write_text(CROWDED)
@@ -193,7 +193,9 @@ def test_orca_keeps_a_crowded_team_off_its_centroids_within_the_section_3_3_boun
     offset = s["metrics"]["centroid_offset"]
     r = sim.avoiders.parameters.radii
     assert offset["bound_m"] == pytest.approx(r.max(), abs=1e-6)
-    assert 0.01 < offset["max_m"] <= offset["bound_m"] and offset["within"] is True
+    # r'_i + r'_j = 0.208 m against 0.2 m between centroids: each robot is held about 4 mm off (ORCA's
+    # half-planes leave a little more); without avoidance the offset is about 1 mm.
+    assert 0.003 < offset["max_m"] <= offset["bound_m"] and offset["within"] is True
     assert s["collisions"]["total"] == 0
 
 

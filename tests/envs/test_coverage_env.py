@@ -57,13 +57,14 @@ def _assert_same(a, b, where: str = "summary") -> None:
 
 @pytest.mark.parametrize("scenario, case", [("recharging", None), ("perturbation", "i")])
 def test_the_coverage_law_as_action_reproduces_covmj_run(scenario: str, case: str | None) -> None:
-    env = CoverageEnv(scenario=scenario, case=case, episode_seconds=4.0, overrides={"sensing": {"noise": 0.0}})
+    # 2.5 s: the bundled recharging battery levels send the fourth robot away at about 3 s (see above).
+    env = CoverageEnv(scenario=scenario, case=case, episode_seconds=2.5, overrides={"sensing": {"noise": 0.0}})
     obs, _ = env.reset(seed=0)
     truncated = False
     while not truncated:
         obs, _, _, truncated, _ = env.step(coverage_law(env, obs))
     mine = env.task.sim.result().summary
-    theirs = covmj.run(env.task.scenario, seed=0, duration=4.0).summary
+    theirs = covmj.run(env.task.scenario, seed=0, duration=2.5).summary
     _assert_same(_without_wall_times(mine), _without_wall_times(theirs))
     # Not trivially equal: the team moved and the coverage cost fell.
     series = env.task.sim.result().series
