@@ -14,7 +14,7 @@ import math
 import os
 import sys
 import warnings
-from typing import TYPE_CHECKING, Any, Sequence
+from typing import Any, Sequence
 
 import mujoco
 import numpy as np
@@ -22,11 +22,10 @@ from PIL import Image, ImageDraw
 
 from covmj.geometry import yaw_from_quat
 from covmj.physics import overlays as ov
+from covmj.physics.overlays import VideoOptions
 from covmj.physics.playback import Cast, Playback, Row
 from covmj.physics.world import World
 
-if TYPE_CHECKING:  # pragma: no cover
-    from covmj.physics.render import VideoOptions
 
 _FLOOR_OVERLAYS = frozenset({"cells", "trails", "states", "collisions"})
 _AWAY = 1.0e4  # m: where agents go while the empty scene's depth is taken
