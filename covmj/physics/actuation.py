@@ -346,7 +346,7 @@ class Tracker:
         if h is not None:
             # world.holonomic_yaws() into preallocated buffers (numpy's sin/cos: the bits the reference used)
             yaw, sin, cos = self._yaw_buffers
-            np.take(d.qpos, self._yaw_qpos, out=yaw)
+            d.qpos.take(self._yaw_qpos, out=yaw)  # the method: no dispatcher on this per-step path
             np.add(yaw, w._yaw_offset, out=yaw)
             np.arctan2(np.sin(yaw, out=sin), np.cos(yaw, out=cos), out=yaw)
             kernels.holonomic_control(self.velocity_reference, self.yaw_reference, yaw, d.qvel,
