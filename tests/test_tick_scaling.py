@@ -8,7 +8,8 @@ import numpy as np
 
 import covmj
 from covmj.control import taxonomy
-from covmj.sim import Simulation, _Placed
+from covmj.physics.placement import _Placed
+from covmj.sim import Simulation
 
 
 def test_all_s_ahv_polygons_turned_at_once_equal_each_one_turned_alone():
