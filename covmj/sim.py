@@ -269,10 +269,11 @@ class Simulation:
         v_pref, groups = self._behave(poses, estimates, views, overrides)
         cooperates = self._cooperation(groups)
         self.estimates, self.cooperates, self._groups = estimates, cooperates, groups  # read by _avoid, labels
-        v_safe = self._avoid(poses, v_pref, views) if self.avoidance else v_pref.copy()
+        velocities = self.world.velocities()[:, :2]  # at the tick's start: ORCA's input and the diagnostics'
+        v_safe = self._avoid(poses, velocities, v_pref, views) if self.avoidance else v_pref.copy()
         self.tracker.plan(v_safe, poses)
         t_end = on_grid(self.world.time + self.world.ctrl_dt, self.world.ctrl_dt)
-        self._diagnostics.begin_tick(self.time, poses[:, :2], self.world.velocities()[:, :2],
+        self._diagnostics.begin_tick(self.time, poses[:, :2], velocities,
                                      causes.sensing_errors(poses[:, :2], estimates, views), v_safe,
                                      self._lp_outcome if self.avoidance else None, ~cooperates.non_reactive())
         try:
@@ -345,9 +346,9 @@ class Simulation:
         """
         self.world.substeps(self.tracker.apply, self._counter.update)
 
-    def _avoid(self, poses: np.ndarray, v_pref: np.ndarray, views: np.ndarray | None) -> np.ndarray:
+    def _avoid(self, poses: np.ndarray, velocities: np.ndarray, v_pref: np.ndarray,
+               views: np.ndarray | None) -> np.ndarray:
         av, n, setup = self.scenario.avoidance, self.world.n, self.avoiders
-        velocities = self.world.velocities()[:, :2]
         alpha = taxonomy.responsibility(self.cooperates, av.alpha_cooperative, av.alpha_noncooperative)
         squeeze_switches = av.share_evasion or av.yield_in_lp3
         if self.parked.any() or squeeze_switches:

@@ -27,6 +27,7 @@ import numpy as np
 from shapely.geometry import Polygon
 
 from covmj.control import coverage, roadmap, voronoi
+from covmj.control.behaviours.crossing import plan_path
 from covmj.geometry import convex_polygon
 from covmj.physics import overlays as ov
 
@@ -356,13 +357,9 @@ class Playback:
 
 
 def _plan(graph: roadmap.Graph, start: np.ndarray, goal: np.ndarray, clearance: float) -> np.ndarray:
-    """The crossing planner's rule: the shortest roadmap path keeping ``clearance``, halved while none exists."""
-    while clearance > 1e-3:
-        try:
-            return roadmap.shortest_path(graph, start, goal, min_clearance=clearance)
-        except ValueError:
-            clearance /= 2
+    """The crossing planner's own rule (``crossing.plan_path``); a straight line where no path exists,
+    so that a drawing never fails where the run itself went on."""
     try:
-        return roadmap.shortest_path(graph, start, goal)
+        return plan_path(graph, start, goal, clearance)
     except ValueError:
         return np.stack([start, goal])

@@ -113,7 +113,7 @@ class CrossingBehaviour(Behaviour):
         """
         generators = self.roadmap_team.generator_positions(tick.estimates)
         graph = roadmap.voronoi_graph(generators, tick.region)
-        self.paths = [self._inside(self._plan(graph, estimates[k], self.goals[k], self.clearance[k]),
+        self.paths = [self._inside(plan_path(graph, estimates[k], self.goals[k], self.clearance[k]),
                                    tick.region, self.radii[k]) for k in range(len(self.agents))]
         if self.followers is None:
             self.started_at = tick.t
@@ -130,16 +130,6 @@ class CrossingBehaviour(Behaviour):
         inner_region = convex_polygon(inner, "crossing region")
         return inner_region.clamp(path)
 
-    @staticmethod
-    def _plan(graph: roadmap.Graph, start: np.ndarray, goal: np.ndarray, clearance: float) -> np.ndarray:
-        """The shortest roadmap path keeping ``clearance`` from the generators, relaxed (halved) while none exists."""
-        while clearance > 1e-3:
-            try:
-                return roadmap.shortest_path(graph, start, goal, min_clearance=clearance)
-            except ValueError:
-                clearance /= 2
-        return roadmap.shortest_path(graph, start, goal)
-
     def states(self) -> list[str]:
         if self.followers is None:
             return ["waiting"] * len(self.agents)
@@ -148,3 +138,16 @@ class CrossingBehaviour(Behaviour):
     def metrics(self, run: RunSeries) -> dict:
         return {"reached_goal": self.reached.tolist(), "reached_at": self.reached_at,
                 "crossing_started_at": self.started_at, "path_clearance_m": self.path_clearance}
+
+
+def plan_path(graph: roadmap.Graph, start: np.ndarray, goal: np.ndarray, clearance: float) -> np.ndarray:
+    """The shortest roadmap path keeping ``clearance`` from the generators, relaxed (halved) while none exists.
+
+    Raises ``ValueError`` (``roadmap.shortest_path``'s) when start and goal are not connected at all.
+    """
+    while clearance > 1e-3:
+        try:
+            return roadmap.shortest_path(graph, start, goal, min_clearance=clearance)
+        except ValueError:
+            clearance /= 2
+    return roadmap.shortest_path(graph, start, goal)
