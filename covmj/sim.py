@@ -25,6 +25,7 @@ from covmj.control.behaviours import REGISTRY, Behaviour, RunSeries, Setup, Tick
 from covmj.physics.actuation import Tracker
 from covmj.physics.collisions import CollisionCounter, CollisionEvent
 from covmj.physics.divergence import DivergenceCheck
+from covmj.physics.period import control_period
 from covmj.physics.placement import PARK_DISTANCE as _PARK_DISTANCE, StartPlacementError, place_agents
 from covmj.physics.world import World
 from covmj.recorder import Recorder, Result, RunInfo, TickRecord, on_grid
@@ -145,6 +146,7 @@ class Simulation:
         self._lp_outcome: np.ndarray | None = None
         self._counter.subscribe(self._label_event)
         self._divergence = DivergenceCheck(self.world)
+        self._period = control_period(self.world, self.tracker, self._counter)
         self._recorder = Recorder(self.world.names, self.world.teams, self.world.radii)
         self.events: list[taxonomy.LabelledEvent] = []
         self.hooks: list[Hook] = [b for b in self.behaviours if callable(getattr(b, "before_tick", None))]
@@ -342,9 +344,9 @@ class Simulation:
     def _physics(self) -> None:
         """The control period's physics substeps: torques from the tracking plan, collisions counted.
 
-        Three calls per step, two of them compiled kernels that read and write MuJoCo's arrays in place.
+        One compiled loop over the steps (``covmj.physics.period``), or the Python loop where it is not available.
         """
-        self.world.substeps(self.tracker.apply, self._counter.update)
+        self._period()
 
     def _avoid(self, poses: np.ndarray, velocities: np.ndarray, v_pref: np.ndarray,
                views: np.ndarray | None) -> np.ndarray:

@@ -332,27 +332,42 @@ class Tracker:
         Compiled kernels (``covmj.physics.kernels``) compute exactly ``WheelSpeedPI`` and
         ``HolonomicVelocityController``; this runs every physics step, so it reads MuJoCo's arrays in place.
         """
-        w, d = self.world, self.world.data
-        pi = self._pi
-        if len(w.wheeled_index):
-            kernels.wheel_pi(self.wheel_reference, w._dd_wheeled, d.qvel, w.wheel_dofs, pi.kp, pi.ki, pi.max_torque,
-                             pi.dt, pi.integral, d.ctrl, w.wheel_actuators)
-        if len(w.planar_index):
-            kernels.planar_drive(self.wheel_reference, w._dd_planar, d.qpos, d.qvel, w.planar_qpos, w.planar_qvel,
-                                 w._planar_yaw_offset, self._planar_r, self._planar_half, pi.kp, pi.ki, pi.max_torque,
-                                 pi.dt, pi.integral, self._lateral_mass, self._lateral_grip, d.ctrl,
-                                 w.planar_actuators)
-        h = self._holo
-        if h is not None:
+        wheel, planar, holonomic = self.kernel_arguments()
+        if wheel is not None:
+            kernels.wheel_pi(*wheel)
+        if planar is not None:
+            kernels.planar_drive(*planar)
+        if holonomic is not None:
             # world.holonomic_yaws() into preallocated buffers (numpy's sin/cos: the bits the reference used)
             yaw, sin, cos = self._yaw_buffers
-            d.qpos.take(self._yaw_qpos, out=yaw)  # the method: no dispatcher on this per-step path
-            np.add(yaw, w._yaw_offset, out=yaw)
+            self.world.data.qpos.take(self._yaw_qpos, out=yaw)  # the method: no dispatcher on this per-step path
+            np.add(yaw, self.world._yaw_offset, out=yaw)
             np.arctan2(np.sin(yaw, out=sin), np.cos(yaw, out=cos), out=yaw)
-            kernels.holonomic_control(self.velocity_reference, self.yaw_reference, yaw, d.qvel,
-                                      w.base_qvel, h.mass, h.yaw_inertia, h.max_force, h.max_yaw_torque, h.damping,
-                                      h.time_constant, h.yaw_bandwidth ** 2, 2 * h.yaw_bandwidth, d.ctrl,
-                                      w.base_actuators)
+            kernels.holonomic_control(*holonomic)
+
+    def kernel_arguments(self) -> tuple[tuple | None, tuple | None, tuple | None]:
+        """The arguments of this step's ``kernels.wheel_pi``, ``planar_drive`` and ``holonomic_control``.
+
+        None where the world has no such agent. ``holonomic_control`` reads the wrapped yaw from
+        ``_yaw_buffers[0]``, which ``apply()`` (or the compiled period, ``covmj.physics.period``) fills first.
+        Read again every period: ``plan`` and ``reset`` replace the reference arrays.
+        """
+        w, d = self.world, self.world.data
+        pi = self._pi
+        wheel = planar = holonomic = None
+        if len(w.wheeled_index):
+            wheel = (self.wheel_reference, w._dd_wheeled, d.qvel, w.wheel_dofs, pi.kp, pi.ki, pi.max_torque, pi.dt,
+                     pi.integral, d.ctrl, w.wheel_actuators)
+        if len(w.planar_index):
+            planar = (self.wheel_reference, w._dd_planar, d.qpos, d.qvel, w.planar_qpos, w.planar_qvel,
+                      w._planar_yaw_offset, self._planar_r, self._planar_half, pi.kp, pi.ki, pi.max_torque, pi.dt,
+                      pi.integral, self._lateral_mass, self._lateral_grip, d.ctrl, w.planar_actuators)
+        h = self._holo
+        if h is not None:
+            holonomic = (self.velocity_reference, self.yaw_reference, self._yaw_buffers[0], d.qvel, w.base_qvel,
+                         h.mass, h.yaw_inertia, h.max_force, h.max_yaw_torque, h.damping, h.time_constant,
+                         h.yaw_bandwidth ** 2, 2 * h.yaw_bandwidth, d.ctrl, w.base_actuators)
+        return wheel, planar, holonomic
 
     def torques(self) -> np.ndarray:
         """Return the ctrl vector (nu,) for the current physics step (``apply()``, then a copy of ``data.ctrl``)."""

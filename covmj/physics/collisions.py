@@ -34,6 +34,7 @@ KINDS: tuple[str, ...] = tuple(
 ) + ("agent-wall",)
 
 _SKIN = 0.2  # m, Verlet-list skin of the clearance lower bound (rebuilt after any agent moves SKIN / 2)
+REBUILD_SHIFT = _SKIN / (2 * math.sqrt(2))  # m, the coordinate shift after which the Verlet list is rebuilt
 
 __all__ = ["KINDS", "WALL", "CollisionCounter", "CollisionEvent"]
 
@@ -125,19 +126,27 @@ class CollisionCounter:
         t = float(data.time)
         if data.ncon:
             contact = data.contact
-            onsets, old_depth, depth, min_dist = kernels.contact_onsets(
+            self._contacts(t, *kernels.contact_onsets(
                 contact.geom, contact.dist, self._entity_of_geom, self._e, t, self._prev_t, self.debounce,
-                self._last_touch, self._episode_depth)
-            if min_dist < self._min_contact:
-                self._min_contact = float(min_dist)
-            for key, old, new in zip(onsets.tolist(), old_depth.tolist(), depth.tolist()):
-                previous = self._open.get(key)  # the pair's previous collision ends with its episode
-                if previous is not None:
-                    previous.max_depth = old
-                self._onset(key, new, t)
+                self._last_touch, self._episode_depth))
+        self._finish(t)
+
+    def _contacts(self, t: float, onsets: np.ndarray, old_depth: np.ndarray, depth: np.ndarray,
+                  min_dist: float) -> None:
+        """Take in one step's scan (``kernels.contact_onsets``' result): clearance, onsets, events."""
+        if min_dist < self._min_contact:
+            self._min_contact = float(min_dist)
+        for key, old, new in zip(onsets.tolist(), old_depth.tolist(), depth.tolist()):
+            previous = self._open.get(key)  # the pair's previous collision ends with its episode
+            if previous is not None:
+                previous.max_depth = old
+            self._onset(key, new, t)
+
+    def _finish(self, t: float) -> None:
+        """End the update of the step at time ``t``: the clearance bound, then the step's time."""
         if self._min_contact == math.inf and self.world.n > 1:
             self._update_estimate()
-        self._prev_t = float(data.time)
+        self._prev_t = t
 
     def _update_estimate(self) -> None:
         """Lower the centre-distance bound; only pairs on a Verlet list can lower it before a rebuild.
@@ -149,7 +158,7 @@ class CollisionCounter:
         """
         xy = self.world.positions()
         # Rebuild once some coordinate moved SKIN / (2 sqrt 2): then no agent has moved more than SKIN / 2.
-        if self._list_xy is None or np.abs(xy - self._list_xy).max() > _SKIN / (2 * math.sqrt(2)):
+        if self._list_xy is None or np.abs(xy - self._list_xy).max() > REBUILD_SHIFT:
             i, j, radius_sum = self._candidate_pairs(xy)
             bound = self._pair_bounds(xy, i, j, radius_sum)
             self._min_estimate = min(self._min_estimate, max(float(bound.min()), self._margin))
