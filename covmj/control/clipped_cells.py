@@ -125,3 +125,36 @@ def exact_moments(verts, start, points):
         pm = sp / 12.0
         polar[i] = pm if pm >= 0.0 else 0.0
     return area, cent, polar
+
+
+@njit(cache=True)
+def plain_cells(points, region, normals, offsets, clear, apart_sq, indptr, indices):
+    """Cells and moments (rho = 1) of points that need none of the tessellation's special cases, in one call.
+
+    Returns (ok, verts, start, masses, centroids, costs). ``ok`` is False, and nothing else is computed, unless
+    every point is more than ``clear`` inside every edge line (``offsets`` - ``normals`` · p; no clamping, no
+    pull from the border), every pair is more than √``apart_sq`` apart (no coincident generators) and every
+    cell keeps three vertices. The caller chooses ``clear`` and ``apart_sq`` with a margin over its own tests'
+    thresholds, so that where ``ok`` is True those tests would have found nothing either; the cells
+    (``clip_cells``) and moments (``exact_moments``) are then the ones the general path computes.
+    """
+    n = points.shape[0]
+    no = (False, np.empty((0, 2)), np.empty(0, dtype=np.int64), np.empty(0), np.empty((0, 2)), np.empty(0))
+    for i in range(n):
+        for e in range(normals.shape[0]):
+            if points[i, 0] * normals[e, 0] + points[i, 1] * normals[e, 1] - offsets[e] <= clear:
+                return no
+    for i in range(n):
+        for j in range(i + 1, n):
+            dx = points[i, 0] - points[j, 0]
+            dy = points[i, 1] - points[j, 1]
+            if dx * dx + dy * dy <= apart_sq:
+                return no
+    verts, counts = clip_cells(points, region, indptr, indices)
+    start = np.zeros(n + 1, dtype=np.int64)
+    for i in range(n):
+        if counts[i] < 3:
+            return no
+        start[i + 1] = start[i] + counts[i]
+    masses, centroids, costs = exact_moments(verts, start, points)
+    return True, verts, start, masses, centroids, costs

@@ -25,8 +25,8 @@ from shapely.geometry import Polygon
 
 from covmj.geometry import ConvexPolygon, PolygonLike, convex_polygon, saturate
 from covmj.control.voronoi import (Cells, Density, as_points, cell_moments, cell_polygons, check_density,
-                                   check_subdivisions, moments, neighbor_sets, tessellate, voronoi_cells,
-                                   voronoi_neighbors)
+                                   check_subdivisions, moments, neighbor_sets, plain_moments, tessellate,
+                                   voronoi_cells, voronoi_neighbors)
 
 __all__ = [
     "ConvexPolygon",
@@ -98,11 +98,17 @@ def coverage_state(
         with_neighbors: also compute the Voronoi neighbour sets (else ``neighbors`` is a list of empty sets).
     """
     reg = convex_polygon(region, "region")
-    pts = reg.clamp(as_points(points))
+    given = as_points(points)
     density = check_density(density)
     subdivisions = check_subdivisions(subdivisions)
-    cells = tessellate(pts, reg, ridges=with_neighbors)
-    masses, cents, costs = moments(cells, pts, density, subdivisions)
+    plain = plain_moments(given, reg) if density is None and not with_neighbors else None
+    if plain is not None:  # the per-tick case in one compiled call, the same bits as the general path
+        pts = np.array(given, dtype=float, copy=True)  # what reg.clamp returns for points inside
+        cells, masses, cents, costs = plain
+    else:
+        pts = reg.clamp(given)
+        cells = tessellate(pts, reg, ridges=with_neighbors)
+        masses, cents, costs = moments(cells, pts, density, subdivisions)
     # without neighbours, one shared empty set per cell (1000 fresh sets cost 2 ms a tick)
     nbrs = neighbor_sets(cells, len(pts), 1e-9 * reg.diameter) if with_neighbors else [_NO_NEIGHBOURS] * len(pts)
     return CoverageState(
@@ -188,8 +194,17 @@ def coverage_velocity(
         raise ValueError(f"max_speed: expected a scalar or shape ({len(p)},), got {vmax.shape}")
     if not np.all(np.isfinite(vmax)) or np.any(vmax < 0):
         raise ValueError("max_speed: must be finite and >= 0")
-    v = gain * (c - p) if law == "centroid" else 2.0 * gain * m[:, None] * (c - p)
-    return saturate(v, vmax)
+    return law_velocity(p, c, m, gain, vmax, law)
+
+
+def law_velocity(points: np.ndarray, centroids: np.ndarray, masses: np.ndarray, gain: float,
+                 max_speed: np.ndarray, law: str) -> np.ndarray:
+    """``coverage_velocity`` on arrays it would accept unchanged ((n, 2), (n, 2), (n,) and (n,) floats), unchecked.
+
+    The per-tick entry (the coverage behaviours hand over their own cell moments).
+    """
+    v = gain * (centroids - points) if law == "centroid" else 2.0 * gain * masses[:, None] * (centroids - points)
+    return saturate(v, max_speed)
 
 
 def lloyd_step(

@@ -96,6 +96,8 @@ class Cooperation:
     def __init__(self, n: int) -> None:
         self.n = int(n)
         self._blocks: list[tuple[np.ndarray | None, np.ndarray | None]] = []  # (rows, cols); None = all
+        self._matrix: np.ndarray | None = None  # matrix(), made once after the last block (read-only)
+        self._non_reactive: np.ndarray | None = None
 
     def _index(self, key: Any) -> np.ndarray | None:
         if isinstance(key, slice) and key == slice(None):
@@ -111,6 +113,7 @@ class Cooperation:
         if np.any(np.asarray(value)):
             raise ValueError("cooperates: behaviours can only remove cooperation (assign False)")
         self._blocks.append(self._pair(key))
+        self._matrix = self._non_reactive = None
 
     def __getitem__(self, key: tuple[int, int]) -> bool:
         i, j = (int(k) for k in key)
@@ -122,17 +125,22 @@ class Cooperation:
         return not self._blocks
 
     def matrix(self) -> np.ndarray:
-        """The (n, n) bool matrix."""
-        out = np.ones((self.n, self.n), dtype=bool)
-        for rows, cols in self._blocks:
-            out[(slice(None) if rows is None else rows[:, None]), (slice(None) if cols is None else cols)] = False
-        return out
+        """The (n, n) bool matrix (read-only: made once per set of blocks, a tick asks for it several times)."""
+        if self._matrix is None:
+            out = np.ones((self.n, self.n), dtype=bool)
+            for rows, cols in self._blocks:
+                out[(slice(None) if rows is None else rows[:, None]), (slice(None) if cols is None else cols)] = False
+            out.flags.writeable = False
+            self._matrix = out
+        return self._matrix
 
     def non_reactive(self) -> np.ndarray:
-        """(n,) bool: agents that cooperate with nobody (they follow their own velocity)."""
-        if self.uniform:
-            return np.zeros(self.n, dtype=bool)
-        return ~self.matrix().any(axis=1)
+        """(n,) bool: agents that cooperate with nobody (they follow their own velocity); read-only."""
+        if self._non_reactive is None:
+            out = np.zeros(self.n, dtype=bool) if self.uniform else ~self.matrix().any(axis=1)
+            out.flags.writeable = False
+            self._non_reactive = out
+        return self._non_reactive
 
 
 def responsibility(cooperates: np.ndarray | Cooperation, alpha_cooperative: float = 0.5,

@@ -29,7 +29,7 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import Delaunay, QhullError, Voronoi, cKDTree
 from shapely.geometry import Polygon
 
-from covmj.control.clipped_cells import clip_cells, exact_moments
+from covmj.control.clipped_cells import clip_cells, exact_moments, plain_cells
 from covmj.geometry import ConvexPolygon, PolygonLike, clip_halfplane, convex_polygon
 
 Density = Callable[[np.ndarray, np.ndarray], np.ndarray]
@@ -167,6 +167,31 @@ def _clipped_voronoi(sites: np.ndarray, reg: ConvexPolygon) -> tuple[np.ndarray,
     if np.any(counts < 3):  # rounding emptied a cell (not seen in practice): let qhull decide
         return None
     return verts, np.concatenate([[0], np.cumsum(counts)])
+
+
+def plain_moments(points: np.ndarray, reg: ConvexPolygon) -> tuple[Cells, np.ndarray, np.ndarray, np.ndarray] | None:
+    """Cells, masses, centroids and costs (rho = 1) of validated points in one compiled call, or None.
+
+    The common case of ``tessellate(reg.clamp(points), reg, ridges=False)`` and ``moments(..., None, 1)``:
+    at most ``_ALL_PAIRS`` points, all clearly inside (clamping and ``_pull_inside`` would not move them)
+    and clearly apart (``_coincident_groups`` would find no group). "Clearly": a margin of 1e-9 of the
+    region's scale over those tests' thresholds, far above the rounding in which this call's distances
+    can differ from numpy's (a matmul and an einsum there). None sends the caller down the general path,
+    whose results these are to the bit (tests/control/test_voronoi.py).
+    """
+    u = len(points)
+    if not 2 <= u <= _ALL_PAIRS:
+        return None
+    margin = 1e-9 * (reg.diameter + float(np.abs(reg.offsets).max()))
+    apart = 1.01 * _COINCIDENT * reg.diameter
+    indptr, indices = _all_pairs(u)
+    ok, verts, start, masses, cents, costs = plain_cells(np.ascontiguousarray(points), reg.vertices, reg.normals,
+                                                         reg.offsets, _BORDER_PULL * reg.diameter + margin,
+                                                         apart * apart * (1.0 + 1e-6) + margin * margin,
+                                                         indptr, indices)
+    if not ok:
+        return None
+    return Cells(verts, start, np.empty((0, 2), dtype=int), np.empty(0)), masses, cents, costs
 
 
 def _mirror_voronoi(sites: np.ndarray, reg: ConvexPolygon) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

@@ -54,3 +54,33 @@ def test_compiled_moments_equal_the_numpy_reference_bit_for_bit():
         for cells in (voronoi.tessellate(pts, reg, ridges=True), voronoi.tessellate(pts, reg, ridges=False)):
             for got, want in zip(voronoi._exact_moments(cells, pts), voronoi._exact_moments_numpy(cells, pts)):
                 np.testing.assert_array_equal(got, want)
+
+
+def test_the_one_call_path_gives_the_general_paths_cells_and_moments_to_the_bit():
+    # Points inside, outside (clamped), on the border (pulled in), coincident and far apart; 2..32 of them.
+    from covmj.control import coverage
+    from covmj.control.voronoi import as_points, moments, plain_moments, tessellate
+
+    rng = np.random.default_rng(5)
+    used = 0
+    for region in ([[0, 0], [2, 0], [2, 2], [0, 2]], [[10.0, 3.0], [13.0, 3.5], [12.0, 6.0], [9.5, 5.0]]):
+        reg = convex_polygon(region)
+        lo, hi = reg.vertices.min(axis=0), reg.vertices.max(axis=0)
+        for trial in range(400):
+            n = int(rng.integers(2, 33))
+            p = rng.uniform(lo - 0.1, hi + 0.1, (n, 2)) if trial % 3 else reg.centroid + 0.3 * rng.uniform(-1, 1, (n, 2))
+            if trial % 7 == 0:
+                p[1] = p[0] + 1e-10
+            if trial % 11 == 0:
+                p[0] = reg.vertices[0]
+            st = coverage.coverage_state(p, reg)
+            pts = reg.clamp(as_points(p))
+            cells = tessellate(pts, reg, ridges=False)
+            m, c, h = moments(cells, pts, None, 1)
+            used += plain_moments(as_points(p), reg) is not None
+            np.testing.assert_array_equal(st.points, pts)
+            np.testing.assert_array_equal(st.raw_cells.verts, cells.verts)
+            np.testing.assert_array_equal(st.raw_cells.start, cells.start)
+            for got, want in ((st.masses, m), (st.centroids, c), (st.cell_costs, h)):
+                np.testing.assert_array_equal(got, want)
+    assert 200 < used < 700  # both paths ran

@@ -91,9 +91,8 @@ class CoverageBehaviour(Behaviour):
             for k, i in enumerate(ids):
                 state = coverage.coverage_state(tick.views[i][ids], tick.region)
                 centroids[k], masses[k], points[k] = state.centroids[k], state.masses[k], state.points[k]
-        v[members] = coverage.coverage_velocity(points, centroids, masses, self.params.gain,
-                                                self.max_speeds[members],
-                                                law=self.params.law)
+        v[members] = coverage.law_velocity(points, centroids, masses, float(self.params.gain),
+                                           self.max_speeds[members], self.params.law)
         self.clock.update(tick.t, np.linalg.norm(centroids - points, axis=1))
         return v
 
