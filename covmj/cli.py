@@ -394,8 +394,8 @@ def run_to_folder(sim: Any, out: str | Path, *, progress: bool = False, video: A
             except (KeyboardInterrupt, _Terminated):
                 raise
             except Exception as err:  # write what the run has, then report it
-                if os.environ.get("COVMJ_TRACEBACK"):
-                    raise
+                if os.environ.get("COVMJ_TRACEBACK") or (state is not None and state.signal is not None):
+                    raise  # an interrupt that compiled code turned into its own error (numba: SystemError)
                 failure = err
                 result = sim.result("failed", _one_line(f"{type(err).__name__}: {err}")) if sim.tick_count else None
             finally:

@@ -145,9 +145,15 @@ class CompiledPeriod:
                 list_xy = c._list_xy if c._list_xy is not None else np.zeros((0, 2))
                 estimate = (w.data.qpos, w._xy_qpos, w._xy_offset, *c._list, list_xy, c._margin)
             state[:] = (c._prev_t, c._min_contact, c._min_estimate)
-            done, why, onsets, old_depth, new_depth = _period(
-                remaining, *self._fixed, wheel, planar, holonomic, self._yaw_wrap, count, c._last_touch, c._episode_depth, estimate, state,
-                self._geom, self._dist)
+            try:
+                done, why, onsets, old_depth, new_depth = _period(
+                    remaining, *self._fixed, wheel, planar, holonomic, self._yaw_wrap, count, c._last_touch,
+                    c._episode_depth, estimate, state, self._geom, self._dist)
+            except SystemError as err:  # a Python signal handler raised while compiled code ran (SIGINT, SIGTERM)
+                raised = err.__cause__ or err.__context__
+                if raised is None or isinstance(raised, Exception):
+                    raise
+                raise raised from None  # what the Python loop would have raised, e.g. KeyboardInterrupt
             c._prev_t, c._min_contact, c._min_estimate = float(state[0]), float(state[1]), float(state[2])
             remaining -= done
             if why == TIME_BACK:
