@@ -132,6 +132,20 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 1
 
 
+class _SignalCheck:
+    """A tick hook that raises the interrupt of a signal already noted in ``state``.
+
+    A handler's exception raised while numba-compiled code runs can be lost there; the noted signal is not.
+    """
+
+    def __init__(self, state: _State) -> None:
+        self.state = state
+
+    def before_tick(self, sim: Any) -> None:
+        if self.state.signal is not None:
+            raise KeyboardInterrupt() if self.state.signal == signal.SIGINT else _Terminated()
+
+
 class _State:
     """What an interrupt message needs to know: the signal, the simulation (for its time), what was written."""
 
@@ -376,6 +390,7 @@ def run_to_folder(sim: Any, out: str | Path, *, progress: bool = False, video: A
     out = Path(out)
     state = state if state is not None else _State()
     state.sim = sim
+    sim.hooks.append(_SignalCheck(state))  # a signal whose exception compiled code swallowed still stops the run
     scratch = Path(tempfile.mkdtemp(prefix="covmj-video-")) if video is not None else None
     options, video = video, None
     try:
@@ -394,7 +409,7 @@ def run_to_folder(sim: Any, out: str | Path, *, progress: bool = False, video: A
             except (KeyboardInterrupt, _Terminated):
                 raise
             except Exception as err:  # write what the run has, then report it
-                if os.environ.get("COVMJ_TRACEBACK") or (state is not None and state.signal is not None):
+                if os.environ.get("COVMJ_TRACEBACK") or state.signal is not None:
                     raise  # an interrupt that compiled code turned into its own error (numba: SystemError)
                 failure = err
                 result = sim.result("failed", _one_line(f"{type(err).__name__}: {err}")) if sim.tick_count else None
