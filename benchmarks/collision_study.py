@@ -1,8 +1,8 @@
 """Collision study: how often covmj's defaults and the paper's method touch, and why.
 
 Perturbation (iii)-(vi) and recharging (away robots at full and at half speed), over seeds that no test
-uses (default 1000-1099), each run with covmj's defaults and with the paper's method (the evasion planner
-and the anti-squeeze switches off). Per case and method: runs with any contact, runs with robot-robot
+uses (default 1000-1099), each run with covmj's defaults and with the paper's method (the evasion planner,
+its count of cooperative neighbours, the anti-squeeze switches and recharging's ``away_share`` off). Per case and method: runs with any contact, runs with robot-robot
 contact, onsets by kind and by cause, deepest penetration. A process pool runs the seeds; ``--out``
 writes every run's collision summary as JSON lines (resumable: runs already in the file are skipped).
 
@@ -30,10 +30,12 @@ CASES: dict[str, tuple[str, str | None, dict]] = {
     "recharging-half": ("recharging", None, {"recharging": {"travel_fraction": 0.5}}),
 }
 
-#: The methods compared: name -> [avoidance] overrides.
-METHODS: dict[str, dict[str, Any]] = {
+#: The methods compared: name -> overrides by section (a section the scenario lacks is skipped).
+METHODS: dict[str, dict[str, dict[str, Any]]] = {
     "covmj": {},
-    "paper": {"evade_noncooperative": False, "share_evasion": False, "yield_in_lp3": False},
+    "paper": {"avoidance": {"evade_noncooperative": False, "evasion_counts_cooperative": False,
+                            "share_evasion": False, "yield_in_lp3": False},
+              "recharging": {"away_share": 0.0}},
 }
 
 
@@ -43,8 +45,10 @@ def run_one(case: str, method: str, seed: int) -> dict[str, Any]:
     from covmj.sim import run
 
     name, sub, overrides = CASES[case]
-    extra = dict(overrides)
-    extra["avoidance"] = {**extra.get("avoidance", {}), **METHODS[method]}
+    extra = {section: dict(keys) for section, keys in overrides.items()}
+    for section, keys in METHODS[method].items():
+        if section == "avoidance" or name == "recharging":  # [recharging] only where the scenario has it
+            extra[section] = {**extra.get(section, {}), **keys}
     summary = run(load_scenario(name, case=sub, **extra), seed=seed).summary
     col = summary["collisions"]
     return {"case": case, "method": method, "seed": seed, "total": col["total"], "by_kind": col["by_kind"],

@@ -105,6 +105,8 @@ class Avoidance:
     soft_border: bool = False  # true: when avoidance is infeasible, overstep the (virtual) border, not hit agents
     evade_noncooperative: bool = True  # plan ahead against agents that ignore the avoider (false: ORCA alone)
     evasion_horizon: float = 12.0  # s, how far ahead the evasion planner looks (long: dead ends show late)
+    evasion_counts_cooperative: bool = True  # the planner's plans also must not drive into cooperative neighbours
+    evasion_cooperative_horizon: float = 4.0  # s, how far ahead those neighbours count (they react: not long)
     # Anti-squeeze trials (covmj.control.squeeze), off: measured no better (docs/reproduction.md, "Collision study")
     share_evasion: bool = False  # cooperative neighbours of an evading robot take the larger share of avoidance
     evasion_share: float = 0.8  # that share, α of the neighbour toward the evader, in [0.5, 1)
@@ -485,8 +487,8 @@ def _check(s: Scenario, where: str) -> None:
              f"{10 * MAX_EXTENT:g} m of the origin (coordinates beyond lose the precision robot-scale Voronoi "
              f"cells and contacts need), got bounds {tuple(round(b, 3) for b in region.bounds)}")
     _non_negative(s.sensing.noise, where, "sensing.noise")
-    for name in ("time_horizon", "time_horizon_obst", "evasion_horizon", "neighbor_dist",
-                 "time_to_heading"):
+    for name in ("time_horizon", "time_horizon_obst", "evasion_horizon", "evasion_cooperative_horizon",
+                 "neighbor_dist", "time_to_heading"):
         _positive(getattr(avoidance, name), where, f"avoidance.{name}")
     for name in ("tracking_error", "safety_margin"):
         _non_negative(getattr(avoidance, name), where, f"avoidance.{name}")

@@ -196,7 +196,9 @@ class Simulation:
             w.n, radii, speeds, time_horizon=av.time_horizon, time_step=w.ctrl_dt, neighbor_dist=av.neighbor_dist,
             max_neighbors=av.max_neighbors, time_horizon_obst=av.time_horizon_obst, mission_space=w.mission_space,
             border_radii=border_radii, border_hard=s.physics.walls or not av.soft_border,  # never overstep a wall
-            evasion_horizon=av.evasion_horizon if av.evade_noncooperative else None)
+            evasion_horizon=av.evasion_horizon if av.evade_noncooperative else None,
+            evasion_cooperative=av.evasion_cooperative_horizon if av.evade_noncooperative and
+            av.evasion_counts_cooperative else 0.0)
         groups: dict[bytes, list[int]] = {}
         for i, body in polygons.items():
             groups.setdefault(body.vertices.tobytes() + body.normals.tobytes(), []).append(i)
@@ -351,9 +353,12 @@ class Simulation:
         av, n, setup = self.scenario.avoidance, self.world.n, self.avoiders
         alpha = taxonomy.responsibility(self.cooperates, av.alpha_cooperative, av.alpha_noncooperative)
         squeeze_switches = av.share_evasion or av.yield_in_lp3
-        if self.parked.any() or squeeze_switches:
+        editors = [b for b in self.behaviours if b.edits_responsibility()]  # e.g. recharging's away_share
+        if self.parked.any() or squeeze_switches or editors:
             if np.ndim(alpha) == 0:
                 alpha = taxonomy.responsibility(self.cooperates.matrix(), av.alpha_cooperative, av.alpha_noncooperative)
+            for b in editors:
+                b.responsibility(alpha)
             alpha[:, self.parked] = 0.0  # parked obstacles are out of the game
         target = self._unsqueeze(alpha, v_pref) if squeeze_switches else v_pref  # what ORCA aims for
         polygons = setup.rotated(n, poses[:, 2])  # S_AHV turns with the robot's heading

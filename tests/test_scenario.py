@@ -121,6 +121,10 @@ BAD = [
      r"avoidance\.evasion_horizon: expected a number > 0"),
     ("evasion switch", ("[scenario]", "[avoidance]\nevade_noncooperative = 1\n[scenario]"),
      r"avoidance\.evade_noncooperative: expected true or false"),
+    ("cooperative evasion horizon", ("[scenario]", "[avoidance]\nevasion_cooperative_horizon = -1\n[scenario]"),
+     r"avoidance\.evasion_cooperative_horizon: expected a number > 0"),
+    ("cooperative evasion switch", ("[scenario]", "[avoidance]\nevasion_counts_cooperative = \"yes\"\n[scenario]"),
+     r"avoidance\.evasion_counts_cooperative: expected true or false"),
 ]
 
 
@@ -140,6 +144,12 @@ def test_bad_file_gives_one_line_error_naming_file_and_key(tmp_path: Path, what:
 def test_missing_file_lists_bundled_scenarios() -> None:
     with pytest.raises(ScenarioError, match=r"no such scenario file .*recharging"):
         load_scenario("no_such_scenario")
+
+
+@pytest.mark.parametrize("share", [-0.1, 0.6])
+def test_recharging_away_share_must_be_a_share_up_to_half(share: float) -> None:
+    with pytest.raises(ScenarioError, match=r"recharging\.toml: recharging\.away_share: expected a share in \[0, 0\.5\]"):
+        load_scenario("recharging", recharging={"away_share": share})
 
 
 @pytest.mark.parametrize("fraction", [0.0, 1.5])

@@ -33,6 +33,20 @@ def _recharging(levels=(0.3005, 1.0)) -> RechargingBehaviour:
                                Coverage(), params)
 
 
+def test_away_share_gives_an_away_robot_a_share_of_avoiding_the_coverers() -> None:
+    from dataclasses import replace
+
+    b = _recharging()
+    alpha = np.array([[0.0, 0.0], [1.0, 0.0]])  # robot 0 away: it ignores the coverer, which avoids it fully
+    assert not b.edits_responsibility()  # all covering: nothing to edit
+    b.preferred(_tick(0.0, np.array([[0.6, 0.8], [0.3, 0.5]])))  # robot 0 leaves
+    assert b.edits_responsibility()
+    b.responsibility(alpha)
+    np.testing.assert_array_equal(alpha, [[0.0, 0.25], [1.0, 0.0]])  # the coverer still avoids it fully
+    b.recharging = replace(b.recharging, away_share=0.0)  # the paper's: nothing edited
+    assert not b.edits_responsibility()
+
+
 def test_recharging_robot_leaves_charges_returns_and_rejoins() -> None:
     b = _recharging()
     p = np.array([[0.6, 0.8], [0.3, 0.5]])

@@ -73,10 +73,14 @@ def test_plan_contact_time_matches_dense_sampling(px, py, ux, uy, others) -> Non
     assert got == pytest.approx(want, abs=2e-3)
 
 
-def _target(p, pref, vmax, others, vels, radii, horizon=12.0, margin=0.037):
+def _target(p, pref, vmax, others, vels, radii, horizon=12.0, margin=0.037, co=(), co_vels=(), co_radii=(),
+            co_horizon=0.0):
+    co_pos = np.asarray(co, float).reshape(-1, 2)
     return np.array(ev.evasion_target(p[0], p[1], pref[0], pref[1], vmax, np.asarray(others, float),
                                       np.asarray(vels, float), np.asarray(radii, float), len(others),
-                                      inset_lines(SQUARE, margin), horizon))
+                                      inset_lines(SQUARE, margin), horizon, co_pos,
+                                      np.asarray(co_vels, float).reshape(-1, 2), np.asarray(co_radii, float),
+                                      np.full(len(co_pos), 0.5), len(co_pos), co_horizon))
 
 
 def test_a_safe_preferred_velocity_is_kept() -> None:
@@ -140,3 +144,57 @@ def test_evasion_horizon_must_be_positive(bad: float) -> None:
     with pytest.raises(ValueError, match="evasion_horizon"):
         orca.solve(np.zeros((1, 2)), np.zeros((1, 2)), np.zeros((1, 2)), 0.1, 0.1, time_horizon=1.0,
                    time_step=0.1, neighbor_dist=1.0, max_neighbors=1, evasion_horizon=bad)
+
+
+def test_first_approach_counts_a_packed_neighbour_only_while_closing_in() -> None:
+    # Already closer than the combined radius 0.2: blocked at once when driving into it, never when leaving.
+    assert ev.first_approach(0.15, 0.0, -0.1, 0.0, 0.2, 5.0) == 0.0
+    assert ev.first_approach(0.15, 0.0, 0.1, 0.0, 0.2, 5.0) == math.inf
+    assert ev.first_approach(1.0, 0.0, -0.5, 0.0, 0.2, 10.0) == pytest.approx(1.6)  # else first_contact
+
+
+def test_blocked_time_halves_the_closing_with_a_reciprocating_neighbour() -> None:
+    # A still neighbour 0.5 m ahead, combined radius 0.1, approached at 0.1 m/s: contact after 4 s if it
+    # stood still; with α = 0.5 it gives way by half, so 8 s.
+    t = ev.blocked_time(1.0, 1.0, 0.1, 0.0, np.array([[1.5, 1.0]]), np.zeros((1, 2)), np.array([0.1]),
+                        np.array([0.5]), 1, inset_lines(SQUARE, 0.037), 20.0)
+    assert t == pytest.approx(8.0)
+    assert ev.blocked_time(1.0, 1.0, -0.1, 0.0, np.array([[1.5, 1.0]]), np.zeros((1, 2)), np.array([0.1]),
+                           np.array([0.5]), 1, inset_lines(SQUARE, 0.037), 20.0) == math.inf
+
+
+def test_cooperative_neighbours_steer_the_planner_to_a_free_way_out() -> None:
+    # An obstacle climbs straight at a robot that wants to stay put; stepping out up-left or up-right are
+    # both safe from it, and alone the planner picks the up-left one (the first of the nearest). A
+    # cooperative neighbour stands just up-left: counting it, the planner steps out up-right instead.
+    me, obstacle, neighbour = [1.0, 1.0], [[1.0, 0.5]], [[0.943, 1.139]]
+    args = (me, [0.0, 0.0], 0.13, obstacle, [[0.0, 0.12]], [0.1])
+    alone = _target(*args, margin=0.05)
+    assert alone[0] < 0.0 < alone[1]
+    counted = _target(*args, margin=0.05, co=neighbour, co_vels=[[0.0, 0.0]], co_radii=[0.1], co_horizon=4.0)
+    assert counted[0] > 0.0 and counted[1] > 0.0
+    # With co_horizon = 0 the neighbour does not count.
+    np.testing.assert_array_equal(_target(*args, margin=0.05, co=neighbour, co_vels=[[0.0, 0.0]], co_radii=[0.1]),
+                                  alone)
+
+
+def test_orca_evasion_cooperative_keeps_an_evader_from_driving_into_its_neighbour() -> None:
+    # The scene above through ORCA: robot 0, cooperative robot 1 up-left of it, obstacle 2 ignoring both.
+    pos = np.array([[1.0, 1.0], [0.943, 1.139], [1.0, 0.5]])
+    vel = np.array([[0.0, 0.0], [0.0, 0.0], [0.0, 0.12]])
+    pref = np.zeros((3, 2))
+    alpha = np.array([[0.0, 0.5, 1.0], [0.5, 0.0, 1.0], [0.0, 0.0, 0.0]])
+    kw = dict(time_horizon=1.5, time_step=0.05, neighbor_dist=1.0, max_neighbors=10, mission_space=SQUARE,
+              responsibility=alpha, evasion_horizon=12.0)
+    alone = orca.solve(pos, vel, pref, 0.05, 0.13, **kw)
+    counted = orca.solve(pos, vel, pref, 0.05, 0.13, evasion_cooperative=4.0, **kw)
+    assert alone[0, 0] < 0.0  # toward robot 1 (ORCA slows it down)
+    assert counted[0, 0] > 0.03  # away from it
+    np.testing.assert_array_equal(counted[1:], alone[1:])  # robot 1's plan is safe: nothing to evade
+
+
+@pytest.mark.parametrize("bad", [-1.0, float("nan")])
+def test_evasion_cooperative_must_be_non_negative(bad: float) -> None:
+    with pytest.raises(ValueError, match="evasion_cooperative"):
+        orca.solve(np.zeros((1, 2)), np.zeros((1, 2)), np.zeros((1, 2)), 0.1, 0.1, time_horizon=1.0,
+                   time_step=0.1, neighbor_dist=1.0, max_neighbors=1, evasion_horizon=2.0, evasion_cooperative=bad)

@@ -29,7 +29,8 @@ def test_one_task_per_case_preset_avoidance_values_and_seed() -> None:
     assert {t.seed for t in tasks} == {5, 6}
     t = next(t for t in tasks if t.preset == "paper" and t.params["sensing.noise"] == 0.02)
     assert t.overrides["sensing"] == {"noise": 0.02}
-    assert t.overrides["avoidance"] == {"evade_noncooperative": False, "share_evasion": False, "yield_in_lp3": False}
+    assert t.overrides["avoidance"] == {"evade_noncooperative": False, "share_evasion": False, "yield_in_lp3": False,
+                                        "evasion_counts_cooperative": False}
     assert "recharging" not in t.overrides  # the perturbation scenario has no recharging section
     assert len(expand("perturbation", cases=["all"], runs=1)) == len(load_scenario("perturbation").cases)
 
@@ -39,6 +40,8 @@ def test_presets_are_data_and_apply_to_every_bundled_case() -> None:
     assert presets.load("covmj") == {}
     paper = load_scenario("recharging", **presets.for_scenario("paper", load_scenario("recharging")))
     assert paper.recharging.travel_fraction == 1.0
+    assert paper.recharging.away_share == 0.0 < load_scenario("recharging").recharging.away_share
+    assert paper.avoidance.evasion_counts_cooperative is False
     assert paper.avoidance.evade_noncooperative is False
     assert paper.coverage != load_scenario("recharging").coverage  # eq. (2)'s law (its key may be renamed)
     for name in ("perturbation", "push_through", "sweeping", "recharging"):

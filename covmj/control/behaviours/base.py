@@ -146,6 +146,13 @@ class Behaviour:
     def cooperation(self, cooperates: np.ndarray, groups: list[str]) -> None:
         """Edit the (n, n) matrix ``cooperates[i, j]`` (i takes part in avoiding j); default: all cooperate."""
 
+    def edits_responsibility(self) -> bool:
+        """True when ``responsibility`` would change α this tick (the simulation then builds the matrix)."""
+        return False
+
+    def responsibility(self, alpha: np.ndarray) -> None:
+        """Edit the (n, n) matrix α (from ``cooperation`` and ``[avoidance]``) in place; default: keep it."""
+
     @classmethod
     def requires(cls, config: Any) -> tuple[str, ...]:
         """Names of the teams whose behaviours ``build`` needs made first."""

@@ -4,7 +4,8 @@ Each robot's battery drains per metre travelled and per second spent sensing (ru
 Below the critical level the robot leaves the team: it becomes external and non-cooperative toward
 the coverers (they take α = 1 toward it, it ignores them), drives to the nearest point of the
 charging area, charges to full, drives back to where it left and rejoins. Recharging robots still
-avoid each other reciprocally (α = 0.5).
+avoid each other reciprocally (α = 0.5). covmj's ``away_share`` > 0 (not the paper's) lets an away robot
+keep that share of avoiding the coverers, who still avoid it fully.
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ class Recharging:
     initial_levels: tuple[float, ...] = ()  # per robot of the recharging team
     return_tolerance: float = 0.03  # m; back at the leaving point within it -> rejoin
     travel_fraction: float = 1.0  # away robots drive at this fraction of their top speed, in (0, 1]
+    away_share: float = 0.25  # α of an away robot toward the coverers (paper: 0, it ignores them), in [0, 0.5]
 
 
 class RechargingBehaviour(CoverageBehaviour):
@@ -51,6 +53,8 @@ class RechargingBehaviour(CoverageBehaviour):
             checks.positive(getattr(config, name), f"recharging.{name}")
         for name in ("drain_per_meter", "drain_per_second", "return_tolerance"):
             checks.non_negative(getattr(config, name), f"recharging.{name}")
+        checks.require(0 <= config.away_share <= 0.5, "recharging.away_share",
+                       f"expected a share in [0, 0.5], got {config.away_share:g}")
         checks.require(0 < config.travel_fraction <= 1, "recharging.travel_fraction",
                        f"expected a fraction in (0, 1], got {config.travel_fraction:g}")
         checks.require(0 <= config.critical_level < config.capacity, "recharging.critical_level",
@@ -92,6 +96,20 @@ class RechargingBehaviour(CoverageBehaviour):
         for k, i in enumerate(self.agents):
             if self.mode[k] != COVERING:
                 cooperates[i, coverers] = False
+
+    def _away(self) -> np.ndarray:
+        return np.array([m != COVERING for m in self.mode])
+
+    def edits_responsibility(self) -> bool:
+        return self.recharging.away_share > 0 and bool(self._away().any())
+
+    def responsibility(self, alpha: np.ndarray) -> None:
+        # covmj's ``away_share``: an away robot takes that share of avoiding the coverers; they still avoid
+        # it fully (α = 1), so the pair's avoidance sums to more than 1 (the paper: away robots ignore them).
+        if not self.edits_responsibility():
+            return
+        away = self._away()
+        alpha[np.ix_(self.agents[away], self.agents[~away])] = self.recharging.away_share
 
     def _dock_point(self, position: np.ndarray, radius: float) -> np.ndarray:
         inner = self.area.buffer(-radius)

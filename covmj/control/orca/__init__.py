@@ -26,7 +26,10 @@ border_radii           m         (n,) or scalar, >= 0: radius kept from the bord
 border_hard            -         True: LP3 keeps border lines hard (walls, as RVO2's obstacles);
                                  False: a virtual border, softened with the agent lines in LP3
 evasion_horizon        s         None (ORCA alone), scalar or (n,), > 0: look-ahead of the evasion
-                                 planner toward non-cooperative neighbours (j ignores i: α_ji = 0)
+                                 planner toward non-cooperative neighbours (j ignores i: α_ji = 0,
+                                 or leaves i all of the pair's avoidance: α_ij = 1 > α_ji)
+evasion_cooperative    s         scalar or (n,), >= 0 (default 0: not at all): how far ahead the
+                                 planner's plans also must not drive into cooperative neighbours
 solver                 -         "lp" (RVO2's linear programs) or "qp" (the OSQP cross-check)
 =====================  ========  =================================================================
 

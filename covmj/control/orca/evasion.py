@@ -12,6 +12,8 @@ constant            unit   meaning
 ==================  =====  ====================================================================
 DIRECTIONS          -      candidate directions, evenly spaced (16: every 22.5 degrees)
 SPEED_FRACTIONS     -      fractions of the agent's top speed tried in every direction
+TOLERANCE           s      candidates this close to the latest first contact compete on cooperative
+                           neighbours too (``co_horizon`` > 0)
 ==================  =====  ====================================================================
 """
 
@@ -26,6 +28,9 @@ from numba import njit
 DIRECTIONS = 16
 #: Fractions of the top speed tried in every direction.
 SPEED_FRACTIONS = (0.35, 0.7, 1.0)
+#: s: candidates whose first contact with non-cooperative agents is this close to the latest one also
+#: compete on how soon they drive into cooperative neighbours (when those count).
+TOLERANCE = 1.0
 
 
 @njit(cache=True)
@@ -43,6 +48,16 @@ def first_contact(qx, qy, wx, wy, radius, duration):
         return math.inf
     s = (-b - math.sqrt(disc)) / a
     return s if s <= duration else math.inf
+
+
+@njit(cache=True)
+def first_approach(qx, qy, wx, wy, radius, duration):
+    """As ``first_contact``, but a pair already closer than ``radius`` counts only while it closes in
+    (0 if q·w < 0, else inf): cooperative neighbours packed within the inflated radii block only the
+    plans that drive into them."""
+    if qx * qx + qy * qy < radius * radius:
+        return 0.0 if qx * wx + qy * wy < 0.0 else math.inf
+    return first_contact(qx, qy, wx, wy, radius, duration)
 
 
 @njit(cache=True)
@@ -85,33 +100,70 @@ def plan_contact_time(px, py, ux, uy, others_pos, others_vel, others_radius, n_o
 
 
 @njit(cache=True)
+def blocked_time(px, py, ux, uy, co_pos, co_vel, co_radius, co_share, n_co, inset_lines, horizon):
+    """When (s; inf if not within ``horizon``) the plan "drive at u, then wait at the border" runs into a
+    cooperative neighbour that keeps its velocity (``first_approach``), divided by the agent's share
+    ``co_share`` of the pair's avoidance (the neighbour gives way by the rest: with α = 0.5 contact
+    comes at the earliest twice as late)."""
+    t_stop = min(time_to_border(px, py, ux, uy, inset_lines), horizon)
+    best = math.inf
+    for k in range(n_co):
+        qx = px - co_pos[k, 0]
+        qy = py - co_pos[k, 1]
+        vx = co_vel[k, 0]
+        vy = co_vel[k, 1]
+        t = first_approach(qx, qy, ux - vx, uy - vy, co_radius[k], t_stop)
+        if t == math.inf and t_stop < horizon:
+            t2 = first_approach(qx + (ux - vx) * t_stop, qy + (uy - vy) * t_stop, -vx, -vy, co_radius[k],
+                                horizon - t_stop)
+            if t2 < math.inf:
+                t = t_stop + t2
+        best = min(best, t / co_share[k])
+    return best
+
+
+@njit(cache=True)
 def evasion_target(px, py, pref_x, pref_y, vmax, others_pos, others_vel, others_radius, n_others,
-                   inset_lines, horizon):
-    """Return the velocity ORCA should aim for: the preferred one if its plan is safe for ``horizon``,
-    else the candidate plan whose first contact is latest (ties: nearest the preferred velocity)."""
+                   inset_lines, horizon, co_pos, co_vel, co_radius, co_share, n_co, co_horizon):
+    """Return the velocity ORCA should aim for: the preferred one if its plan is safe from the
+    non-cooperative agents for ``horizon``, else the candidate plan whose first contact with them is
+    latest (ties: nearest the preferred velocity). With ``co_horizon`` > 0 and cooperative neighbours,
+    every candidate within ``TOLERANCE`` s of that latest contact competes on the earlier of its contact
+    and ``blocked_time`` (how soon it drives into a cooperative neighbour, within ``co_horizon``)."""
     if n_others == 0:
         return pref_x, pref_y
     if plan_contact_time(px, py, pref_x, pref_y, others_pos, others_vel, others_radius, n_others,
                          inset_lines, horizon) >= horizon:
         return pref_x, pref_y
-    best_t = plan_contact_time(px, py, 0.0, 0.0, others_pos, others_vel, others_radius, n_others,
-                               inset_lines, horizon)
-    best_x = 0.0
-    best_y = 0.0
-    best_d = pref_x * pref_x + pref_y * pref_y
+    m = DIRECTIONS * len(SPEED_FRACTIONS) + 1
+    cand_x = np.zeros(m)  # candidate 0: stand still
+    cand_y = np.zeros(m)
+    t_nc = np.empty(m)
+    k = 1
     for a in range(DIRECTIONS):
         ang = 2.0 * math.pi * a / DIRECTIONS
         cx = math.cos(ang)
         cy = math.sin(ang)
         for f in SPEED_FRACTIONS:
-            ux = cx * f * vmax
-            uy = cy * f * vmax
-            t = plan_contact_time(px, py, ux, uy, others_pos, others_vel, others_radius, n_others,
-                                  inset_lines, horizon)
-            d = (ux - pref_x) ** 2 + (uy - pref_y) ** 2
-            if t > best_t + 1e-9 or (abs(t - best_t) <= 1e-9 and d < best_d):
-                best_t = t
-                best_x = ux
-                best_y = uy
-                best_d = d
-    return best_x, best_y
+            cand_x[k] = cx * f * vmax
+            cand_y[k] = cy * f * vmax
+            k += 1
+    for k in range(m):
+        t_nc[k] = plan_contact_time(px, py, cand_x[k], cand_y[k], others_pos, others_vel, others_radius,
+                                    n_others, inset_lines, horizon)
+    score = t_nc
+    if co_horizon > 0.0 and n_co > 0:
+        latest = t_nc.max()
+        score = np.full(m, -1.0)  # out of the running
+        for k in range(m):
+            if t_nc[k] >= latest - TOLERANCE:
+                score[k] = min(t_nc[k], blocked_time(px, py, cand_x[k], cand_y[k], co_pos, co_vel, co_radius,
+                                                     co_share, n_co, inset_lines, co_horizon))
+    best = 0
+    best_d = pref_x * pref_x + pref_y * pref_y
+    for k in range(1, m):
+        d = (cand_x[k] - pref_x) ** 2 + (cand_y[k] - pref_y) ** 2
+        if score[k] > score[best] + 1e-9 or (abs(score[k] - score[best]) <= 1e-9 and d < best_d):
+            best = k
+            best_d = d
+    return cand_x[best], cand_y[best]

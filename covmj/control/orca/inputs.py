@@ -38,6 +38,8 @@ class Parameters:
     border_radii: np.ndarray
     border_hard: bool
     evasion_horizon: np.ndarray | None
+    #: (n,) s, how long cooperative neighbours count in the evasion planner's scores (0: not at all).
+    evasion_cooperative: np.ndarray
     solver: str
     #: The mission space's edges as kernel lines (m, 4); (0, 4) without one.
     border_lines: np.ndarray
@@ -51,7 +53,8 @@ class Parameters:
                     time_step=self.time_step, neighbor_dist=self.neighbor_dist, max_neighbors=self.max_neighbors,
                     time_horizon_obst=self.time_horizon_obst, mission_space=self.mission_space,
                     border_radii=self.border_radii, border_hard=self.border_hard,
-                    evasion_horizon=self.evasion_horizon, solver=self.solver)
+                    evasion_horizon=self.evasion_horizon, evasion_cooperative=self.evasion_cooperative,
+                    solver=self.solver)
         return parameters(self.n, **{**kept, **changes})
 
 
@@ -102,7 +105,7 @@ def _max_neighbors(value: Any, n: int) -> np.ndarray:
 def parameters(n: int, radii: Any, max_speeds: Any, *, time_horizon: Any, time_step: float,
                neighbor_dist: Any, max_neighbors: Any, time_horizon_obst: Any = None,
                mission_space: Any = None, border_radii: Any = None, border_hard: bool = True,
-               evasion_horizon: Any = None, solver: str = "lp") -> Parameters:
+               evasion_horizon: Any = None, evasion_cooperative: Any = 0.0, solver: str = "lp") -> Parameters:
     """Validate the constant inputs of ``n`` agents once (one-line ValueError naming the field)."""
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 0:
         raise ValueError(f"n: expected an integer >= 0, got {n!r}")
@@ -124,6 +127,7 @@ def parameters(n: int, radii: Any, max_speeds: Any, *, time_horizon: Any, time_s
         raise ValueError(f"border_hard: expected a bool, got {border_hard!r}")
     horizon = None if evasion_horizon is None else _per_agent("evasion_horizon", evasion_horizon, n,
                                                               positive=True)
+    co_horizon = _per_agent("evasion_cooperative", evasion_cooperative, n, positive=False)
     if solver not in SOLVERS:
         raise ValueError(f"solver: expected one of {SOLVERS}, got {solver!r}")
     if solver == "qp" and horizon is not None:
@@ -131,10 +135,12 @@ def parameters(n: int, radii: Any, max_speeds: Any, *, time_horizon: Any, time_s
     inv_dt = float(1.0 / dt)
     # The kernel never reads the horizon without evasion; any (n,) array fills the slot.
     kernel_args = (r, vmax, np.ascontiguousarray(1.0 / tau), tau_obst, nd, maxn, rb,
-                   tau if horizon is None else horizon, border, inv_dt, bool(border_hard), horizon is not None)
+                   tau if horizon is None else horizon, border, inv_dt, bool(border_hard), horizon is not None,
+                   co_horizon)
     return Parameters(n=n, radii=r, max_speeds=vmax, time_horizon=tau, time_horizon_obst=tau_obst,
                       time_step=float(dt), neighbor_dist=nd, max_neighbors=maxn, mission_space=region,
-                      border_radii=rb, border_hard=bool(border_hard), evasion_horizon=horizon, solver=solver,
+                      border_radii=rb, border_hard=bool(border_hard), evasion_horizon=horizon,
+                      evasion_cooperative=co_horizon, solver=solver,
                       border_lines=border, kernel_args=kernel_args)
 
 

@@ -447,19 +447,32 @@ def agent_lines(lines, nl, i, pos, vel, radii, inv_tau, inv_dt, resp_mode, resp_
 
 @njit(cache=True)
 def evasion_optimum(i, pos, vel, pref, radii, vmax, resp_mat, nb_idx, count, border, rb, horizon,
-                    nc_pos, nc_vel, nc_rad, inset):
+                    nc_pos, nc_vel, nc_rad, inset, co_pos, co_vel, co_rad, co_share, co_horizon):
     """The velocity agent i optimises toward: its preferred one, or the evasion planner's target when
-    neighbours ignore it (α_ji = 0 < α_ij; matrix α only). The rest are scratch buffers."""
+    neighbours ignore it (α_ji = 0 < α_ij), or leave it all of the pair's avoidance (α_ij = 1 > α_ji);
+    matrix α only. With ``co_horizon`` > 0 the other (cooperative) neighbours count in the plans' scores
+    for ``co_horizon`` s. The rest are scratch buffers."""
     n_nc = 0
+    n_co = 0
     for s in range(count):
         j = nb_idx[s]
-        if resp_mat[j, i] == 0.0 and resp_mat[i, j] > 0.0:
+        a_ij = resp_mat[i, j]
+        a_ji = resp_mat[j, i]
+        if a_ij > 0.0 and (a_ji == 0.0 or (a_ij >= 1.0 and a_ji < a_ij)):
             nc_pos[n_nc, 0] = pos[j, 0]
             nc_pos[n_nc, 1] = pos[j, 1]
             nc_vel[n_nc, 0] = vel[j, 0]
             nc_vel[n_nc, 1] = vel[j, 1]
             nc_rad[n_nc] = radii[i] + radii[j]
             n_nc += 1
+        elif co_horizon > 0.0:
+            co_pos[n_co, 0] = pos[j, 0]
+            co_pos[n_co, 1] = pos[j, 1]
+            co_vel[n_co, 0] = vel[j, 0]
+            co_vel[n_co, 1] = vel[j, 1]
+            co_rad[n_co] = radii[i] + radii[j]
+            co_share[n_co] = a_ij
+            n_co += 1
     if n_nc == 0:
         return pref[i, 0], pref[i, 1]
     for e in range(border.shape[0]):  # the border's edges moved inward by the border radius
@@ -468,7 +481,7 @@ def evasion_optimum(i, pos, vel, pref, radii, vmax, resp_mat, nb_idx, count, bor
         inset[e, 2] = border[e, 2]
         inset[e, 3] = border[e, 3]
     return evasion_target(pos[i, 0], pos[i, 1], pref[i, 0], pref[i, 1], vmax, nc_pos, nc_vel, nc_rad, n_nc,
-                          inset, horizon)
+                          inset, horizon, co_pos, co_vel, co_rad, co_share, n_co, co_horizon)
 
 
 @njit(cache=True)
@@ -497,14 +510,15 @@ def solve_all(pos, vel, pref, resp_mode, resp_scalar, resp_mat, vc_lines, vc_sta
     Per agent, RVO2's ``computeNewVelocity`` sections: neighbour search, hard lines (velocity polygon,
     then border), agent lines, the optimisation target (evasion), LP2/LP3. ``params`` is
     ``Parameters.kernel_args``: ``(radii, vmax, inv_tau, tau_obst, neighbor_dist, max_neighbors,
-    border_radii, evasion_horizon, border, inv_dt, border_hard, evade)``; ``border`` holds the (m, 4)
+    border_radii, evasion_horizon, border, inv_dt, border_hard, evade, evasion_cooperative)``;
+    ``border`` holds the (m, 4)
     mission-space edges of a CCW convex polygon (m may be 0). Agent i owns velocity-polygon rows
     ``vc_start[i]:vc_start[i+1]``. With ``record``, ``out`` = (lines, counts ``(n_strict, n_hard,
     n_lines)``, neighbours, LP3 flags, largest penetration) is filled. ``out_outcome`` (n,) int8 always
     receives each agent's ``LP2_SOLVED`` / ``LP3_RAN`` / ``HARD_CONFLICT`` (cheap: one byte per agent).
     """
     radii, vmax, inv_tau, tau_obst, neighbor_dist, max_neighbors, border_radii, horizon, border, inv_dt, \
-        border_hard, evade = params
+        border_hard, evade, co_horizon = params
     n = pos.shape[0]
     if n == 0:
         return
@@ -529,6 +543,10 @@ def solve_all(pos, vel, pref, resp_mode, resp_scalar, resp_mat, vc_lines, vc_sta
     nc_pos = np.zeros((k_max + 1, 2))
     nc_vel = np.zeros((k_max + 1, 2))
     nc_rad = np.zeros(k_max + 1)
+    co_pos = np.zeros((k_max + 1, 2))
+    co_vel = np.zeros((k_max + 1, 2))
+    co_rad = np.zeros(k_max + 1)
+    co_share = np.zeros(k_max + 1)
     for i in range(n):
         rng = neighbor_dist[i]
         count = query_neighbors(i, pos, order, node_int, node_box, rng * rng, max_neighbors[i],
@@ -540,7 +558,8 @@ def solve_all(pos, vel, pref, resp_mode, resp_scalar, resp_mat, vc_lines, vc_sta
                          resp_mat, nb_idx, count)
         if evade and resp_mode == 1:
             opt_x, opt_y = evasion_optimum(i, pos, vel, pref, radii, vmax[i], resp_mat, nb_idx, count, border,
-                                           border_radii[i], horizon[i], nc_pos, nc_vel, nc_rad, inset)
+                                           border_radii[i], horizon[i], nc_pos, nc_vel, nc_rad, inset, co_pos,
+                                           co_vel, co_rad, co_share, co_horizon[i])
         else:
             opt_x = pref[i, 0]
             opt_y = pref[i, 1]
