@@ -4,8 +4,10 @@ Against an agent that ignores it, ORCA's half-plane often says "run ahead of it"
 space ends pinned at the border. The planner scores straight-line plans "drive at u, then wait at the
 border" by their first contact with non-cooperative neighbours that keep their velocities, keeps the
 preferred velocity when its plan is safe for the horizon, and otherwise hands ORCA the latest-contact
-candidate as its optimisation target (the half-planes still hold). The derivation is in
-docs/algorithms.md, section "ORCA".
+candidate as its optimisation target (the half-planes still hold). With ``co_horizon`` > 0 (the
+scenario's ``evasion_counts_cooperative``) the candidates near the latest contact also compete on how soon
+they drive into a cooperative neighbour, so that a robot does not escape into the next one of a column.
+The derivation is in docs/algorithms.md, section "ORCA".
 
 ==================  =====  ====================================================================
 constant            unit   meaning
