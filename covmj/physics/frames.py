@@ -285,23 +285,28 @@ class FrameRenderer:
         image, draw, camera = self._hidden, self._hidden_draw, self.layer.camera
         if self._hidden_box is not None:
             image.paste(0, self._hidden_box)
-        for i in self._visible(row):
-            x, y = row.poses[i, :2]
-            r = self._body_radii[i]
-            circle = np.column_stack([x + r * _RING_XY[:, 0], y + r * _RING_XY[:, 1]])
-            pts = np.vstack([np.column_stack([circle, np.zeros(len(circle))]),
-                             np.column_stack([circle, np.full(len(circle), self.tops[i])]),
-                             [[x, y, 0.0], [x, y, self.tops[i]]]])
-            px, depth = camera.project(pts)
-            if np.any(depth <= 1e-3):
-                continue
-            px -= 0.5
-            k = len(circle)
-            bottom, top, ends = px[:k], px[k:2 * k], px[2 * k:]
-            draw.polygon([tuple(q) for q in bottom.tolist()], fill=255)
-            draw.polygon([tuple(q) for q in top.tolist()], fill=255)
-            width = min(np.ptp(bottom, axis=0).min(), np.ptp(top, axis=0).min())
-            draw.line([tuple(q) for q in ends.tolist()], fill=255, width=max(1, int(width)))
+        agents = self._visible(row)
+        m, k = len(agents), len(_RING_XY)
+        if m:
+            # All agents' points in one projection: per agent k points of the floor disc, k of the top disc,
+            # then the centres of both.
+            x, y = row.poses[agents, 0, None], row.poses[agents, 1, None]
+            r, top = self._body_radii[agents, None], self.tops[agents, None]
+            cx, cy = x + r * _RING_XY[:, 0], y + r * _RING_XY[:, 1]
+            pts = np.empty((m, 2 * k + 2, 3))
+            pts[:, :k, 0], pts[:, :k, 1], pts[:, :k, 2] = cx, cy, 0.0
+            pts[:, k:2 * k, 0], pts[:, k:2 * k, 1], pts[:, k:2 * k, 2] = cx, cy, top
+            pts[:, 2 * k:, 0], pts[:, 2 * k:, 1] = x, y
+            pts[:, 2 * k, 2], pts[:, 2 * k + 1, 2] = 0.0, top[:, 0]
+            px, depth = camera.project(pts.reshape(-1, 3))
+            px, depth = px.reshape(m, 2 * k + 2, 2) - 0.5, depth.reshape(m, -1)
+            span = np.ptp(px[:, :2 * k].reshape(m, 2, k, 2), axis=2).min(axis=2).min(axis=1)  # the discs' smaller extent
+            for q, front, width in zip(px.tolist(), (depth > 1e-3).all(axis=1).tolist(), span.tolist()):
+                if not front:
+                    continue
+                draw.polygon(list(map(tuple, q[:k])), fill=255)
+                draw.polygon(list(map(tuple, q[k:2 * k])), fill=255)
+                draw.line(list(map(tuple, q[2 * k:])), fill=255, width=max(1, int(width)))
         self._hidden_box = image.getbbox()
         return np.asarray(image)
 
@@ -317,21 +322,22 @@ class FrameRenderer:
         layer.begin()
         draw = layer.draw
         if "trails" in self.overlays:
-            for i, pts in pb.trails():
-                state = pb.row.states[i] if pb.row.states else ""
-                layer.add(ov.polyline(draw, layer, pts, cast.colour(i, state), 2, alpha=170))
+            trails = list(pb.trails())
+            states = pb.row.states
+            layer.add(ov.polylines(draw, layer, [pts for _, pts in trails],
+                                   [cast.colour(i, states[i] if states else "") for i, _ in trails], 2, alpha=170))
         if "cells" in self.overlays:
             cells = pb.cells()
             if cells is not None:
                 polygons, centroids = cells
                 team = cast.coverage_team
                 sweeping = team is not None and cast.team_kind[team] == "pair_sweeping"
-                for k, cell in enumerate(polygons):
-                    if cell.is_empty:
-                        continue
-                    # Each sweeping pair's cell in its spiral member's colour; coverage cells grey.
-                    colour = cast.base[cast.team_agents[team][k * cast.pair_size]] if sweeping else ov.CELL_EDGE
-                    layer.add(ov.polyline(draw, layer, np.asarray(cell.exterior.coords), colour, 3 if sweeping else 2))
+                # Each sweeping pair's cell in its spiral member's colour; coverage cells grey.
+                drawn = [k for k, cell in enumerate(polygons) if not cell.is_empty]
+                colours = [cast.base[cast.team_agents[team][k * cast.pair_size]] if sweeping else ov.CELL_EDGE
+                           for k in drawn]
+                layer.add(ov.polylines(draw, layer, [np.asarray(polygons[k].exterior.coords) for k in drawn], colours,
+                                       3 if sweeping else 2))
                 layer.add(ov.crosses(draw, layer, centroids, 4, ov.CENTROID, 1.5))
             for i, path in pb.planned_paths():
                 colour = ov.mix(cast.colour(i, "crossing"), (0, 0, 0), 0.3)
@@ -346,13 +352,14 @@ class FrameRenderer:
         """Draw the velocity arrows into the overhead layer; return what it covers (None: nothing)."""
         layer, scale = self.overhead, self.arrow_seconds
         layer.begin()
-        for i in self._visible(row):
-            p = row.poses[i, :2]
-            z = self.tops[i] + 2 * self.pixel
-            start = np.array([p[0], p[1], z])
-            # The paper's look: a thick red ORCA arrow, a thin blue preferred one on top (both show if equal).
-            for v, colour, width in ((row.v_safe[i], ov.V_SAFE, 3.0), (row.v_pref[i], ov.V_PREF, 1.0)):
-                layer.add(ov.arrow(layer.draw, layer, start, start + [v[0] * scale, v[1] * scale, 0.0], colour, width))
+        agents = self._visible(row)
+        # The paper's look: a thick red ORCA arrow, a thin blue preferred one on top (both show if equal);
+        # per agent the ORCA arrow, then the preferred one.
+        start = np.column_stack([row.poses[agents, :2], self.tops[agents] + 2 * self.pixel]).repeat(2, axis=0)
+        v = np.stack([row.v_safe[agents], row.v_pref[agents]], axis=1).reshape(-1, 2)
+        end = start + np.column_stack([v * scale, np.zeros(len(v))])
+        layer.add(ov.arrows(layer.draw, layer, start, end, [ov.V_SAFE, ov.V_PREF] * len(agents),
+                            np.tile([3.0, 1.0], len(agents))))
         return layer.box()
 
     def close(self) -> None:

@@ -122,14 +122,19 @@ class Camera:
 
         ``points`` are (k, 2) on the floor (z = 0) or (k, 3).
         """
-        p = np.asarray(points, dtype=float).reshape(-1, np.asarray(points).shape[-1] if np.ndim(points) else 2)
-        if p.shape[1] == 2:
-            p = np.column_stack([p, np.zeros(len(p))])
-        c = (p - self.pos) @ self.rot  # camera-frame coordinates
-        depth = -c[:, 2]
+        p = np.asarray(points, dtype=float)
+        p = p.reshape(-1, p.shape[-1] if p.ndim else 2)
+        # Camera-frame coordinates, element by element (the same bits whichever points share the call).
+        r = self.rot
+        dx, dy = p[:, 0] - self.pos[0], p[:, 1] - self.pos[1]
+        dz = p[:, 2] - self.pos[2] if p.shape[1] == 3 else np.full(len(p), -self.pos[2])
+        cx = dx * r[0, 0] + dy * r[1, 0] + dz * r[2, 0]
+        cy = dx * r[0, 1] + dy * r[1, 1] + dz * r[2, 1]
+        depth = -(dx * r[0, 2] + dy * r[1, 2] + dz * r[2, 2])
         safe = np.where(depth > 1e-6, depth, np.nan)
-        px = np.column_stack([self.width / 2 + self.focal * c[:, 0] / safe,
-                              self.height / 2 - self.focal * c[:, 1] / safe])
+        px = np.empty((len(p), 2))
+        px[:, 0] = self.width / 2 + self.focal * cx / safe
+        px[:, 1] = self.height / 2 - self.focal * cy / safe
         return px, depth
 
 
@@ -276,6 +281,44 @@ def polyline(draw: ImageDraw.ImageDraw, layer: Layer, points: np.ndarray, colour
     return _extent(runs, width)
 
 
+def _box(lo: np.ndarray, hi: np.ndarray, margin: np.ndarray | float) -> Box | None:
+    """The union of the boxes [lo - margin, hi + margin] (k, 2) as ``_extent`` makes them (None: k = 0)."""
+    if not len(lo):
+        return None
+    a = np.floor(lo - np.reshape(margin, (-1, 1))).min(axis=0)
+    b = np.ceil(hi + np.reshape(margin, (-1, 1))).max(axis=0)
+    return (int(a[0]), int(a[1]), int(b[0]) + 1, int(b[1]) + 1)
+
+
+def polylines(draw: ImageDraw.ImageDraw, layer: Layer, lines: Sequence[np.ndarray], colours: Sequence[RGB],
+              width: float, alpha: int = 255) -> Box | None:
+    """``polyline`` for each of ``lines`` in its colour, with one projection for all their points; returns
+    the union of their boxes.
+
+    Per frame there are as many lines as agents (trails) and cells: one projection instead of one per line
+    saves most of their cost.
+    """
+    pts = [np.asarray(q, dtype=float) for q in lines]
+    if not pts:
+        return None
+    px, depth = layer.camera.project(np.concatenate(pts))
+    if not np.all(depth > 1e-3):  # some point behind the camera: split the lines there, one by one
+        box = None
+        for q, colour in zip(pts, colours):
+            box = union(box, polyline(draw, layer, q, colour, width, alpha=alpha))
+        return box
+    px -= 0.5
+    xy = list(map(tuple, px.tolist()))
+    w = max(1, int(round(width)))
+    k = 0
+    for q, colour in zip(pts, colours):
+        n = len(q)
+        if n >= 2:
+            draw.line(xy[k:k + n], fill=_fill(draw, colour, alpha), width=w, joint="curve")
+        k += n
+    return _box(px.min(axis=0)[None], px.max(axis=0)[None], width / 2 + 2)
+
+
 def band(draw: ImageDraw.ImageDraw, layer: Layer, points: np.ndarray, colour: RGB, width_m: float,
          alpha: int = 255) -> Box | None:
     """A polyline ``width_m`` metres wide (as seen at its first point), e.g. the footprint a robot swept."""
@@ -335,6 +378,38 @@ def arrow(draw: ImageDraw.ImageDraw, layer: Layer, start: np.ndarray, end: np.nd
     wing = n * (1.2 * width + 2.0)
     draw.polygon([(x1, y1), tuple(base + wing), tuple(base - wing)], fill=_fill(draw, colour, 255))
     return _extent([[(x0, y0), (x1, y1), tuple(base + wing), tuple(base - wing)]], width)
+
+
+def arrows(draw: ImageDraw.ImageDraw, layer: Layer, starts: np.ndarray, ends: np.ndarray, colours: Sequence[RGB],
+           widths: np.ndarray) -> Box | None:
+    """``arrow`` from each of ``starts`` (k, 3) to ``ends`` (k, 3) in its colour and width, drawn in order,
+    with the geometry of all of them computed at once; returns the union of their boxes."""
+    k = len(starts)
+    if k == 0:
+        return None
+    px, depth = layer.camera.project(np.concatenate([starts, ends]))
+    px -= 0.5
+    p0, p1 = px[:k], px[k:]
+    d = p1 - p0
+    length = np.hypot(d[:, 0], d[:, 1])
+    ok = (depth[:k] > 1e-3) & (depth[k:] > 1e-3) & ~(length < 1.0)
+    if not ok.any():
+        return None
+    p0, p1, d, length = p0[ok], p1[ok], d[ok], length[ok, None]
+    width = np.asarray(widths, dtype=float)[ok]
+    u, n = d / length, np.column_stack([-d[:, 1], d[:, 0]]) / length
+    head = np.minimum(length[:, 0] * 0.45, 3.0 * width + 3.0)
+    base = p1 - u * head[:, None]
+    wing = n * (1.2 * width + 2.0)[:, None]
+    left, right = base + wing, base - wing
+    colours = [c for c, keep in zip(colours, ok.tolist()) if keep]
+    for c, w, a, b, tip, l, r in zip(colours, width.tolist(), p0.tolist(), base.tolist(), p1.tolist(), left.tolist(),
+                                     right.tolist()):
+        ink = _fill(draw, c, 255)
+        draw.line([tuple(a), tuple(b)], fill=ink, width=max(1, int(round(w))))
+        draw.polygon([tuple(tip), tuple(l), tuple(r)], fill=ink)
+    corners = np.stack([p0, p1, left, right])
+    return _box(corners.min(axis=0), corners.max(axis=0), width / 2 + 2)
 
 
 def mix_pixels(under: np.ndarray, colour: np.ndarray, alpha: np.ndarray) -> np.ndarray:

@@ -336,11 +336,17 @@ class Playback:
         k = min(self._trail_k, self.trail_len)
         order = (np.arange(self._trail_k - k, self._trail_k)) % self.trail_len
         pts = self.trail[order]
-        jump = 0.25 * self.cast.diagonal
+        if k < 2:
+            return
+        step = np.diff(pts, axis=0)
+        jumped = np.hypot(step[..., 0], step[..., 1]) > 0.25 * self.cast.diagonal  # (k - 1, n)
+        split = jumped.any(axis=0).tolist()
         for i in range(self.cast.n):
             p = pts[:, i]
-            breaks = np.flatnonzero(np.hypot(*np.diff(p, axis=0).T) > jump) + 1
-            for piece in np.split(p, breaks):
+            if not split[i]:
+                yield i, p
+                continue
+            for piece in np.split(p, np.flatnonzero(jumped[:, i]) + 1):
                 if len(piece) >= 2:
                     yield i, piece
 
