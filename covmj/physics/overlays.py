@@ -277,7 +277,8 @@ def polyline(draw: ImageDraw.ImageDraw, layer: Layer, points: np.ndarray, colour
     runs = layer.pixels(pts)
     for run in runs:
         if len(run) >= 2:
-            draw.line(run, fill=_fill(draw, colour, alpha), width=max(1, int(round(width))), joint="curve")
+            draw.line(_line_coords(np.asarray(run), width), fill=_fill(draw, colour, alpha),
+                      width=max(1, int(round(width))), joint="curve")
     return _extent(runs, width)
 
 
@@ -308,7 +309,7 @@ def polylines(draw: ImageDraw.ImageDraw, layer: Layer, lines: Sequence[np.ndarra
             box = union(box, polyline(draw, layer, q, colour, width, alpha=alpha))
         return box
     px -= 0.5
-    xy = list(map(tuple, px.tolist()))
+    xy = _line_coords(px, width)
     w = max(1, int(round(width)))
     k = 0
     for q, colour in zip(pts, colours):
@@ -317,6 +318,19 @@ def polylines(draw: ImageDraw.ImageDraw, layer: Layer, lines: Sequence[np.ndarra
             draw.line(xy[k:k + n], fill=_fill(draw, colour, alpha), width=w, joint="curve")
         k += n
     return _box(px.min(axis=0)[None], px.max(axis=0)[None], width / 2 + 2)
+
+
+def _line_coords(px: np.ndarray, width: float) -> np.ndarray | list[tuple[float, float]]:
+    """Pixel coordinates (k, 2) as ``ImageDraw.line`` takes them, cheaply where that gives the same pixels.
+
+    Pillow draws lines up to 4 px wide between the coordinates truncated to integers, with no joints, and
+    reads a buffer as float32 pairs: truncated first, the coordinates are exact in float32, and handing
+    them over costs no Python float per point (a list of tuples of a trail costs more than drawing it).
+    Wider lines get round joints computed in Python from the list.
+    """
+    if max(1, int(round(width))) <= 4:
+        return np.ascontiguousarray(np.trunc(px), dtype=np.float32)
+    return list(map(tuple, px.tolist()))
 
 
 def band(draw: ImageDraw.ImageDraw, layer: Layer, points: np.ndarray, colour: RGB, width_m: float,
