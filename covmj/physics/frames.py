@@ -123,7 +123,7 @@ class FrameRenderer:
         self._empty = self._rgb[::-1].copy()  # the empty scene's colours, top row first
         self._ground = self._empty.copy()
         self._ground_drawn = np.zeros(self._empty.shape[:2], dtype=bool)
-        self._lasting = (np.zeros(0, dtype=np.intp), np.zeros(0, dtype=np.intp))  # rows, cols drawn on for good
+        self._lasting = np.zeros(0, dtype=np.intp)  # the pixels drawn on for good (flat indices, top row first)
         self._hidden = Image.new("L", (self.options.width, self.options.height), 0)
         self._hidden_draw = ImageDraw.Draw(self._hidden)
         self._hidden_box: ov.Box | None = None
@@ -233,10 +233,9 @@ class FrameRenderer:
         if "velocities" in self.overlays:
             box = self._arrows(row)
             if box is not None:
-                x0, y0, x1, y1 = box
-                rr, cc, rgb, alpha = self.overhead.drawn(box)
-                r, c = rr + y0, cc + x0
-                frame[r, c] = ov.mix_pixels(frame[r, c], rgb, alpha)
+                k, rgb, alpha = self.overhead.drawn(box)
+                out = frame.reshape(-1, 3)
+                out[k] = ov.mix_pixels(out[k], rgb, alpha)
         if "caption" in self.overlays:
             frame = ov.draw_caption(frame, caption(self.cast, playback), self.cast.legend(self.overlays))
         return frame
@@ -261,27 +260,27 @@ class FrameRenderer:
             new = (lasting[..., 3] > 0) & ~self._ground_drawn[y0:y1, x0:x1]
             self._ground_drawn[y0:y1, x0:x1] |= new
             r, c = np.nonzero(new)
-            self._lasting = (np.concatenate([self._lasting[0], r + y0]), np.concatenate([self._lasting[1], c + x0]))
+            self._lasting = np.concatenate([self._lasting, (r + y0) * self.options.width + c + x0])
         self._paint(pb)
         hidden = self._silhouettes(pb.row)
-        r, c = self._lasting
-        if len(r):
-            keep = self._bare_floor[r, c] & (hidden[r, c] == 0)
-            r, c = r[keep], c[keep]
-            frame[r, c] = self._ground[r, c]
+        shown = self._bare_floor.reshape(-1)
+        out, ground = frame.reshape(-1, 3), self._ground.reshape(-1, 3)
+        k = self._lasting
+        if len(k):
+            k = k[shown[k] & (hidden[k] == 0)]
+            out[k] = ground[k]
         box = layer.box()
         if box is None:
             return
-        x0, y0, x1, y1 = box
-        rr, cc, rgb, alpha = layer.drawn(box)
-        r, c = rr + y0, cc + x0
-        keep = self._bare_floor[r, c] & (hidden[r, c] == 0)
-        r, c = r[keep], c[keep]
-        frame[r, c] = ov.mix_pixels(self._ground[r, c], rgb[keep], alpha[keep])
+        k, rgb, alpha = layer.drawn(box)
+        keep = shown[k] & (hidden[k] == 0)
+        k = k[keep]
+        out[k] = ov.mix_pixels(ground[k], rgb[keep], alpha[keep])
 
     def _silhouettes(self, row: Row) -> np.ndarray:
-        """Where the agents hide the floor, uint8 (h, w) nonzero there: each agent as a cylinder of its enclosing
-        radius from the floor to its top — two projected discs and the band between them."""
+        """Where the agents hide the floor, uint8 (h * w,) (the frame's pixels flattened) nonzero there: each
+        agent as a cylinder of its enclosing radius from the floor to its top — two projected discs and the
+        band between them."""
         image, draw, camera = self._hidden, self._hidden_draw, self.layer.camera
         if self._hidden_box is not None:
             image.paste(0, self._hidden_box)
@@ -308,7 +307,7 @@ class FrameRenderer:
                 draw.polygon(list(map(tuple, q[k:2 * k])), fill=255)
                 draw.line(list(map(tuple, q[2 * k:])), fill=255, width=max(1, int(width)))
         self._hidden_box = image.getbbox()
-        return np.asarray(image)
+        return np.asarray(image).reshape(-1)
 
     def _visible(self, row: Row) -> np.ndarray:
         """Agents near the mission space (parked obstacle pools wait far outside it)."""

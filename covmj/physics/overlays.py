@@ -240,16 +240,30 @@ class Layer:
             self._rgb[k], self._alpha[k] = key[0], key[1]
         return self._inks[key]
 
-    def drawn(self, box: Box) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """This frame's drawn pixels within ``box``: rows, cols (in the box), colours (k, 3), opacities (k,)."""
+    def drawn(self, box: Box) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """This frame's drawn pixels within ``box``: their indices in the frame's pixels flattened (row-major),
+        colours (k, 3), opacities (k,)."""
+        x0, y0, x1, y1 = box
         index = np.asarray(self.image.crop(box))
-        rows, cols = np.nonzero(index)
-        ink = index[rows, cols]
-        return rows, cols, self._rgb[ink], self._alpha[ink]
+        k = flat_nonzero(index)
+        ink = index.reshape(-1)[k]
+        rows, cols = np.divmod(k, x1 - x0)
+        return (rows + y0) * self.camera.width + (cols + x0), self._rgb[ink], self._alpha[ink]
 
     def lasting_array(self, box: Box) -> np.ndarray:
         """The lasting shapes within ``box`` as an (h, w, 4) uint8 RGBA array."""
         return np.asarray(self.lasting.crop(box))
+
+
+def flat_nonzero(a: np.ndarray) -> np.ndarray:
+    """``np.flatnonzero`` of a C-contiguous uint8 array, fast where few bytes are set (lines on a layer):
+    eight bytes are tested at a time, and only the words with a set byte are looked into."""
+    flat = a.reshape(-1)
+    m = len(flat) // 8 * 8
+    words = np.flatnonzero(flat[:m].view(np.uint64))
+    k = (words[:, None] * 8 + np.arange(8)).reshape(-1)
+    k = k[flat[k] != 0]
+    return np.concatenate([k, np.flatnonzero(flat[m:]) + m]) if m < len(flat) else k
 
 
 def _extent(runs: list[list[tuple[float, float]]], width: float) -> Box | None:
@@ -475,10 +489,25 @@ def font(size: int) -> ImageFont.FreeTypeFont | ImageFont.ImageFont:
 
 def _darken(strip: np.ndarray) -> np.ndarray:
     """A darkened copy of a strip of the frame (still see-through) to write on."""
-    return (strip.astype(np.uint16) * 2 // 7).astype(np.uint8)
+    out = strip.astype(np.uint16)
+    out *= 2
+    out //= 7  # in place: a third of the time of the same arithmetic making new arrays
+    return out.astype(np.uint8)
 
 
 _LEGENDS: dict[tuple, np.ndarray] = {}
+_LEGEND_PIXELS: dict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+
+
+def _legend_pixels(legend: tuple[tuple[str, RGB], ...], width: int, size: int, pad: int) -> tuple[np.ndarray, ...]:
+    """The legend sprite's drawn pixels: flat indices into its strip, colours (k, 3), opacities (k,); cached."""
+    key = (legend, width, size, pad)
+    if key not in _LEGEND_PIXELS:
+        sprite = _legend_sprite(legend, width, size, pad)
+        k = np.flatnonzero(sprite[..., 3])
+        flat = sprite.reshape(-1, 4)
+        _LEGEND_PIXELS[key] = (k, flat[k, :3].copy(), flat[k, 3].copy())
+    return _LEGEND_PIXELS[key]
 
 
 def _legend_sprite(legend: tuple[tuple[str, RGB], ...], width: int, size: int, pad: int) -> np.ndarray:
@@ -570,8 +599,11 @@ def draw_caption(frame: np.ndarray, text: str, legend: Sequence[tuple[str, RGB]]
     frame[:height] = _darken(frame[:height])
     _write(frame[:height], text, pad, pad, size, (255, 255, 255))
     if legend:
-        frame[h - height:] = _darken(frame[h - height:])
-        blend(frame[h - height:], _legend_sprite(tuple(legend), w, size, pad))
+        strip = _darken(frame[h - height:])
+        k, colour, alpha = _legend_pixels(tuple(legend), w, size, pad)
+        flat = strip.reshape(-1, 3)
+        flat[k] = mix_pixels(flat[k], colour, alpha)
+        frame[h - height:] = strip
     return frame
 
 
