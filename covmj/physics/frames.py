@@ -326,17 +326,15 @@ class FrameRenderer:
             layer.add(ov.polylines(draw, layer, [pts for _, pts in trails],
                                    [cast.colour(i, states[i] if states else "") for i, _ in trails], 2, alpha=170))
         if "cells" in self.overlays:
-            cells = pb.cells()
+            cells = pb.cell_rings()
             if cells is not None:
-                polygons, centroids = cells
+                rings, centroids = cells
                 team = cast.coverage_team
                 sweeping = team is not None and cast.team_kind[team] == "pair_sweeping"
                 # Each sweeping pair's cell in its spiral member's colour; coverage cells grey.
-                drawn = [k for k, cell in enumerate(polygons) if not cell.is_empty]
                 colours = [cast.base[cast.team_agents[team][k * cast.pair_size]] if sweeping else ov.CELL_EDGE
-                           for k in drawn]
-                layer.add(ov.polylines(draw, layer, [np.asarray(polygons[k].exterior.coords) for k in drawn], colours,
-                                       3 if sweeping else 2))
+                           for k, _ in rings]
+                layer.add(ov.polylines(draw, layer, [ring for _, ring in rings], colours, 3 if sweeping else 2))
                 layer.add(ov.crosses(draw, layer, centroids, 4, ov.CENTROID, 1.5))
             for i, path in pb.planned_paths():
                 colour = ov.mix(cast.colour(i, "crossing"), (0, 0, 0), 0.3)

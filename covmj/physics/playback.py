@@ -228,7 +228,9 @@ class Playback:
         self._pending: list[Collision] = []
         self.fixed_cells: list[Polygon] | None = None
         self._cells_key: tuple | None = None
-        self._cells: tuple[list[Polygon], np.ndarray] | None = None
+        self._cells: coverage.CoverageState | None = None
+        self._fixed: tuple[list[Polygon], np.ndarray] | None = None
+        self._rings: tuple | None = None
         self.crossing = self._crossing_plan()
 
     def _crossing_plan(self) -> _Crossing | None:
@@ -309,6 +311,30 @@ class Playback:
     # ---------------------------------------------------------------------------------------- reading
     def cells(self) -> tuple[list[Polygon], np.ndarray] | None:
         """The coverage team's cells and centroids now (None without a coverage team or generators)."""
+        found = self._cell_state()
+        if found is None:
+            return None
+        return (found.cells, found.centroids) if isinstance(found, coverage.CoverageState) else found
+
+    def cell_rings(self) -> tuple[list[tuple[int, np.ndarray]], np.ndarray] | None:
+        """What a frame draws of ``cells()``: (cell index, closed ring (k, 2)) of each non-empty cell (the
+        coordinates of its polygon's exterior, without building the polygon), and the centroids."""
+        found = self._cell_state()
+        if found is None:
+            return None
+        if self._rings is None or self._rings[0] is not found:
+            if isinstance(found, coverage.CoverageState):
+                raw, centroids = found.raw_cells, found.centroids
+                rings = [(k, np.vstack([raw.verts[a:b], raw.verts[a:a + 1]]))
+                         for k, (a, b) in enumerate(zip(raw.start[:-1].tolist(), raw.start[1:].tolist())) if b - a >= 3]
+            else:
+                polygons, centroids = found
+                rings = [(k, np.asarray(c.exterior.coords)) for k, c in enumerate(polygons) if not c.is_empty]
+            self._rings = (found, rings, centroids)
+        return self._rings[1], self._rings[2]
+
+    def _cell_state(self) -> coverage.CoverageState | tuple[list[Polygon], np.ndarray] | None:
+        """The coverage state of the cells now, or a sweeping team's fixed cells and no centroids (cached)."""
         team, row = self.cast.coverage_team, self.row
         if team is None or row is None:
             return None
@@ -316,7 +342,9 @@ class Playback:
         kind = self.cast.team_kind[team]
         if kind == "pair_sweeping":
             if self.fixed_cells is not None:
-                return self.fixed_cells, np.empty((0, 2))
+                if self._fixed is None or self._fixed[0] is not self.fixed_cells:
+                    self._fixed = (self.fixed_cells, np.empty((0, 2)))
+                return self._fixed
             gens = self._midpoints(row, agents)
         elif kind == "recharging" and row.states:
             gens = row.poses[[i for i in agents if row.states[i] == "covering"], :2]
@@ -327,8 +355,7 @@ class Playback:
         # Generators that stood still (to a tenth of a millimetre) keep their cells: no new tessellation.
         key = (kind, np.round(gens, 4).tobytes())
         if key != self._cells_key:
-            state = coverage.coverage_state(gens, self.cast.cells_region)
-            self._cells_key, self._cells = key, (state.cells, state.centroids)
+            self._cells_key, self._cells = key, coverage.coverage_state(gens, self.cast.cells_region)
         return self._cells
 
     def trails(self) -> Iterator[tuple[int, np.ndarray]]:
