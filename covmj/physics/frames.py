@@ -234,8 +234,7 @@ class FrameRenderer:
             box = self._arrows(row)
             if box is not None:
                 k, rgb, alpha = self.overhead.drawn(box)
-                out = frame.reshape(-1, 3)
-                out[k] = ov.mix_pixels(out[k], rgb, alpha)
+                ov.paint(frame.reshape(-1, 3), k, rgb, alpha)
         if "caption" in self.overlays:
             frame = ov.draw_caption(frame, caption(self.cast, playback), self.cast.legend(self.overlays))
         return frame
@@ -268,14 +267,14 @@ class FrameRenderer:
         k = self._lasting
         if len(k):
             k = k[shown[k] & (hidden[k] == 0)]
-            out[k] = ground[k]
+            ov.paint(out, k, ground.take(k, axis=0))
         box = layer.box()
         if box is None:
             return
         k, rgb, alpha = layer.drawn(box)
         keep = shown[k] & (hidden[k] == 0)
         k = k[keep]
-        out[k] = ov.mix_pixels(ground[k], rgb[keep], alpha[keep])
+        ov.paint(out, k, ov.mix_pixels(ground.take(k, axis=0), rgb[keep], alpha[keep]))
 
     def _silhouettes(self, row: Row) -> np.ndarray:
         """Where the agents hide the floor, uint8 (h * w,) (the frame's pixels flattened) nonzero there: each
@@ -307,7 +306,7 @@ class FrameRenderer:
                 draw.polygon(list(map(tuple, q[k:2 * k])), fill=255)
                 draw.line(list(map(tuple, q[2 * k:])), fill=255, width=max(1, int(width)))
         self._hidden_box = image.getbbox()
-        return np.asarray(image).reshape(-1)
+        return ov.pixels_of(image)
 
     def _visible(self, row: Row) -> np.ndarray:
         """Agents near the mission space (parked obstacle pools wait far outside it)."""

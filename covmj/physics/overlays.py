@@ -244,15 +244,23 @@ class Layer:
         """This frame's drawn pixels within ``box``: their indices in the frame's pixels flattened (row-major),
         colours (k, 3), opacities (k,)."""
         x0, y0, x1, y1 = box
-        index = np.asarray(self.image.crop(box))
+        index = pixels_of(self.image.crop(box))
         k = flat_nonzero(index)
-        ink = index.reshape(-1)[k]
+        ink = index[k]
         rows, cols = np.divmod(k, x1 - x0)
         return (rows + y0) * self.camera.width + (cols + x0), self._rgb[ink], self._alpha[ink]
 
     def lasting_array(self, box: Box) -> np.ndarray:
         """The lasting shapes within ``box`` as an (h, w, 4) uint8 RGBA array."""
         return np.asarray(self.lasting.crop(box))
+
+
+def pixels_of(image: Image.Image) -> np.ndarray:
+    """A one-byte-per-pixel image's pixels, row-major and read-only: (w * h,) uint8.
+
+    ``np.frombuffer(image.tobytes())`` takes a third to a tenth of the time of ``np.asarray(image)``.
+    """
+    return np.frombuffer(image.tobytes(), dtype=np.uint8)
 
 
 def flat_nonzero(a: np.ndarray) -> np.ndarray:
@@ -447,6 +455,18 @@ def mix_pixels(under: np.ndarray, colour: np.ndarray, alpha: np.ndarray) -> np.n
     return ((under.astype(np.uint16) * (256 - a) + colour.astype(np.uint16) * a) >> 8).astype(np.uint8)
 
 
+def paint(pixels: np.ndarray, k: np.ndarray, colour: np.ndarray, alpha: np.ndarray | None = None) -> None:
+    """Set the pixels ``k`` of ``pixels`` ((n, 3) uint8, C-contiguous) to ``colour`` (k, 3), or with ``alpha``
+    blend it over them (``mix_pixels``), in place.
+
+    Indexing (n, 3) rows with ``take`` and writing them as 3-byte items with ``put`` takes a fifth of the
+    time of ``pixels[k]`` both ways.
+    """
+    if alpha is not None:
+        colour = mix_pixels(pixels.take(k, axis=0), colour, alpha)
+    pixels.view("V3").reshape(-1).put(k, np.ascontiguousarray(colour, dtype=np.uint8).view("V3").reshape(-1))
+
+
 def blend(frame: np.ndarray, layer: np.ndarray) -> None:
     """Blend an RGBA ``layer`` into ``frame`` (same height and width) in place, touching only drawn pixels."""
     rows, cols = np.nonzero(layer[..., 3])
@@ -601,8 +621,7 @@ def draw_caption(frame: np.ndarray, text: str, legend: Sequence[tuple[str, RGB]]
     if legend:
         strip = _darken(frame[h - height:])
         k, colour, alpha = _legend_pixels(tuple(legend), w, size, pad)
-        flat = strip.reshape(-1, 3)
-        flat[k] = mix_pixels(flat[k], colour, alpha)
+        paint(strip.reshape(-1, 3), k, colour, alpha)
         frame[h - height:] = strip
     return frame
 
