@@ -18,7 +18,6 @@ from typing import Any, Sequence
 
 import mujoco
 import numpy as np
-from PIL import Image, ImageDraw
 
 from covmj.geometry import yaw_from_quat
 from covmj.physics import overlays as ov
@@ -29,8 +28,6 @@ from covmj.physics.world import World
 
 _FLOOR_OVERLAYS = frozenset({"cells", "trails", "states", "collisions"})
 _AWAY = 1.0e4  # m: where agents go while the empty scene's depth is taken
-_RING_XY = np.column_stack([np.cos(np.linspace(0, 2 * np.pi, 16, endpoint=False)),
-                            np.sin(np.linspace(0, 2 * np.pi, 16, endpoint=False))])
 
 
 class RenderError(RuntimeError):
@@ -102,7 +99,6 @@ class FrameRenderer:
             self.layer = ov.Layer(camera)
             self._bare_floor = self._static_floor()
         self.overhead = ov.Layer(camera)
-        self._body_radii = np.asarray(world.body_radii, dtype=float)
         self.arrow_seconds = ov.arrow_scale(cast.diagonal, float(np.max(world.max_speeds)) if world.n else 1.0)
 
     # ---------------------------------------------------------------------------------------- building
@@ -116,7 +112,8 @@ class FrameRenderer:
     def _static_floor(self) -> np.ndarray:
         """Where the bare floor shows in the scene without agents (not under a border line or wall), top row first.
 
-        The camera is fixed, so this holds for every frame; the agents' silhouettes are taken out per frame.
+        The camera is fixed, so this holds for every frame; what agents or markers hide is taken out per frame
+        (where a pixel no longer has the empty scene's colour).
         """
         self.set_poses(np.full((self.world.n, 3), _AWAY))
         empty = self._draw(self.option, depth=True).copy()
@@ -124,9 +121,6 @@ class FrameRenderer:
         self._ground = self._empty.copy()
         self._ground_drawn = np.zeros(self._empty.shape[:2], dtype=bool)
         self._lasting = np.zeros(0, dtype=np.intp)  # the pixels drawn on for good (flat indices, top row first)
-        self._hidden = Image.new("L", (self.options.width, self.options.height), 0)
-        self._hidden_draw = ImageDraw.Draw(self._hidden)
-        self._hidden_box: ov.Box | None = None
         floor_only = mujoco.MjvOption()
         floor_only.geomgroup[:] = 0
         floor_only.geomgroup[0] = 1  # the floor plane; border lines and walls are in group 2
@@ -244,8 +238,9 @@ class FrameRenderer:
 
         The ground (the empty scene's floor with the lasting shapes blended in) is kept up to date where the
         lasting shapes changed; a frame copies the ground's drawn pixels, then blends its own shapes over the
-        ground, wherever the bare floor showed in the empty scene and no agent hides it now (the floor looks
-        the same with or without agents: no shadows, no reflections).
+        ground, wherever the bare floor showed in the empty scene and no agent hides it now: where the frame
+        has the empty scene's colour (the floor looks the same with or without agents: no shadows, no
+        reflections), so that shapes go behind the bodies' true outlines at no cost beyond the test.
         """
         layer = self.layer
         assert layer is not None and pb.row is not None
@@ -261,52 +256,26 @@ class FrameRenderer:
             r, c = np.nonzero(new)
             self._lasting = np.concatenate([self._lasting, (r + y0) * self.options.width + c + x0])
         self._paint(pb)
-        hidden = self._silhouettes(pb.row)
+        out, ground, empty = frame.reshape(-1, 3), self._ground.reshape(-1, 3), self._empty.reshape(-1, 3)
         shown = self._bare_floor.reshape(-1)
-        out, ground = frame.reshape(-1, 3), self._ground.reshape(-1, 3)
-        k = self._lasting
-        if len(k):
-            k = k[shown[k] & (hidden[k] == 0)]
-            ov.paint(out, k, ground.take(k, axis=0))
-        box = layer.box()
-        if box is None:
-            return
-        k, rgb, alpha = layer.drawn(box)
-        keep = shown[k] & (hidden[k] == 0)
-        k = k[keep]
-        ov.paint(out, k, ov.mix_pixels(ground.take(k, axis=0), rgb[keep], alpha[keep]))
 
-    def _silhouettes(self, row: Row) -> np.ndarray:
-        """Where the agents hide the floor, uint8 (h * w,) (the frame's pixels flattened) nonzero there: each
-        agent as a cylinder of its enclosing radius from the floor to its top — two projected discs and the
-        band between them."""
-        image, draw, camera = self._hidden, self._hidden_draw, self.layer.camera
-        if self._hidden_box is not None:
-            image.paste(0, self._hidden_box)
-        agents = self._visible(row)
-        m, k = len(agents), len(_RING_XY)
-        if m:
-            # All agents' points in one projection: per agent k points of the floor disc, k of the top disc,
-            # then the centres of both.
-            x, y = row.poses[agents, 0, None], row.poses[agents, 1, None]
-            r, top = self._body_radii[agents, None], self.tops[agents, None]
-            cx, cy = x + r * _RING_XY[:, 0], y + r * _RING_XY[:, 1]
-            pts = np.empty((m, 2 * k + 2, 3))
-            pts[:, :k, 0], pts[:, :k, 1], pts[:, :k, 2] = cx, cy, 0.0
-            pts[:, k:2 * k, 0], pts[:, k:2 * k, 1], pts[:, k:2 * k, 2] = cx, cy, top
-            pts[:, 2 * k:, 0], pts[:, 2 * k:, 1] = x, y
-            pts[:, 2 * k, 2], pts[:, 2 * k + 1, 2] = 0.0, top[:, 0]
-            px, depth = camera.project(pts.reshape(-1, 3))
-            px, depth = px.reshape(m, 2 * k + 2, 2) - 0.5, depth.reshape(m, -1)
-            span = np.ptp(px[:, :2 * k].reshape(m, 2, k, 2), axis=2).min(axis=2).min(axis=1)  # the discs' smaller extent
-            for q, front, width in zip(px.tolist(), (depth > 1e-3).all(axis=1).tolist(), span.tolist()):
-                if not front:
-                    continue
-                draw.polygon(list(map(tuple, q[:k])), fill=255)
-                draw.polygon(list(map(tuple, q[k:2 * k])), fill=255)
-                draw.line(list(map(tuple, q[2 * k:])), fill=255, width=max(1, int(width)))
-        self._hidden_box = image.getbbox()
-        return ov.pixels_of(image)
+        def showing(k: np.ndarray) -> np.ndarray:
+            """Which of the pixels ``k`` show the bare floor now: floor in the empty scene and, in this frame,
+            its colour there (no agent or marker in front of it: the floor has no shadows or reflections)."""
+            mask = shown[k]
+            mask[mask] = (out.take(k[mask], axis=0) == empty.take(k[mask], axis=0)).all(axis=1)
+            return mask
+
+        lasting = self._lasting[showing(self._lasting)]  # both tests on this frame before drawing into it
+        box = layer.box()
+        if box is not None:
+            k, rgb, alpha = layer.drawn(box)
+            keep = showing(k)
+            k = k[keep]
+        if len(lasting):
+            ov.paint(out, lasting, ground.take(lasting, axis=0))
+        if box is not None:
+            ov.paint(out, k, ov.mix_pixels(ground.take(k, axis=0), rgb[keep], alpha[keep]))
 
     def _visible(self, row: Row) -> np.ndarray:
         """Agents near the mission space (parked obstacle pools wait far outside it)."""

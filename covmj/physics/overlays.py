@@ -4,8 +4,8 @@ Four surfaces, each suited to what it carries:
 
 - the **floor layer** (``Layer``): shapes given in world coordinates on the floor, projected through the
   frame's camera (``Camera``) and drawn in screen space; ``covmj.physics.frames`` puts them in only where the
-  floor shows (the bare floor of the empty scene, found once from its depth buffer, minus the agents'
-  silhouettes), so they show in every camera and hide behind the bodies. Everything that lies on the floor
+  floor shows (the bare floor of the empty scene, found once from its depth buffer, where the frame still
+  has the empty scene's colour), so they show in every camera and hide behind the bodies. Everything that lies on the floor
   goes there: Voronoi cells and centroids, swept and planned paths, trails, collision rings. Hundreds of
   scene geoms would cost more than the frame itself on a software OpenGL (each geom is a draw call of
   20-250 us with llvmpipe), and a floor texture re-uploaded every frame costs about 10 ms.
