@@ -9,6 +9,9 @@ What it measures, each as a ratio or a cost per n within this one run (the machi
   counting, recording) against bare ``mujoco.mj_step`` on the same compiled world, zero controls, ms per
   simulated second, on ``scenarios/large_coverage.toml`` scaled to n robots at the same area per robot;
 - **build**: building that simulation (world composition and compile, tracker, counter), s;
+- **render**: video frames (``benchmarks/bench_render.py``, in a subprocess with ``MUJOCO_GL`` (default
+  ``egl``)): ms per frame at 640×360 and 1280×720 without and with all overlays, on recorded runs of
+  recharging and perturbation (vi); the note gives the overlays' cost as % of the plain frame;
 - **memory**: resident memory of a fresh process after it built and stepped the 5000-agent case scaled
   to n agents, minus its memory after a 4-agent warm-up run (MB; the process peak is noted); each n in its
   own subprocess.
@@ -45,6 +48,7 @@ DOCS = ROOT / "docs" / "performance.md"
 BEGIN, END = "<!-- benchmarks:begin -->", "<!-- benchmarks:end -->"
 AREA_PER_ROBOT = 0.36  # m², the recharging scenario's density (4 robots in 1.2 x 1.2 m)
 
+PARTS = ("orca", "coverage", "loop", "memory", "render")
 FULL = {"orca": (250, 1000, 5000), "coverage": (12, 100, 1000, 5000), "loop": (12, 100, 1000),
         "memory": (100, 1000, 5000)}
 TINY = {"orca": (20, 40), "coverage": (4, 12), "loop": (4, 9), "memory": (4, 9)}
@@ -205,6 +209,40 @@ def bench_memory(sizes, case: str | None) -> Series:
     return out
 
 
+# ---------------------------------------------------------------------------------------------- render
+def bench_render(repeats: int, tiny: bool) -> tuple[list[Series], list[str]]:
+    """``bench_render.py`` in a fresh process (a process keeps the first OpenGL backend it loads); one
+    plain and one overlay series per use case, n = pixels per frame, and the overlays' cost per use case
+    in words. Nothing where no GL can start."""
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
+    env.setdefault("MUJOCO_GL", "egl")
+    args = [sys.executable, str(ROOT / "benchmarks" / "bench_render.py"), "--json", "--repeats", str(repeats)]
+    p = subprocess.run(args + (["--tiny"] if tiny else []), capture_output=True, text=True, env=env, cwd=ROOT)
+    if p.returncode != 0:
+        print(f"render: skipped ({(p.stderr or p.stdout).strip().splitlines()[-1:] or ['?']})", file=sys.stderr)
+        return [], []
+    out: dict[str, Series] = {}
+    costs: dict[str, list[str]] = {}
+    found = json.loads(p.stdout.strip().splitlines()[-1])
+    for r in found["results"]:
+        size, px = f"{r['width']}x{r['height']}", r["width"] * r["height"]
+        for kind in ("plain", "overlays"):
+            m = r[kind]
+            name = f"render: {kind}, {r['use_case']}"
+            note = f"{size}, CPU {1e3 * m['cpu']:.1f} ms, {1 / m['wall']:.0f} fps"
+            if kind == "overlays":
+                c = r["cost"]
+                note += (f"; +{c['wall']:.0f} % wall / +{c['cpu']:.0f} % CPU of plain (Python {c['python_wall']:.0f} %, "
+                         f"GL {c['gl_wall']:.0f} %)")
+            out.setdefault(name, Series(name, "ms per frame")).rows.append((px, 1e3 * m["wall"], note))
+        costs.setdefault(r["use_case"], []).append(f"{size} +{r['cost']['wall']:.0f} % (CPU +{r['cost']['cpu']:.0f} %)")
+    lines = [f"- video overlays, {uc}: {', '.join(c)} of the plain frame's time (target <= 20 %)"
+             for uc, c in costs.items()]
+    lines.append(f"- render: median of {found['repeats']} interleaved passes; load average (1/5/15 min) "
+                 f"{found['load'][0]} before, {found['load'][1]} after")
+    return list(out.values()), lines
+
+
 # ---------------------------------------------------------------------------------------------- report
 def table(series: list[Series]) -> str:
     lines = ["| cost | unit | n | value | note | growth exponent |", "|---|---|---:|---:|---|---:|"]
@@ -241,7 +279,7 @@ def write_docs(path: Path, text: str) -> None:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__.splitlines()[0])
     ap.add_argument("--tiny", action="store_true", help="tiny sizes, one repeat (the smoke test)")
-    ap.add_argument("--only", nargs="*", choices=("orca", "coverage", "loop", "memory"), help="run only these")
+    ap.add_argument("--only", nargs="*", choices=PARTS, help="run only these")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--seconds", type=float, default=2.0, help="simulated seconds of each loop run")
     ap.add_argument("--docs", type=Path, default=DOCS, help="the file whose benchmark block is replaced")
@@ -255,7 +293,7 @@ def main(argv: list[str] | None = None) -> int:
     sizes = TINY if args.tiny else FULL
     repeats = 1 if args.tiny else args.repeats
     seconds = 0.2 if args.tiny else args.seconds
-    only = set(args.only or ("orca", "coverage", "loop", "memory"))
+    only = set(args.only or PARTS)
     found: dict[str, Series] = {}
     series: list[Series] = []
     if "orca" in only:
@@ -271,12 +309,16 @@ def main(argv: list[str] | None = None) -> int:
         mem = bench_memory(sizes["memory"], "holonomic5000")
         series.append(mem)
         found["memory"] = mem
+    render_lines: list[str] = []
+    if "render" in only:
+        render, render_lines = bench_render(repeats, args.tiny)
+        series += render
     import mujoco
 
     head = (f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
             f"mujoco {mujoco.__version__}; {time.strftime('%Y-%m-%d')}; loop: {seconds:g} s simulated, "
             f"sim_dt 2 ms; best of {repeats}")
-    text = "\n".join([head, "", table(series), ""] + ratios(found))
+    text = "\n".join([head, "", table(series), ""] + ratios(found) + render_lines)
     print(text)
     if not args.no_docs:
         write_docs(args.docs, text)

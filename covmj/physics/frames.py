@@ -84,6 +84,7 @@ class FrameRenderer:
         self._pose_layout()
         self._cover_geoms, self.tops = self._agent_geoms()
         self._rgba = self.model.geom_rgba.copy()
+        self._colours: dict[ov.RGB, np.ndarray] = {}  # state colours as MuJoCo rgba
         self._gl, self._mjr = _gl_context(options.width, options.height, self.model)
         self.scene = mujoco.MjvScene(self.model, maxgeom=self.model.ngeom + 4 * world.n + 256)
         self.option = mujoco.MjvOption()
@@ -209,7 +210,10 @@ class FrameRenderer:
         self.set_poses(row.poses)
         if "states" in self.overlays and row.states:
             for i, geoms in enumerate(self._cover_geoms):
-                self.model.geom_rgba[geoms] = ov.rgba(self.cast.colour(i, row.states[i]))
+                colour = self.cast.colour(i, row.states[i])
+                if colour not in self._colours:
+                    self._colours[colour] = ov.rgba(colour)
+                self.model.geom_rgba[geoms] = self._colours[colour]
         mujoco.mjv_updateScene(self.model, self.data, self.option, None, self.camera, mujoco.mjtCatBit.mjCAT_ALL,
                                self.scene)
         if "collisions" in self.overlays:

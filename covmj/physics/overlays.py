@@ -586,11 +586,17 @@ def _word(word: str, size: int) -> tuple[np.ndarray, float]:
 def _write(strip: np.ndarray, text: str, x: float, y: int, size: int, colour: RGB) -> None:
     """Write ``text`` into ``strip`` (h, w, 3) in place at (x, y), word by word from the cache.
 
-    Rendering a whole caption line with FreeType every frame costs more than the frame's other overlays.
+    Rendering a whole caption line with FreeType every frame costs more than the frame's other overlays;
+    the words' masks are put side by side into one mask (words do not overlap: a space parts them), blended
+    in once.
     """
     h, w = strip.shape[:2]
-    ink = np.array(colour, dtype=np.uint16)
+    gh = min(size + size // 2, h - y)
+    if gh <= 0:
+        return
+    line = np.zeros((gh, w), dtype=np.uint8)
     space = _glyph(" ", size)[1]
+    start, end = w, 0
     for k, word in enumerate(text.split(" ")):
         if k:
             x += space
@@ -598,13 +604,22 @@ def _write(strip: np.ndarray, text: str, x: float, y: int, size: int, colour: RG
             continue
         mask, advance = _word(word, size)
         x0 = int(round(x))
-        gh, gw = min(mask.shape[0], h - y), min(mask.shape[1], w - x0)
+        gw = min(mask.shape[1], w - x0)
         if gw <= 0:
             break
-        a = mask[:gh, :gw, None].astype(np.uint16)
-        box = strip[y:y + gh, x0:x0 + gw]
-        box[...] = ((box.astype(np.uint16) * (255 - a) + ink * a + 127) // 255).astype(np.uint8)
+        np.maximum(line[:, x0:x0 + gw], mask[:gh, :gw], out=line[:, x0:x0 + gw])
+        start, end = min(start, x0), max(end, x0 + gw)
         x += advance
+    if end <= start:
+        return
+    a = line[:, start:end, None].astype(np.uint16)
+    box = strip[y:y + gh, start:end]
+    out = box.astype(np.uint16)
+    out *= 255 - a
+    out += np.array(colour, dtype=np.uint16) * a
+    out += 127
+    out //= 255
+    box[...] = out
 
 
 def draw_caption(frame: np.ndarray, text: str, legend: Sequence[tuple[str, RGB]] = ()) -> np.ndarray:
