@@ -232,8 +232,8 @@ def bench_render(repeats: int, tiny: bool) -> tuple[list[Series], list[str]]:
             note = f"{size}, CPU {1e3 * m['cpu']:.1f} ms, {1 / m['wall']:.0f} fps"
             if kind == "overlays":
                 c = r["cost"]
-                note += (f"; +{c['wall']:.0f} % wall / +{c['cpu']:.0f} % CPU of plain (Python {c['python_wall']:.0f} %, "
-                         f"GL {c['gl_wall']:.0f} %)")
+                note += (f"; +{c['wall']:.0f} % wall / +{c['cpu']:.0f} % CPU of plain "
+                         f"(Python {c['python_wall']:.0f} %, GL {c['gl_wall']:.0f} %)")
             out.setdefault(name, Series(name, "ms per frame")).rows.append((px, 1e3 * m["wall"], note))
         costs.setdefault(r["use_case"], []).append(f"{size} +{r['cost']['wall']:.0f} % (CPU +{r['cost']['cpu']:.0f} %)")
     lines = [f"- video overlays, {uc}: {', '.join(c)} of the plain frame's time (target <= 20 %)"

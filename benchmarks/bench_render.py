@@ -111,7 +111,8 @@ def measure(run_dir: Path, width: int, height: int, repeats: int) -> dict:
     out = {}
     for kind, ps in passes.items():
         n = ps[0]["frames"]
-        out[kind] = {"frames": n, **{key: statistics.median(p[key] for p in ps) / n for key in ps[0] if key != "frames"}}
+        out[kind] = {"frames": n,
+                     **{key: statistics.median(p[key] for p in ps) / n for key in ps[0] if key != "frames"}}
     return out
 
 

@@ -5,10 +5,10 @@ Four surfaces, each suited to what it carries:
 - the **floor layer** (``Layer``): shapes given in world coordinates on the floor, projected through the
   frame's camera (``Camera``) and drawn in screen space; ``covmj.physics.frames`` puts them in only where the
   floor shows (the bare floor of the empty scene, found once from its depth buffer, where the frame still
-  has the empty scene's colour), so they show in every camera and hide behind the bodies. Everything that lies on the floor
-  goes there: Voronoi cells and centroids, swept and planned paths, trails, collision rings. Hundreds of
-  scene geoms would cost more than the frame itself on a software OpenGL (each geom is a draw call of
-  20-250 us with llvmpipe), and a floor texture re-uploaded every frame costs about 10 ms.
+  has the empty scene's colour), so they show in every camera and hide behind the bodies. Everything that
+  lies on the floor goes there: Voronoi cells and centroids, swept and planned paths, trails, collision
+  rings. Hundreds of scene geoms would cost more than the frame itself on a software OpenGL (each geom is a
+  draw call of 20-250 us with llvmpipe), and a floor texture re-uploaded every frame costs about 10 ms.
 - the **overhead layer**: velocity arrows at the height of the bodies' tops, projected through the same
   camera and drawn over the frame (they are above the bodies they belong to; a MuJoCo arrow geom costs
   about 0.3 ms on llvmpipe, one drawn here a few microseconds).
@@ -396,29 +396,10 @@ def crosses(draw: ImageDraw.ImageDraw, layer: Layer, centres: np.ndarray, size: 
     return _extent(runs, 2 * size + width)
 
 
-def arrow(draw: ImageDraw.ImageDraw, layer: Layer, start: np.ndarray, end: np.ndarray, colour: RGB,
-          width: float) -> Box | None:
-    """An arrow from ``start`` to ``end`` (3-vectors, m) seen through the layer's camera, ``width`` px thick."""
-    runs = layer.pixels(np.stack([start, end]))
-    if len(runs) != 1 or len(runs[0]) != 2:
-        return None
-    (x0, y0), (x1, y1) = runs[0]
-    d = np.array([x1 - x0, y1 - y0])
-    length = float(np.hypot(*d))
-    if length < 1.0:
-        return None
-    u, n = d / length, np.array([-d[1], d[0]]) / length
-    head = min(length * 0.45, 3.0 * width + 3.0)
-    base = np.array([x1, y1]) - u * head
-    draw.line([(x0, y0), tuple(base)], fill=_fill(draw, colour, 255), width=max(1, int(round(width))))
-    wing = n * (1.2 * width + 2.0)
-    draw.polygon([(x1, y1), tuple(base + wing), tuple(base - wing)], fill=_fill(draw, colour, 255))
-    return _extent([[(x0, y0), (x1, y1), tuple(base + wing), tuple(base - wing)]], width)
-
-
 def arrows(draw: ImageDraw.ImageDraw, layer: Layer, starts: np.ndarray, ends: np.ndarray, colours: Sequence[RGB],
            widths: np.ndarray) -> Box | None:
-    """``arrow`` from each of ``starts`` (k, 3) to ``ends`` (k, 3) in its colour and width, drawn in order,
+    """An arrow from each of ``starts`` (k, 3) to ``ends`` (k, 3) (m) seen through the layer's camera, in its
+    colour and ``widths`` px thick, drawn in order (none where shorter than a pixel or behind the camera),
     with the geometry of all of them computed at once; returns the union of their boxes."""
     k = len(starts)
     if k == 0:
