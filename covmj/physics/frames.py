@@ -18,7 +18,6 @@ from typing import Any, Sequence
 
 import mujoco
 import numpy as np
-from PIL import Image, ImageDraw
 
 from covmj.geometry import yaw_from_quat
 from covmj.physics import overlays as ov
@@ -29,8 +28,6 @@ from covmj.physics.world import World
 
 _FLOOR_OVERLAYS = frozenset({"cells", "trails", "states", "collisions"})
 _AWAY = 1.0e4  # m: where agents go while the empty scene's depth is taken
-_RING_XY = np.column_stack([np.cos(np.linspace(0, 2 * np.pi, 16, endpoint=False)),
-                            np.sin(np.linspace(0, 2 * np.pi, 16, endpoint=False))])
 
 
 class RenderError(RuntimeError):
@@ -87,6 +84,7 @@ class FrameRenderer:
         self._pose_layout()
         self._cover_geoms, self.tops = self._agent_geoms()
         self._rgba = self.model.geom_rgba.copy()
+        self._colours: dict[ov.RGB, np.ndarray] = {}  # state colours as MuJoCo rgba
         self._gl, self._mjr = _gl_context(options.width, options.height, self.model)
         self.scene = mujoco.MjvScene(self.model, maxgeom=self.model.ngeom + 4 * world.n + 256)
         self.option = mujoco.MjvOption()
@@ -102,7 +100,6 @@ class FrameRenderer:
             self.layer = ov.Layer(camera)
             self._bare_floor = self._static_floor()
         self.overhead = ov.Layer(camera)
-        self._body_radii = np.asarray(world.body_radii, dtype=float)
         self.arrow_seconds = ov.arrow_scale(cast.diagonal, float(np.max(world.max_speeds)) if world.n else 1.0)
 
     # ---------------------------------------------------------------------------------------- building
@@ -116,17 +113,15 @@ class FrameRenderer:
     def _static_floor(self) -> np.ndarray:
         """Where the bare floor shows in the scene without agents (not under a border line or wall), top row first.
 
-        The camera is fixed, so this holds for every frame; the agents' silhouettes are taken out per frame.
+        The camera is fixed, so this holds for every frame; what agents or markers hide is taken out per frame
+        (where a pixel no longer has the empty scene's colour).
         """
         self.set_poses(np.full((self.world.n, 3), _AWAY))
         empty = self._draw(self.option, depth=True).copy()
         self._empty = self._rgb[::-1].copy()  # the empty scene's colours, top row first
         self._ground = self._empty.copy()
         self._ground_drawn = np.zeros(self._empty.shape[:2], dtype=bool)
-        self._lasting = (np.zeros(0, dtype=np.intp), np.zeros(0, dtype=np.intp))  # rows, cols drawn on for good
-        self._hidden = Image.new("L", (self.options.width, self.options.height), 0)
-        self._hidden_draw = ImageDraw.Draw(self._hidden)
-        self._hidden_box: ov.Box | None = None
+        self._lasting = np.zeros(0, dtype=np.intp)  # the pixels drawn on for good (flat indices, top row first)
         floor_only = mujoco.MjvOption()
         floor_only.geomgroup[:] = 0
         floor_only.geomgroup[0] = 1  # the floor plane; border lines and walls are in group 2
@@ -215,7 +210,10 @@ class FrameRenderer:
         self.set_poses(row.poses)
         if "states" in self.overlays and row.states:
             for i, geoms in enumerate(self._cover_geoms):
-                self.model.geom_rgba[geoms] = ov.rgba(self.cast.colour(i, row.states[i]))
+                colour = self.cast.colour(i, row.states[i])
+                if colour not in self._colours:
+                    self._colours[colour] = ov.rgba(colour)
+                self.model.geom_rgba[geoms] = self._colours[colour]
         mujoco.mjv_updateScene(self.model, self.data, self.option, None, self.camera, mujoco.mjtCatBit.mjCAT_ALL,
                                self.scene)
         if "collisions" in self.overlays:
@@ -233,10 +231,8 @@ class FrameRenderer:
         if "velocities" in self.overlays:
             box = self._arrows(row)
             if box is not None:
-                x0, y0, x1, y1 = box
-                rr, cc, rgb, alpha = self.overhead.drawn(box)
-                r, c = rr + y0, cc + x0
-                frame[r, c] = ov.mix_pixels(frame[r, c], rgb, alpha)
+                k, rgb, alpha = self.overhead.drawn(box)
+                ov.paint(frame.reshape(-1, 3), k, rgb, alpha)
         if "caption" in self.overlays:
             frame = ov.draw_caption(frame, caption(self.cast, playback), self.cast.legend(self.overlays))
         return frame
@@ -246,8 +242,9 @@ class FrameRenderer:
 
         The ground (the empty scene's floor with the lasting shapes blended in) is kept up to date where the
         lasting shapes changed; a frame copies the ground's drawn pixels, then blends its own shapes over the
-        ground, wherever the bare floor showed in the empty scene and no agent hides it now (the floor looks
-        the same with or without agents: no shadows, no reflections).
+        ground, wherever the bare floor showed in the empty scene and no agent hides it now: where the frame
+        has the empty scene's colour (the floor looks the same with or without agents: no shadows, no
+        reflections), so that shapes go behind the bodies' true outlines at no cost beyond the test.
         """
         layer = self.layer
         assert layer is not None and pb.row is not None
@@ -261,49 +258,28 @@ class FrameRenderer:
             new = (lasting[..., 3] > 0) & ~self._ground_drawn[y0:y1, x0:x1]
             self._ground_drawn[y0:y1, x0:x1] |= new
             r, c = np.nonzero(new)
-            self._lasting = (np.concatenate([self._lasting[0], r + y0]), np.concatenate([self._lasting[1], c + x0]))
+            self._lasting = np.concatenate([self._lasting, (r + y0) * self.options.width + c + x0])
         self._paint(pb)
-        hidden = self._silhouettes(pb.row)
-        r, c = self._lasting
-        if len(r):
-            keep = self._bare_floor[r, c] & (hidden[r, c] == 0)
-            r, c = r[keep], c[keep]
-            frame[r, c] = self._ground[r, c]
-        box = layer.box()
-        if box is None:
-            return
-        x0, y0, x1, y1 = box
-        rr, cc, rgb, alpha = layer.drawn(box)
-        r, c = rr + y0, cc + x0
-        keep = self._bare_floor[r, c] & (hidden[r, c] == 0)
-        r, c = r[keep], c[keep]
-        frame[r, c] = ov.mix_pixels(self._ground[r, c], rgb[keep], alpha[keep])
+        out, ground, empty = frame.reshape(-1, 3), self._ground.reshape(-1, 3), self._empty.reshape(-1, 3)
+        shown = self._bare_floor.reshape(-1)
 
-    def _silhouettes(self, row: Row) -> np.ndarray:
-        """Where the agents hide the floor, uint8 (h, w) nonzero there: each agent as a cylinder of its enclosing
-        radius from the floor to its top — two projected discs and the band between them."""
-        image, draw, camera = self._hidden, self._hidden_draw, self.layer.camera
-        if self._hidden_box is not None:
-            image.paste(0, self._hidden_box)
-        for i in self._visible(row):
-            x, y = row.poses[i, :2]
-            r = self._body_radii[i]
-            circle = np.column_stack([x + r * _RING_XY[:, 0], y + r * _RING_XY[:, 1]])
-            pts = np.vstack([np.column_stack([circle, np.zeros(len(circle))]),
-                             np.column_stack([circle, np.full(len(circle), self.tops[i])]),
-                             [[x, y, 0.0], [x, y, self.tops[i]]]])
-            px, depth = camera.project(pts)
-            if np.any(depth <= 1e-3):
-                continue
-            px -= 0.5
-            k = len(circle)
-            bottom, top, ends = px[:k], px[k:2 * k], px[2 * k:]
-            draw.polygon([tuple(q) for q in bottom.tolist()], fill=255)
-            draw.polygon([tuple(q) for q in top.tolist()], fill=255)
-            width = min(np.ptp(bottom, axis=0).min(), np.ptp(top, axis=0).min())
-            draw.line([tuple(q) for q in ends.tolist()], fill=255, width=max(1, int(width)))
-        self._hidden_box = image.getbbox()
-        return np.asarray(image)
+        def showing(k: np.ndarray) -> np.ndarray:
+            """Which of the pixels ``k`` show the bare floor now: floor in the empty scene and, in this frame,
+            its colour there (no agent or marker in front of it: the floor has no shadows or reflections)."""
+            mask = shown[k]
+            mask[mask] = (out.take(k[mask], axis=0) == empty.take(k[mask], axis=0)).all(axis=1)
+            return mask
+
+        lasting = self._lasting[showing(self._lasting)]  # both tests on this frame before drawing into it
+        box = layer.box()
+        if box is not None:
+            k, rgb, alpha = layer.drawn(box)
+            keep = showing(k)
+            k = k[keep]
+        if len(lasting):
+            ov.paint(out, lasting, ground.take(lasting, axis=0))
+        if box is not None:
+            ov.paint(out, k, ov.mix_pixels(ground.take(k, axis=0), rgb[keep], alpha[keep]))
 
     def _visible(self, row: Row) -> np.ndarray:
         """Agents near the mission space (parked obstacle pools wait far outside it)."""
@@ -317,21 +293,20 @@ class FrameRenderer:
         layer.begin()
         draw = layer.draw
         if "trails" in self.overlays:
-            for i, pts in pb.trails():
-                state = pb.row.states[i] if pb.row.states else ""
-                layer.add(ov.polyline(draw, layer, pts, cast.colour(i, state), 2, alpha=170))
+            trails = list(pb.trails())
+            states = pb.row.states
+            layer.add(ov.polylines(draw, layer, [pts for _, pts in trails],
+                                   [cast.colour(i, states[i] if states else "") for i, _ in trails], 2, alpha=170))
         if "cells" in self.overlays:
-            cells = pb.cells()
+            cells = pb.cell_rings()
             if cells is not None:
-                polygons, centroids = cells
+                rings, centroids = cells
                 team = cast.coverage_team
                 sweeping = team is not None and cast.team_kind[team] == "pair_sweeping"
-                for k, cell in enumerate(polygons):
-                    if cell.is_empty:
-                        continue
-                    # Each sweeping pair's cell in its spiral member's colour; coverage cells grey.
-                    colour = cast.base[cast.team_agents[team][k * cast.pair_size]] if sweeping else ov.CELL_EDGE
-                    layer.add(ov.polyline(draw, layer, np.asarray(cell.exterior.coords), colour, 3 if sweeping else 2))
+                # Each sweeping pair's cell in its spiral member's colour; coverage cells grey.
+                colours = [cast.base[cast.team_agents[team][k * cast.pair_size]] if sweeping else ov.CELL_EDGE
+                           for k, _ in rings]
+                layer.add(ov.polylines(draw, layer, [ring for _, ring in rings], colours, 3 if sweeping else 2))
                 layer.add(ov.crosses(draw, layer, centroids, 4, ov.CENTROID, 1.5))
             for i, path in pb.planned_paths():
                 colour = ov.mix(cast.colour(i, "crossing"), (0, 0, 0), 0.3)
@@ -346,13 +321,14 @@ class FrameRenderer:
         """Draw the velocity arrows into the overhead layer; return what it covers (None: nothing)."""
         layer, scale = self.overhead, self.arrow_seconds
         layer.begin()
-        for i in self._visible(row):
-            p = row.poses[i, :2]
-            z = self.tops[i] + 2 * self.pixel
-            start = np.array([p[0], p[1], z])
-            # The paper's look: a thick red ORCA arrow, a thin blue preferred one on top (both show if equal).
-            for v, colour, width in ((row.v_safe[i], ov.V_SAFE, 3.0), (row.v_pref[i], ov.V_PREF, 1.0)):
-                layer.add(ov.arrow(layer.draw, layer, start, start + [v[0] * scale, v[1] * scale, 0.0], colour, width))
+        agents = self._visible(row)
+        # The paper's look: a thick red ORCA arrow, a thin blue preferred one on top (both show if equal);
+        # per agent the ORCA arrow, then the preferred one.
+        start = np.column_stack([row.poses[agents, :2], self.tops[agents] + 2 * self.pixel]).repeat(2, axis=0)
+        v = np.stack([row.v_safe[agents], row.v_pref[agents]], axis=1).reshape(-1, 2)
+        end = start + np.column_stack([v * scale, np.zeros(len(v))])
+        layer.add(ov.arrows(layer.draw, layer, start, end, [ov.V_SAFE, ov.V_PREF] * len(agents),
+                            np.tile([3.0, 1.0], len(agents))))
         return layer.box()
 
     def close(self) -> None:

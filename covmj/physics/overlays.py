@@ -4,11 +4,11 @@ Four surfaces, each suited to what it carries:
 
 - the **floor layer** (``Layer``): shapes given in world coordinates on the floor, projected through the
   frame's camera (``Camera``) and drawn in screen space; ``covmj.physics.frames`` puts them in only where the
-  floor shows (the bare floor of the empty scene, found once from its depth buffer, minus the agents'
-  silhouettes), so they show in every camera and hide behind the bodies. Everything that lies on the floor
-  goes there: Voronoi cells and centroids, swept and planned paths, trails, collision rings. Hundreds of
-  scene geoms would cost more than the frame itself on a software OpenGL (each geom is a draw call of
-  20-250 us with llvmpipe), and a floor texture re-uploaded every frame costs about 10 ms.
+  floor shows (the bare floor of the empty scene, found once from its depth buffer, where the frame still
+  has the empty scene's colour), so they show in every camera and hide behind the bodies. Everything that
+  lies on the floor goes there: Voronoi cells and centroids, swept and planned paths, trails, collision
+  rings. Hundreds of scene geoms would cost more than the frame itself on a software OpenGL (each geom is a
+  draw call of 20-250 us with llvmpipe), and a floor texture re-uploaded every frame costs about 10 ms.
 - the **overhead layer**: velocity arrows at the height of the bodies' tops, projected through the same
   camera and drawn over the frame (they are above the bodies they belong to; a MuJoCo arrow geom costs
   about 0.3 ms on llvmpipe, one drawn here a few microseconds).
@@ -122,14 +122,19 @@ class Camera:
 
         ``points`` are (k, 2) on the floor (z = 0) or (k, 3).
         """
-        p = np.asarray(points, dtype=float).reshape(-1, np.asarray(points).shape[-1] if np.ndim(points) else 2)
-        if p.shape[1] == 2:
-            p = np.column_stack([p, np.zeros(len(p))])
-        c = (p - self.pos) @ self.rot  # camera-frame coordinates
-        depth = -c[:, 2]
+        p = np.asarray(points, dtype=float)
+        p = p.reshape(-1, p.shape[-1] if p.ndim else 2)
+        # Camera-frame coordinates, element by element (the same bits whichever points share the call).
+        r = self.rot
+        dx, dy = p[:, 0] - self.pos[0], p[:, 1] - self.pos[1]
+        dz = p[:, 2] - self.pos[2] if p.shape[1] == 3 else np.full(len(p), -self.pos[2])
+        cx = dx * r[0, 0] + dy * r[1, 0] + dz * r[2, 0]
+        cy = dx * r[0, 1] + dy * r[1, 1] + dz * r[2, 1]
+        depth = -(dx * r[0, 2] + dy * r[1, 2] + dz * r[2, 2])
         safe = np.where(depth > 1e-6, depth, np.nan)
-        px = np.column_stack([self.width / 2 + self.focal * c[:, 0] / safe,
-                              self.height / 2 - self.focal * c[:, 1] / safe])
+        px = np.empty((len(p), 2))
+        px[:, 0] = self.width / 2 + self.focal * cx / safe
+        px[:, 1] = self.height / 2 - self.focal * cy / safe
         return px, depth
 
 
@@ -235,16 +240,38 @@ class Layer:
             self._rgb[k], self._alpha[k] = key[0], key[1]
         return self._inks[key]
 
-    def drawn(self, box: Box) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """This frame's drawn pixels within ``box``: rows, cols (in the box), colours (k, 3), opacities (k,)."""
-        index = np.asarray(self.image.crop(box))
-        rows, cols = np.nonzero(index)
-        ink = index[rows, cols]
-        return rows, cols, self._rgb[ink], self._alpha[ink]
+    def drawn(self, box: Box) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """This frame's drawn pixels within ``box``: their indices in the frame's pixels flattened (row-major),
+        colours (k, 3), opacities (k,)."""
+        x0, y0, x1, y1 = box
+        index = pixels_of(self.image.crop(box))
+        k = flat_nonzero(index)
+        ink = index[k]
+        rows, cols = np.divmod(k, x1 - x0)
+        return (rows + y0) * self.camera.width + (cols + x0), self._rgb[ink], self._alpha[ink]
 
     def lasting_array(self, box: Box) -> np.ndarray:
         """The lasting shapes within ``box`` as an (h, w, 4) uint8 RGBA array."""
         return np.asarray(self.lasting.crop(box))
+
+
+def pixels_of(image: Image.Image) -> np.ndarray:
+    """A one-byte-per-pixel image's pixels, row-major and read-only: (w * h,) uint8.
+
+    ``np.frombuffer(image.tobytes())`` takes a third to a tenth of the time of ``np.asarray(image)``.
+    """
+    return np.frombuffer(image.tobytes(), dtype=np.uint8)
+
+
+def flat_nonzero(a: np.ndarray) -> np.ndarray:
+    """``np.flatnonzero`` of a C-contiguous uint8 array, fast where few bytes are set (lines on a layer):
+    eight bytes are tested at a time, and only the words with a set byte are looked into."""
+    flat = a.reshape(-1)
+    m = len(flat) // 8 * 8
+    words = np.flatnonzero(flat[:m].view(np.uint64))
+    k = (words[:, None] * 8 + np.arange(8)).reshape(-1)
+    k = k[flat[k] != 0]
+    return np.concatenate([k, np.flatnonzero(flat[m:]) + m]) if m < len(flat) else k
 
 
 def _extent(runs: list[list[tuple[float, float]]], width: float) -> Box | None:
@@ -272,8 +299,60 @@ def polyline(draw: ImageDraw.ImageDraw, layer: Layer, points: np.ndarray, colour
     runs = layer.pixels(pts)
     for run in runs:
         if len(run) >= 2:
-            draw.line(run, fill=_fill(draw, colour, alpha), width=max(1, int(round(width))), joint="curve")
+            draw.line(_line_coords(np.asarray(run), width), fill=_fill(draw, colour, alpha),
+                      width=max(1, int(round(width))), joint="curve")
     return _extent(runs, width)
+
+
+def _box(lo: np.ndarray, hi: np.ndarray, margin: np.ndarray | float) -> Box | None:
+    """The union of the boxes [lo - margin, hi + margin] (k, 2) as ``_extent`` makes them (None: k = 0)."""
+    if not len(lo):
+        return None
+    a = np.floor(lo - np.reshape(margin, (-1, 1))).min(axis=0)
+    b = np.ceil(hi + np.reshape(margin, (-1, 1))).max(axis=0)
+    return (int(a[0]), int(a[1]), int(b[0]) + 1, int(b[1]) + 1)
+
+
+def polylines(draw: ImageDraw.ImageDraw, layer: Layer, lines: Sequence[np.ndarray], colours: Sequence[RGB],
+              width: float, alpha: int = 255) -> Box | None:
+    """``polyline`` for each of ``lines`` in its colour, with one projection for all their points; returns
+    the union of their boxes.
+
+    Per frame there are as many lines as agents (trails) and cells: one projection instead of one per line
+    saves most of their cost.
+    """
+    pts = [np.asarray(q, dtype=float) for q in lines]
+    if not pts:
+        return None
+    px, depth = layer.camera.project(np.concatenate(pts))
+    if not np.all(depth > 1e-3):  # some point behind the camera: split the lines there, one by one
+        box = None
+        for q, colour in zip(pts, colours):
+            box = union(box, polyline(draw, layer, q, colour, width, alpha=alpha))
+        return box
+    px -= 0.5
+    xy = _line_coords(px, width)
+    w = max(1, int(round(width)))
+    k = 0
+    for q, colour in zip(pts, colours):
+        n = len(q)
+        if n >= 2:
+            draw.line(xy[k:k + n], fill=_fill(draw, colour, alpha), width=w, joint="curve")
+        k += n
+    return _box(px.min(axis=0)[None], px.max(axis=0)[None], width / 2 + 2)
+
+
+def _line_coords(px: np.ndarray, width: float) -> np.ndarray | list[tuple[float, float]]:
+    """Pixel coordinates (k, 2) as ``ImageDraw.line`` takes them, cheaply where that gives the same pixels.
+
+    Pillow draws lines up to 4 px wide between the coordinates truncated to integers, with no joints, and
+    reads a buffer as float32 pairs: truncated first, the coordinates are exact in float32, and handing
+    them over costs no Python float per point (a list of tuples of a trail costs more than drawing it).
+    Wider lines get round joints computed in Python from the list.
+    """
+    if max(1, int(round(width))) <= 4:
+        return np.ascontiguousarray(np.trunc(px), dtype=np.float32)
+    return list(map(tuple, px.tolist()))
 
 
 def band(draw: ImageDraw.ImageDraw, layer: Layer, points: np.ndarray, colour: RGB, width_m: float,
@@ -317,24 +396,37 @@ def crosses(draw: ImageDraw.ImageDraw, layer: Layer, centres: np.ndarray, size: 
     return _extent(runs, 2 * size + width)
 
 
-def arrow(draw: ImageDraw.ImageDraw, layer: Layer, start: np.ndarray, end: np.ndarray, colour: RGB,
-          width: float) -> Box | None:
-    """An arrow from ``start`` to ``end`` (3-vectors, m) seen through the layer's camera, ``width`` px thick."""
-    runs = layer.pixels(np.stack([start, end]))
-    if len(runs) != 1 or len(runs[0]) != 2:
+def arrows(draw: ImageDraw.ImageDraw, layer: Layer, starts: np.ndarray, ends: np.ndarray, colours: Sequence[RGB],
+           widths: np.ndarray) -> Box | None:
+    """An arrow from each of ``starts`` (k, 3) to ``ends`` (k, 3) (m) seen through the layer's camera, in its
+    colour and ``widths`` px thick, drawn in order (none where shorter than a pixel or behind the camera),
+    with the geometry of all of them computed at once; returns the union of their boxes."""
+    k = len(starts)
+    if k == 0:
         return None
-    (x0, y0), (x1, y1) = runs[0]
-    d = np.array([x1 - x0, y1 - y0])
-    length = float(np.hypot(*d))
-    if length < 1.0:
+    px, depth = layer.camera.project(np.concatenate([starts, ends]))
+    px -= 0.5
+    p0, p1 = px[:k], px[k:]
+    d = p1 - p0
+    length = np.hypot(d[:, 0], d[:, 1])
+    ok = (depth[:k] > 1e-3) & (depth[k:] > 1e-3) & ~(length < 1.0)
+    if not ok.any():
         return None
-    u, n = d / length, np.array([-d[1], d[0]]) / length
-    head = min(length * 0.45, 3.0 * width + 3.0)
-    base = np.array([x1, y1]) - u * head
-    draw.line([(x0, y0), tuple(base)], fill=_fill(draw, colour, 255), width=max(1, int(round(width))))
-    wing = n * (1.2 * width + 2.0)
-    draw.polygon([(x1, y1), tuple(base + wing), tuple(base - wing)], fill=_fill(draw, colour, 255))
-    return _extent([[(x0, y0), (x1, y1), tuple(base + wing), tuple(base - wing)]], width)
+    p0, p1, d, length = p0[ok], p1[ok], d[ok], length[ok, None]
+    width = np.asarray(widths, dtype=float)[ok]
+    u, n = d / length, np.column_stack([-d[:, 1], d[:, 0]]) / length
+    head = np.minimum(length[:, 0] * 0.45, 3.0 * width + 3.0)
+    base = p1 - u * head[:, None]
+    wing = n * (1.2 * width + 2.0)[:, None]
+    left, right = base + wing, base - wing
+    colours = [c for c, keep in zip(colours, ok.tolist()) if keep]
+    for c, w, a, b, tip, l, r in zip(colours, width.tolist(), p0.tolist(), base.tolist(), p1.tolist(), left.tolist(),
+                                     right.tolist()):
+        ink = _fill(draw, c, 255)
+        draw.line([tuple(a), tuple(b)], fill=ink, width=max(1, int(round(w))))
+        draw.polygon([tuple(tip), tuple(l), tuple(r)], fill=ink)
+    corners = np.stack([p0, p1, left, right])
+    return _box(corners.min(axis=0), corners.max(axis=0), width / 2 + 2)
 
 
 def mix_pixels(under: np.ndarray, colour: np.ndarray, alpha: np.ndarray) -> np.ndarray:
@@ -342,6 +434,18 @@ def mix_pixels(under: np.ndarray, colour: np.ndarray, alpha: np.ndarray) -> np.n
     a = alpha.astype(np.uint16)[:, None]
     a += a >> 7  # 0..255 -> 0..256, so that ">> 8" below divides exactly at both ends
     return ((under.astype(np.uint16) * (256 - a) + colour.astype(np.uint16) * a) >> 8).astype(np.uint8)
+
+
+def paint(pixels: np.ndarray, k: np.ndarray, colour: np.ndarray, alpha: np.ndarray | None = None) -> None:
+    """Set the pixels ``k`` of ``pixels`` ((n, 3) uint8, C-contiguous) to ``colour`` (k, 3), or with ``alpha``
+    blend it over them (``mix_pixels``), in place.
+
+    Indexing (n, 3) rows with ``take`` and writing them as 3-byte items with ``put`` takes a fifth of the
+    time of ``pixels[k]`` both ways.
+    """
+    if alpha is not None:
+        colour = mix_pixels(pixels.take(k, axis=0), colour, alpha)
+    pixels.view("V3").reshape(-1).put(k, np.ascontiguousarray(colour, dtype=np.uint8).view("V3").reshape(-1))
 
 
 def blend(frame: np.ndarray, layer: np.ndarray) -> None:
@@ -386,10 +490,25 @@ def font(size: int) -> ImageFont.FreeTypeFont | ImageFont.ImageFont:
 
 def _darken(strip: np.ndarray) -> np.ndarray:
     """A darkened copy of a strip of the frame (still see-through) to write on."""
-    return (strip.astype(np.uint16) * 2 // 7).astype(np.uint8)
+    out = strip.astype(np.uint16)
+    out *= 2
+    out //= 7  # in place: a third of the time of the same arithmetic making new arrays
+    return out.astype(np.uint8)
 
 
 _LEGENDS: dict[tuple, np.ndarray] = {}
+_LEGEND_PIXELS: dict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+
+
+def _legend_pixels(legend: tuple[tuple[str, RGB], ...], width: int, size: int, pad: int) -> tuple[np.ndarray, ...]:
+    """The legend sprite's drawn pixels: flat indices into its strip, colours (k, 3), opacities (k,); cached."""
+    key = (legend, width, size, pad)
+    if key not in _LEGEND_PIXELS:
+        sprite = _legend_sprite(legend, width, size, pad)
+        k = np.flatnonzero(sprite[..., 3])
+        flat = sprite.reshape(-1, 4)
+        _LEGEND_PIXELS[key] = (k, flat[k, :3].copy(), flat[k, 3].copy())
+    return _LEGEND_PIXELS[key]
 
 
 def _legend_sprite(legend: tuple[tuple[str, RGB], ...], width: int, size: int, pad: int) -> np.ndarray:
@@ -448,11 +567,17 @@ def _word(word: str, size: int) -> tuple[np.ndarray, float]:
 def _write(strip: np.ndarray, text: str, x: float, y: int, size: int, colour: RGB) -> None:
     """Write ``text`` into ``strip`` (h, w, 3) in place at (x, y), word by word from the cache.
 
-    Rendering a whole caption line with FreeType every frame costs more than the frame's other overlays.
+    Rendering a whole caption line with FreeType every frame costs more than the frame's other overlays;
+    the words' masks are put side by side into one mask (words do not overlap: a space parts them), blended
+    in once.
     """
     h, w = strip.shape[:2]
-    ink = np.array(colour, dtype=np.uint16)
+    gh = min(size + size // 2, h - y)
+    if gh <= 0:
+        return
+    line = np.zeros((gh, w), dtype=np.uint8)
     space = _glyph(" ", size)[1]
+    start, end = w, 0
     for k, word in enumerate(text.split(" ")):
         if k:
             x += space
@@ -460,13 +585,22 @@ def _write(strip: np.ndarray, text: str, x: float, y: int, size: int, colour: RG
             continue
         mask, advance = _word(word, size)
         x0 = int(round(x))
-        gh, gw = min(mask.shape[0], h - y), min(mask.shape[1], w - x0)
+        gw = min(mask.shape[1], w - x0)
         if gw <= 0:
             break
-        a = mask[:gh, :gw, None].astype(np.uint16)
-        box = strip[y:y + gh, x0:x0 + gw]
-        box[...] = ((box.astype(np.uint16) * (255 - a) + ink * a + 127) // 255).astype(np.uint8)
+        np.maximum(line[:, x0:x0 + gw], mask[:gh, :gw], out=line[:, x0:x0 + gw])
+        start, end = min(start, x0), max(end, x0 + gw)
         x += advance
+    if end <= start:
+        return
+    a = line[:, start:end, None].astype(np.uint16)
+    box = strip[y:y + gh, start:end]
+    out = box.astype(np.uint16)
+    out *= 255 - a
+    out += np.array(colour, dtype=np.uint16) * a
+    out += 127
+    out //= 255
+    box[...] = out
 
 
 def draw_caption(frame: np.ndarray, text: str, legend: Sequence[tuple[str, RGB]] = ()) -> np.ndarray:
@@ -481,8 +615,10 @@ def draw_caption(frame: np.ndarray, text: str, legend: Sequence[tuple[str, RGB]]
     frame[:height] = _darken(frame[:height])
     _write(frame[:height], text, pad, pad, size, (255, 255, 255))
     if legend:
-        frame[h - height:] = _darken(frame[h - height:])
-        blend(frame[h - height:], _legend_sprite(tuple(legend), w, size, pad))
+        strip = _darken(frame[h - height:])
+        k, colour, alpha = _legend_pixels(tuple(legend), w, size, pad)
+        paint(strip.reshape(-1, 3), k, colour, alpha)
+        frame[h - height:] = strip
     return frame
 
 
