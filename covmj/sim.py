@@ -55,30 +55,33 @@ class _AvoidanceSetup:
     body_polygons: dict[int, ConvexPolygon]
     rotation_groups: tuple[tuple[np.ndarray, ConvexPolygon], ...] = ()  # agents sharing one body polygon
 
-    def rotated(self, n: int, yaw: np.ndarray) -> list[ConvexPolygon | None]:
-        """Every S_AHV turned by its robot's heading: ``ConvexPolygon.rotated`` for a whole group at once.
+    def rotated(self, n: int, yaw: np.ndarray) -> orca.VelocityLines:
+        """Every S_AHV turned by its robot's heading, as ORCA's stacked velocity lines: one group at a time.
 
-        Each robot's rotation matrix is the one ``rotated`` builds (``math`` cos/sin), and numpy's stacked
-        matmul rounds as one matmul per robot does, so the vertices are bit for bit ``rotated``'s.
+        Each robot's rotation matrix is the one ``ConvexPolygon.rotated`` builds (``math`` cos/sin), numpy's
+        stacked matmul rounds as one matmul per robot does, and the edge directions are computed as
+        ``orca.pack_state`` computes them from polygons, so the lines are bit for bit those of the rotated
+        polygons (without a polygon object per robot and tick: a fifth of the tick at 1000 robots).
         """
-        out: list[ConvexPolygon | None] = [None] * n
+        counts = np.zeros(n, dtype=np.int64)
+        for ids, body in self.rotation_groups:
+            counts[ids] = len(body.vertices)
+        start = np.zeros(n + 1, dtype=np.int64)
+        np.cumsum(counts, out=start[1:])
+        lines = np.empty((int(start[-1]), 4))
         for ids, body in self.rotation_groups:
             angles = yaw[ids].tolist()
             c = np.array([math.cos(a) for a in angles])
             s = np.array([math.sin(a) for a in angles])
             rots = np.empty((len(ids), 2, 2))
             rots[:, 0, 0], rots[:, 0, 1], rots[:, 1, 0], rots[:, 1, 1] = c, s, -s, c
-            verts = np.matmul(body.vertices[None], rots)
-            normals = np.matmul(body.normals[None], rots)
-            centroids = np.matmul(body.centroid[None, None], rots)[:, 0]
-            shared = {"offsets": body.offsets, "area": body.area, "diameter": body.diameter}
-            for k, i in enumerate(ids.tolist()):
-                # the frozen dataclass's __init__ (six object.__setattr__ calls) is a third of this loop at
-                # 1000 robots; the fields are those ConvexPolygon.rotated sets
-                polygon = object.__new__(ConvexPolygon)
-                polygon.__dict__.update(shared, vertices=verts[k], normals=normals[k], centroid=centroids[k])
-                out[i] = polygon
-        return out
+            verts = np.matmul(body.vertices[None], rots)  # (g, k, 2)
+            d = np.roll(verts, -1, axis=1) - verts
+            d = d / np.linalg.norm(d, axis=2)[..., None]
+            rows = start[ids][:, None] + np.arange(len(body.vertices))
+            lines[rows, :2] = verts
+            lines[rows, 2:] = d
+        return orca.VelocityLines(lines, start)
 
 
 class _Tally:
@@ -186,12 +189,15 @@ class Simulation:
         nh = (~w.holonomic) & av.nonholonomic
         epsilon = np.where(nh, av.tracking_error, 0.0)
         radii = w.radii + av.safety_margin + epsilon + (s.sensing.noise if av.inflate_by_noise else 0.0)
-        polygons = {}
+        polygons, by_drive = {}, {}
         for i in np.flatnonzero(nh):
             spec = w.specs[i]
-            polygons[int(i)] = orca.velocity_polygon(nonholonomic.body_frame_polygon(
-                av.tracking_error, av.time_to_heading, spec.wheel_radius * spec.max_wheel_speed, spec.axle_track,
-                bidirectional=self.tracker.bidirectional), f"S_AHV of agent {i}")
+            drive = (spec.wheel_radius * spec.max_wheel_speed, spec.axle_track)
+            if drive not in by_drive:  # one polygon per kind of drive (a big team: 1000 alike)
+                by_drive[drive] = orca.velocity_polygon(nonholonomic.body_frame_polygon(
+                    av.tracking_error, av.time_to_heading, *drive, bidirectional=self.tracker.bidirectional),
+                    f"S_AHV of agent {i}")
+            polygons[int(i)] = by_drive[drive]
         # The border is virtual: keep the footprint (not the ε- and noise-enlarged radius) inside it.
         border_radii = np.maximum(w.radii + av.border_margin, 0.0)
         parameters = orca.parameters(

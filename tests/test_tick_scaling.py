@@ -7,21 +7,29 @@ import math
 import numpy as np
 
 import covmj
-from covmj.control import taxonomy
+from covmj.control import orca, taxonomy
 from covmj.physics.placement import _Placed
 from covmj.sim import Simulation
 
 
 def test_all_s_ahv_polygons_turned_at_once_equal_each_one_turned_alone():
     sim = Simulation(covmj.load_scenario("sweeping"), seed=0, duration=0.1)
-    yaw = np.random.default_rng(0).uniform(-4.0, 4.0, sim.world.n)
-    turned = sim.avoiders.rotated(sim.world.n, yaw)
+    n = sim.world.n
+    yaw = np.random.default_rng(0).uniform(-4.0, 4.0, n)
+    turned = sim.avoiders.rotated(n, yaw)
     assert sim.avoiders.body_polygons
+    alone: list = [None] * n
     for i, body in sim.avoiders.body_polygons.items():
-        alone = body.rotated(float(yaw[i]))
-        for field in ("vertices", "normals", "offsets"):
-            np.testing.assert_array_equal(getattr(turned[i], field), getattr(alone, field))
-        np.testing.assert_array_equal(turned[i].lines, alone.lines)
+        alone[i] = body.rotated(float(yaw[i]))
+        np.testing.assert_array_equal(turned.lines[turned.start[i]:turned.start[i + 1]], alone[i].lines)
+    for i in set(range(n)) - set(sim.avoiders.body_polygons):
+        assert turned.start[i] == turned.start[i + 1]  # holonomic agents: no velocity polygon
+    # the kernel receives the same bits as from the polygons themselves
+    p, zeros = sim.avoiders.parameters, np.zeros((n, 2))
+    from_polygons = orca.pack_state(p, zeros, zeros, zeros, velocity_polygons=alone)
+    stacked = orca.pack_state(p, zeros, zeros, zeros, velocity_polygons=turned)
+    np.testing.assert_array_equal(stacked.vc_lines, from_polygons.vc_lines)
+    np.testing.assert_array_equal(stacked.vc_start, from_polygons.vc_start)
 
 
 def test_cooperation_blocks_give_the_matrix_and_alpha_of_the_dense_version():

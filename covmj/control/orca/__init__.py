@@ -54,8 +54,8 @@ from typing import Any, Sequence
 import numpy as np
 
 from covmj.control.orca import kernels as _k
-from covmj.control.orca.inputs import SOLVERS, Parameters, State, checked_state, pack_state, parameters, \
-    positions_count, velocity_polygon
+from covmj.control.orca.inputs import SOLVERS, Parameters, State, VelocityLines, checked_state, pack_state, \
+    parameters, positions_count, velocity_polygon
 from covmj.control.orca.kernels import HARD_CONFLICT, LP2_SOLVED, LP3_RAN
 from covmj.control.orca.reference import solve_qp
 from covmj.geometry import ConvexPolygon
@@ -67,6 +67,7 @@ __all__ = [
     "SOLVERS",
     "OrcaInfo",
     "Parameters",
+    "VelocityLines",
     "linear_program1",
     "linear_program2",
     "linear_program3",
@@ -160,7 +161,7 @@ def new_velocities(params: Parameters, positions: np.ndarray, velocities: np.nda
 
 def new_velocities_with_outcomes(params: Parameters, positions: np.ndarray, velocities: np.ndarray,
                                  pref_velocities: np.ndarray, responsibility: float | np.ndarray | None = None,
-                                 velocity_polygons: Sequence[ConvexPolygon | None] | None = None,
+                                 velocity_polygons: Sequence[ConvexPolygon | None] | VelocityLines | None = None,
                                  ) -> tuple[np.ndarray, np.ndarray]:
     """Like :func:`new_velocities` (``"lp"`` solver) but also return each agent's LP outcome (n,) int8:
     ``LP2_SOLVED`` (0), ``LP3_RAN`` (1: LP2 infeasible) or ``HARD_CONFLICT`` (2: the hard lines conflict).

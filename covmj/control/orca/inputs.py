@@ -162,7 +162,20 @@ def _responsibility(value: Any) -> tuple[int, float, np.ndarray]:
     return 1, 0.0, np.ascontiguousarray(value, dtype=float)
 
 
-def _velocity_lines(polygons: Sequence[ConvexPolygon | None] | None, n: int) -> tuple[np.ndarray, np.ndarray]:
+@dataclass(frozen=True, eq=False)
+class VelocityLines:
+    """Velocity polygons already in the kernel's form: ``lines`` (rows [px, py, dx, dy]) of which agent i owns
+    ``start[i]:start[i + 1]``, as :func:`pack_state` builds them from polygons (a caller that turns many
+    polygons per tick, the simulation, stacks them itself without making a polygon object per agent)."""
+
+    lines: np.ndarray
+    start: np.ndarray
+
+
+def _velocity_lines(polygons: Sequence[ConvexPolygon | None] | VelocityLines | None,
+                    n: int) -> tuple[np.ndarray, np.ndarray]:
+    if isinstance(polygons, VelocityLines):
+        return polygons.lines, polygons.start
     start = np.zeros(n + 1, dtype=np.int64)
     if polygons is None:
         return np.zeros((0, 4)), start
@@ -182,7 +195,7 @@ def _velocity_lines(polygons: Sequence[ConvexPolygon | None] | None, n: int) -> 
 
 def pack_state(params: Parameters, positions: np.ndarray, velocities: np.ndarray,
                pref_velocities: np.ndarray, responsibility: float | np.ndarray | None = None,
-               velocity_polygons: Sequence[ConvexPolygon | None] | None = None) -> State:
+               velocity_polygons: Sequence[ConvexPolygon | None] | VelocityLines | None = None) -> State:
     """Arrange one tick's state for the kernel; trusts shapes, values and polygons."""
     mode, scalar, mat = _responsibility(responsibility)
     vc, start = _velocity_lines(velocity_polygons, params.n)
