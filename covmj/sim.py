@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Callable, Iterable, Mapping, Protocol
 
 import numpy as np
@@ -55,7 +56,19 @@ class _AvoidanceSetup:
     body_polygons: dict[int, ConvexPolygon]
     rotation_groups: tuple[tuple[np.ndarray, ConvexPolygon], ...] = ()  # agents sharing one body polygon
 
-    def rotated(self, n: int, yaw: np.ndarray) -> orca.VelocityLines:
+    @cached_property
+    def _line_layout(self) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
+        """Where each agent's velocity lines go (``VelocityLines.start``) and each group's rows: the same every tick."""
+        n = self.parameters.n
+        counts = np.zeros(n, dtype=np.int64)
+        for ids, body in self.rotation_groups:
+            counts[ids] = len(body.vertices)
+        start = np.zeros(n + 1, dtype=np.int64)
+        np.cumsum(counts, out=start[1:])
+        rows = tuple(start[ids][:, None] + np.arange(len(body.vertices)) for ids, body in self.rotation_groups)
+        return start, rows
+
+    def rotated(self, yaw: np.ndarray) -> orca.VelocityLines:
         """Every S_AHV turned by its robot's heading, as ORCA's stacked velocity lines: one group at a time.
 
         Each robot's rotation matrix is the one ``ConvexPolygon.rotated`` builds (``math`` cos/sin), numpy's
@@ -63,13 +76,9 @@ class _AvoidanceSetup:
         ``orca.pack_state`` computes them from polygons, so the lines are bit for bit those of the rotated
         polygons (without a polygon object per robot and tick: a fifth of the tick at 1000 robots).
         """
-        counts = np.zeros(n, dtype=np.int64)
-        for ids, body in self.rotation_groups:
-            counts[ids] = len(body.vertices)
-        start = np.zeros(n + 1, dtype=np.int64)
-        np.cumsum(counts, out=start[1:])
+        start, group_rows = self._line_layout
         lines = np.empty((int(start[-1]), 4))
-        for ids, body in self.rotation_groups:
+        for (ids, body), rows in zip(self.rotation_groups, group_rows):
             angles = yaw[ids].tolist()
             c = np.array([math.cos(a) for a in angles])
             s = np.array([math.sin(a) for a in angles])
@@ -78,7 +87,6 @@ class _AvoidanceSetup:
             verts = np.matmul(body.vertices[None], rots)  # (g, k, 2)
             d = np.roll(verts, -1, axis=1) - verts
             d = d / np.linalg.norm(d, axis=2)[..., None]
-            rows = start[ids][:, None] + np.arange(len(body.vertices))
             lines[rows, :2] = verts
             lines[rows, 2:] = d
         return orca.VelocityLines(lines, start)
@@ -369,7 +377,7 @@ class Simulation:
                 b.responsibility(alpha)
             alpha[:, self.parked] = 0.0  # parked obstacles are out of the game
         target = self._unsqueeze(alpha, v_pref) if squeeze_switches else v_pref  # what ORCA aims for
-        polygons = setup.rotated(n, poses[:, 2])  # S_AHV turns with the robot's heading
+        polygons = setup.rotated(poses[:, 2])  # S_AHV turns with the robot's heading
         p = setup.parameters
         if views is None:
             v, outcome = orca.new_velocities_with_outcomes(p, self.estimates, velocities, target, alpha, polygons)

@@ -16,7 +16,7 @@ def test_all_s_ahv_polygons_turned_at_once_equal_each_one_turned_alone():
     sim = Simulation(covmj.load_scenario("sweeping"), seed=0, duration=0.1)
     n = sim.world.n
     yaw = np.random.default_rng(0).uniform(-4.0, 4.0, n)
-    turned = sim.avoiders.rotated(n, yaw)
+    turned = sim.avoiders.rotated(yaw)
     assert sim.avoiders.body_polygons
     alone: list = [None] * n
     for i, body in sim.avoiders.body_polygons.items():
