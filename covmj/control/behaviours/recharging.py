@@ -106,10 +106,9 @@ class RechargingBehaviour(CoverageBehaviour):
     def responsibility(self, alpha: np.ndarray) -> None:
         # covmj's ``away_share``: an away robot takes that share of avoiding the coverers; they still avoid
         # it fully (α = 1), so the pair's avoidance sums to more than 1 (the paper: away robots ignore them).
-        if not self.edits_responsibility():
-            return
         away = self._away()
-        alpha[np.ix_(self.agents[away], self.agents[~away])] = self.recharging.away_share
+        if self.recharging.away_share > 0 and away.any():
+            alpha[np.ix_(self.agents[away], self.agents[~away])] = self.recharging.away_share
 
     def _dock_point(self, position: np.ndarray, radius: float) -> np.ndarray:
         inner = self.area.buffer(-radius)
