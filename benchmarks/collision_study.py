@@ -20,6 +20,8 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any
 
+from covmj.experiments import presets
+
 #: The cases of the study: name -> (scenario, case, overrides).
 CASES: dict[str, tuple[str, str | None, dict]] = {
     "iii": ("perturbation", "iii", {}),
@@ -30,12 +32,13 @@ CASES: dict[str, tuple[str, str | None, dict]] = {
     "recharging-half": ("recharging", None, {"recharging": {"travel_fraction": 0.5}}),
 }
 
-#: The methods compared: name -> overrides by section (a section the scenario lacks is skipped).
+_PAPER = presets.load("paper")
+#: The methods compared: name -> overrides by section (a section the scenario lacks is skipped). The
+#: paper's method is the paper preset's avoidance: its [avoidance] switches and recharging's away_share,
+#: not its coverage law or its travel fraction (the cases set the speed of away robots).
 METHODS: dict[str, dict[str, dict[str, Any]]] = {
     "covmj": {},
-    "paper": {"avoidance": {"evade_noncooperative": False, "evasion_counts_cooperative": False,
-                            "share_evasion": False, "yield_in_lp3": False},
-              "recharging": {"away_share": 0.0}},
+    "paper": {"avoidance": _PAPER["avoidance"], "recharging": {"away_share": _PAPER["recharging"]["away_share"]}},
 }
 
 
