@@ -21,9 +21,13 @@ from typing import TYPE_CHECKING, Callable
 import numpy as np
 from numba import njit
 
+from covmj import jit_cache
 from covmj.physics import kernels
 from covmj.physics.collisions import REBUILD_SHIFT
 from covmj.physics.native import Native, call_step, call_ufunc, load_f64, load_i32, native
+
+# The period kernel compiles kernels.py's and native.py's functions into its own cache: drop it when any changed.
+jit_cache.drop_stale(__file__, ("period.py", "kernels.py", "native.py"))
 
 if TYPE_CHECKING:
     from covmj.physics.actuation import Tracker

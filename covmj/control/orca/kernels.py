@@ -14,7 +14,11 @@ import math
 import numpy as np
 from numba import njit
 
+from covmj import jit_cache
 from covmj.control.orca.evasion import evasion_target
+
+# solve_all compiles evasion.py's planner into its own cache: drop it when either file changed.
+jit_cache.drop_stale(__file__, ("kernels.py", "evasion.py"))
 
 #: RVO2's ``RVO_EPSILON`` (parallel-line threshold of LP1 and LP3).
 EPS = 1e-5
