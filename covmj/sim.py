@@ -25,7 +25,7 @@ from covmj.geometry import ConvexPolygon, convex_polygon
 from covmj.control.behaviours import REGISTRY, Behaviour, RunSeries, Setup, Tick
 from covmj.physics.actuation import Tracker
 from covmj.physics.collisions import CollisionCounter, CollisionEvent
-from covmj.physics.divergence import DivergenceCheck
+from covmj.physics.divergence import DivergenceCheck, Diverged
 from covmj.physics.period import control_period
 from covmj.physics.placement import PARK_DISTANCE as _PARK_DISTANCE, StartPlacementError, place_agents
 from covmj.physics.world import World
@@ -503,6 +503,15 @@ class Simulation:
 def run(scenario: Scenario, seed: int | None = None, avoidance: bool | None = None,
         duration: float | None = None, *, progress: bool = False,
         listeners: Iterable[Listener] = (), hooks: Iterable[Hook] = ()) -> Result:
-    """Run ``scenario`` headless and return its ``Result`` (see ``covmj.recorder``)."""
-    return Simulation(scenario, seed=seed, avoidance=avoidance, duration=duration, listeners=listeners,
-                      hooks=hooks).run(progress)
+    """Run ``scenario`` headless and return its ``Result`` (see ``covmj.recorder``).
+
+    Raises:
+        covmj.physics.divergence.Diverged: the physics diverged; its ``result`` holds the run up to the last
+            tick recorded (status "diverged"), as ``covmj run`` writes it.
+    """
+    sim = Simulation(scenario, seed=seed, avoidance=avoidance, duration=duration, listeners=listeners, hooks=hooks)
+    try:
+        return sim.run(progress)
+    except Diverged as err:
+        err.result = sim.result("diverged", str(err))
+        raise

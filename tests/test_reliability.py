@@ -269,6 +269,12 @@ def test_a_flipped_base_is_divergence(tmp_path: Path) -> None:
         sim.run()
     result = sim.result("diverged", "x")
     assert result.summary["status"] == "diverged" and len(result.series["t"]) == 4
+    # covmj.run() hands the same partial result over with the error.
+    with pytest.raises(Diverged) as caught:
+        covmj.run(load_scenario("recharging"), duration=1.0, hooks=[Flip()])
+    partial = caught.value.result
+    assert partial.summary["status"] == "diverged" and partial.summary["error"] == str(caught.value)
+    np.testing.assert_array_equal(partial.series["t"], result.series["t"])
 
 
 def test_completed_runs_say_ok_and_summaries_are_strict_json(tmp_path: Path) -> None:

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 from contextlib import contextmanager
-from typing import Iterator
+from typing import Any, Iterator
 
 import mujoco
 import numpy as np
@@ -37,10 +37,12 @@ _WHAT = {mujoco.mjtWarning.mjWARN_BADQPOS: "position", mujoco.mjtWarning.mjWARN_
 
 
 class Diverged(RuntimeError):
-    """The physics of a run diverged at time ``t`` (s); ``agent`` names the agent it showed in first."""
+    """The physics of a run diverged at time ``t`` (s); ``agent`` names the agent it showed in first.
+    ``result``: the run up to then (a ``covmj.recorder.Result``), where ``covmj.run`` raised it; else None."""
 
     def __init__(self, t: float, agent: str, reason: str) -> None:
         self.t, self.agent, self.reason = t, agent, reason
+        self.result: Any = None
         super().__init__(f"diverged at t = {t:g} s: agent {agent}: {reason}")
 
 

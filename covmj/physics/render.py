@@ -44,13 +44,17 @@ def render_world(scenario: Any, seed: int) -> World:
 
 
 class _Writer:
-    """Frames to ``.mp4`` (H.264, streamed) or ``.gif`` (kept until ``close``)."""
+    """Frames to ``.mp4`` (H.264, streamed) or ``.gif`` (kept until ``close``), written atomically: into
+    a hidden partial file next to ``path``, renamed onto ``path`` by ``close`` (``abort`` deletes it),
+    so an interrupted render never leaves a truncated video or half-replaces an older one."""
 
     def __init__(self, path: Path, fps: float) -> None:
         self.path, self.fps = path, fps
         self.gif = path.suffix.lower() == ".gif"
         if path.suffix.lower() not in (".mp4", ".gif"):
             raise ValueError(f"out: expected a .mp4 or .gif file, got {str(path)!r}")
+        # The suffix stays last: imageio picks the format by it.
+        self.partial = path.with_name(f".{path.stem}.partial{path.suffix}")
         self._frames: list[np.ndarray] = []
         self._mp4 = None
 
@@ -62,20 +66,31 @@ class _Writer:
             import imageio.v2 as imageio
 
             self.path.parent.mkdir(parents=True, exist_ok=True)
-            self._mp4 = imageio.get_writer(self.path, fps=self.fps, codec="libx264", quality=7,
+            self._mp4 = imageio.get_writer(self.partial, fps=self.fps, codec="libx264", quality=7,
                                            macro_block_size=2, ffmpeg_log_level="error")
         self._mp4.append_data(frame)
 
     def close(self) -> None:
+        """Finish the file and move it onto ``path`` (nothing is written without frames)."""
         if self._mp4 is not None:
             self._mp4.close()
             self._mp4 = None
+            self.partial.replace(self.path)
         if self.gif and self._frames:
             import imageio.v3 as iio
 
             self.path.parent.mkdir(parents=True, exist_ok=True)
-            iio.imwrite(self.path, np.stack(self._frames), duration=1000.0 / self.fps, loop=0)
+            iio.imwrite(self.partial, np.stack(self._frames), duration=1000.0 / self.fps, loop=0)
             self._frames = []
+            self.partial.replace(self.path)
+
+    def abort(self) -> None:
+        """Drop the partial file; ``path`` is left as it was."""
+        if self._mp4 is not None:
+            self._mp4.close()
+            self._mp4 = None
+        self._frames = []
+        self.partial.unlink(missing_ok=True)
 
 
 class Video:
@@ -133,9 +148,13 @@ class Video:
         """The frame of the last row fed, not written to the video."""
         return self.renderer.render(self.playback)
 
-    def close(self) -> None:
+    def close(self, keep: bool = True) -> None:
+        """Finish the video file (``keep``: False drops it, leaving any older file at ``path`` as it was)."""
         if self._writer is not None:
-            self._writer.close()
+            if keep:
+                self._writer.close()
+            else:
+                self._writer.abort()
         self.renderer.close()
 
 
@@ -176,7 +195,7 @@ def open_run(run_dir: str | Path, path: str | Path | None, options: VideoOptions
     video = Video(scenario, int(series["seed"]), path, options)
     names = [str(s) for s in series["names"]]
     if names != video.names:
-        video.close()
+        video.close(keep=False)
         raise ValueError(f"{npz}: its agents differ from those of scenario {name!r} (was the file changed?)")
     video.playback.add_collisions(collisions_of_summary(summary, names))
     return video, list(rows_of(series))
@@ -191,7 +210,9 @@ def render_run(run_dir: str | Path, out: str | Path | None = None, options: Vide
     try:
         for row in rows:
             video.add(row)
-    finally:
-        video.close()
+    except BaseException:  # an interrupt or a failure: no truncated video
+        video.close(keep=False)
+        raise
+    video.close()
     assert video.path is not None
     return video.path

@@ -262,3 +262,29 @@ def test_recharging_cells_are_those_of_the_covering_robots_only() -> None:
     assert sum(c.area for c in cells) == pytest.approx(1.44)
     # The diagonal splits the square into two triangles: centroids (0.4, 0.4) and (0.8, 0.8).
     np.testing.assert_allclose(sorted(centroids[:, 0] + centroids[:, 1]), [0.8, 1.6], atol=1e-9)
+
+
+@pytest.mark.parametrize("suffix", [".mp4", ".gif"])
+def test_video_files_are_written_atomically(tmp_path: Path, suffix: str) -> None:
+    # No EGL needed: the writer alone. An aborted video (interrupt, failure) leaves an older file as it was and
+    # no partial file; a finished one replaces it in one rename.
+    from covmj.physics.render import _Writer
+
+    out = tmp_path / f"video{suffix}"
+    out.write_bytes(b"older video")
+    frames = [np.full((16, 16, 3), k * 40, dtype=np.uint8) for k in range(4)]
+    aborted = _Writer(out, 10.0)
+    for f in frames:
+        aborted.append(f)
+    aborted.abort()
+    assert out.read_bytes() == b"older video"
+    assert sorted(p.name for p in tmp_path.iterdir()) == [out.name]
+    done = _Writer(out, 10.0)
+    for f in frames:
+        done.append(f)
+    assert out.read_bytes() == b"older video"  # nothing replaced before close
+    done.close()
+    assert sorted(p.name for p in tmp_path.iterdir()) == [out.name]
+    import imageio.v3 as iio
+
+    assert len(iio.imread(out, index=None)) == len(frames)
