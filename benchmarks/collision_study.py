@@ -57,6 +57,8 @@ def run_one(case: str, method: str, seed: int) -> dict[str, Any]:
     return {"case": case, "method": method, "seed": seed, "total": col["total"], "by_kind": col["by_kind"],
             "by_cause": col["by_cause"],
             "max_depth_m": max((e["depth_m"] for e in col["events"]), default=0.0),
+            "boundary_violations": summary["boundary_violations"],
+            "max_border_excursion_m": summary["max_border_excursion_m"],
             "events": [{k: e[k] for k in ("t", "agents", "kind", "cause", "depth_m")} for e in col["events"]]}
 
 
@@ -68,12 +70,14 @@ def _done(out: Path | None) -> set[tuple[str, str, int]]:
 
 
 def report(rows: list[dict[str, Any]]) -> str:
-    """A markdown table: per case and method, runs, runs with contact, robot-robot runs, kinds, causes, depth."""
+    """A markdown table: per case and method, runs, runs with contact, robot-robot runs, kinds, causes, depth,
+    and what the border saw: runs where a robot's centre left the mission space, the largest footprint overhang."""
     groups: dict[tuple[str, str], list[dict]] = defaultdict(list)
     for r in rows:
         groups[(r["case"], r["method"])].append(r)
     lines = ["| case | method | runs (seeds) | runs with contact | runs with robot-robot contact | onsets by kind "
-             "| onsets by cause | deepest (mm) |", "|---|---|---|---|---|---|---|---|"]
+             "| onsets by cause | deepest (mm) | runs with a centre outside | largest overhang (mm) |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     order = {c: k for k, c in enumerate(CASES)}
     for (case, method), rs in sorted(groups.items(), key=lambda kv: (order[kv[0][0]], kv[0][1])):
         seeds = sorted(r["seed"] for r in rs)
@@ -84,11 +88,13 @@ def report(rows: list[dict[str, Any]]) -> str:
         contact = sum(r["total"] > 0 for r in rs)
         rr = sum(r["by_kind"].get("robot-robot", 0) > 0 for r in rs)
         depth = max((r["max_depth_m"] for r in rs), default=0.0)
+        outside = sum(r["boundary_violations"] > 0 for r in rs)
+        overhang = max((r["max_border_excursion_m"] for r in rs), default=0.0)
         fmt = lambda c: ", ".join(f"{k} {v}" for k, v in sorted(c.items())) or "-"  # noqa: E731
         span = f"{seeds[0]}-{seeds[-1]}" if seeds == list(range(seeds[0], seeds[-1] + 1)) else \
             f"{len(seeds)} of {seeds[0]}-{seeds[-1]}"
         lines.append(f"| {case} | {method} | {len(rs)} ({span}) | {contact} | {rr} | {fmt(kinds)} "
-                     f"| {fmt(causes)} | {1000 * depth:.3f} |")
+                     f"| {fmt(causes)} | {1000 * depth:.3f} | {outside} | {1000 * overhang:.1f} |")
     return "\n".join(lines)
 
 

@@ -102,12 +102,17 @@ def test_perturbation_obstacles_are_injected_avoided_and_the_team_settles(case: 
     assert settling["cost_ratio_final"] < 1.3
 
 
-def test_the_evasion_planner_is_what_keeps_robots_clear_of_obstacles() -> None:
-    # Seed 2 of (vi) with ORCA alone: a robot runs ahead of an obstacle into the top-left corner and is
-    # grazed there (docs/reproduction.md); with the planner (the default) the same run has no contact.
-    scenario = covmj.load_scenario("perturbation", case="vi", avoidance={"evade_noncooperative": False})
-    alone = covmj.run(scenario, seed=2).summary
+def test_the_evasion_planner_and_the_soft_border_each_keep_robots_clear_of_obstacles() -> None:
+    # Seed 2 of (vi) with ORCA alone and a hard border: a robot runs ahead of an obstacle into the top-left
+    # corner and is grazed there (docs/reproduction.md). The evasion planner alone (hard border) and the soft
+    # border alone (ORCA alone) each keep that run clean; so do both (the default).
+    def vi(**avoidance: bool) -> dict:
+        return covmj.run(covmj.load_scenario("perturbation", case="vi", avoidance=avoidance), seed=2).summary
+
+    alone = vi(evade_noncooperative=False, soft_border=False)
     assert alone["collisions"]["by_kind"].get("robot-obstacle", 0) > 0, alone["collisions"]
+    assert vi(soft_border=False)["collisions"]["total"] == 0
+    assert vi(evade_noncooperative=False)["collisions"]["total"] == 0
     assert summary("perturbation", 2, "vi")["collisions"]["total"] == 0
 
 

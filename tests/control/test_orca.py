@@ -275,14 +275,20 @@ def test_border_radii_set_the_distance_kept_from_the_border():
                    max_neighbors=10, mission_space=square, border_radii=-0.1)
 
 
-def test_virtual_border_gives_way_to_a_non_cooperative_agent():
-    # Agent 0 sits on the top edge; agent 1 drives up into it and ignores it (α_10 = 0, α_01 = 1).
-    square = [[0, 0], [4, 0], [4, 4], [0, 4]]
-    pos = np.array([[2.0, 3.5], [2.0, 2.85]])
+def _top_edge_squeeze(y0: float, y1: float) -> tuple[np.ndarray, np.ndarray, dict]:
+    """Agent 0 (r = 0.5) stands at height y0 below the top edge of a 4 m square; agent 1 drives up into it from
+    y1 at 1 m/s and ignores it (α_10 = 0, α_01 = 1). Returns positions, velocities, solve's keywords."""
+    pos = np.array([[2.0, y0], [2.0, y1]])
     vel = np.array([[0.0, 0.0], [0.0, 1.0]])
     alpha = np.array([[0.0, 1.0], [0.0, 0.0]])
-    kw = dict(time_horizon=2.0, time_step=0.1, neighbor_dist=3.0, max_neighbors=10, mission_space=square,
-              time_horizon_obst=0.5, responsibility=alpha)
+    kw = dict(time_horizon=2.0, time_step=0.1, neighbor_dist=3.0, max_neighbors=10,
+              mission_space=[[0, 0], [4, 0], [4, 4], [0, 4]], time_horizon_obst=0.5, responsibility=alpha)
+    return pos, vel, kw
+
+
+def test_virtual_border_gives_way_to_a_non_cooperative_agent():
+    # Agent 0 sits on the top edge (its footprint touches it).
+    pos, vel, kw = _top_edge_squeeze(3.5, 2.85)
     hard = orca.solve_with_info(pos, vel, np.zeros((2, 2)), 0.5, 0.5, **kw)
     soft = orca.solve_with_info(pos, vel, np.zeros((2, 2)), 0.5, 0.5, border_hard=False, **kw)
     assert hard.used_lp3[0] and soft.used_lp3[0]
@@ -293,6 +299,17 @@ def test_virtual_border_gives_way_to_a_non_cooperative_agent():
     assert soft.max_penetration[0] < hard.max_penetration[0]
     with pytest.raises(ValueError, match="border_hard"):
         orca.solve(pos, vel, np.zeros((2, 2)), 0.5, 0.5, border_hard="yes", **kw)
+
+
+def test_virtual_border_keeps_the_centre_inside():
+    # Agent 0's centre is 0.1 m from the top edge (its footprint already overhangs by 0.4 m): the footprint's
+    # line is softened, the centre's stays hard: n_in·v >= (0 - 0.1)/τ_obst, so v_y <= 0.2.
+    pos, vel, kw = _top_edge_squeeze(3.9, 3.1)
+    soft = orca.solve_with_info(pos, vel, np.zeros((2, 2)), 0.5, 0.5, border_hard=False, **kw)
+    assert soft.used_lp3[0]
+    assert (soft.num_hard_lines[0], soft.num_lines[0]) == (1, 3)  # centre line (hard), footprint line, agent line
+    assert soft.velocities[0, 1] == pytest.approx(0.1 / 0.5, abs=1e-9)  # up to the centre's line, no further
+    assert np.hypot(*soft.velocities[0]) == pytest.approx(0.5)  # and sideways at full speed, out of the way
 
 
 def test_prevalidated_polygons_give_the_same_result():

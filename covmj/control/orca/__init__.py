@@ -24,7 +24,8 @@ mission_space          m         None, or a convex polygon agents stay inside (`
                                  input: vertices in any orientation, shapely, ``ConvexPolygon``)
 border_radii           m         (n,) or scalar, >= 0: radius kept from the border (default radii)
 border_hard            -         True: LP3 keeps border lines hard (walls, as RVO2's obstacles);
-                                 False: a virtual border, softened with the agent lines in LP3
+                                 False: a virtual border: the footprint's lines (border_radii) are
+                                 softened with the agent lines in LP3, hard lines keep the centre inside
 evasion_horizon        s         None (ORCA alone), scalar or (n,), > 0: look-ahead of the evasion
                                  planner toward non-cooperative neighbours (j ignores i: α_ji = 0,
                                  or leaves i all of the pair's avoidance: α_ij = 1 > α_ji)
@@ -88,7 +89,9 @@ class OrcaInfo:
 
     Agent i's lines are ``line_points[i, :num_lines[i]]`` / ``line_directions[i, :num_lines[i]]``:
     first ``num_strict_lines[i]`` velocity-constraint lines, then border lines up to
-    ``num_hard_lines[i]``, then one line per neighbour in ``neighbors[i, :num_neighbors[i]]`` order.
+    ``num_hard_lines[i]`` (a virtual border: the centre's), then (a virtual border only) the footprint's
+    border lines, and last one line per neighbour in ``neighbors[i, :num_neighbors[i]]`` order (the
+    final ``num_neighbors[i]`` lines).
     """
 
     velocities: np.ndarray        #: (n, 2) new velocities (m/s)
@@ -96,7 +99,7 @@ class OrcaInfo:
     line_directions: np.ndarray   #: (n, L, 2) unit directions d; feasible iff det(d, v - p) >= 0
     num_lines: np.ndarray         #: (n,) lines per agent
     num_strict_lines: np.ndarray  #: (n,) velocity-constraint lines
-    num_hard_lines: np.ndarray    #: (n,) velocity-constraint + border lines
+    num_hard_lines: np.ndarray    #: (n,) velocity-constraint + hard border lines (LP3 keeps them)
     neighbors: np.ndarray         #: (n, K) neighbour indices, nearest first, -1 padded
     num_neighbors: np.ndarray     #: (n,)
     used_lp3: np.ndarray          #: (n,) bool, LP2 was infeasible and LP3 ran
@@ -113,7 +116,7 @@ def _run(p: Parameters, st: State, record: bool, outcome: np.ndarray | None = No
     n = p.n
     k_max = int(p.max_neighbors.max()) if n else 0
     max_vc = int(np.max(np.diff(st.vc_start))) if n else 0
-    cap = max_vc + p.border_lines.shape[0] + k_max + 1
+    cap = max_vc + 2 * p.border_lines.shape[0] + k_max + 1  # a virtual border: two lines per edge
     out_vel = np.zeros((n, 2))
     if record:
         out = (np.zeros((n, cap, 4)), np.zeros((n, 3), dtype=np.int64),

@@ -211,19 +211,20 @@ def linear_program3(lines, n_lines, n_hard, begin, radius, x, y, proj):
 
 
 @njit(cache=True)
-def solve_lines(lines, n_lines, n_strict, n_hard, radius, opt_x, opt_y, proj, border_hard=True):
+def solve_lines(lines, n_lines, n_strict, n_hard, radius, opt_x, opt_y, proj):
     """RVO2's top level for one agent: LP2, then LP3 from the failing line.
 
     ``[0, n_strict)`` are the velocity-constraint lines (always hard), ``[n_strict, n_hard)`` the other
-    hard lines (mission border); when the hard lines themselves conflict, or when ``border_hard`` is
-    false (a virtual border), LP3 keeps only the strict ones hard. Returns ``(x, y, outcome)``:
+    hard lines (the mission border; for a virtual border, the lines that keep the centre inside, the
+    footprint's lines following among the soft ones); when the hard lines themselves conflict, LP3 keeps
+    only the strict ones hard. Returns ``(x, y, outcome)``:
     ``outcome`` is one of ``LP2_SOLVED``, ``LP3_RAN``, ``HARD_CONFLICT`` (LP3 ran because the hard lines
     themselves conflict).
     """
     fail, x, y = linear_program2(lines, n_lines, radius, opt_x, opt_y, False)
     if fail >= n_lines:
         return x, y, LP2_SOLVED
-    keep = n_hard if (fail >= n_hard and border_hard) else n_strict
+    keep = n_hard if fail >= n_hard else n_strict
     x, y = linear_program3(lines, n_lines, keep, fail, radius, x, y, proj)
     return x, y, LP3_RAN if fail >= n_hard else HARD_CONFLICT
 
@@ -534,7 +535,7 @@ def solve_all(pos, vel, pref, resp_mode, resp_scalar, resp_mat, vc_lines, vc_sta
     for i in range(n):
         k_max = max(k_max, max_neighbors[i])
     m = border.shape[0]
-    n_cap = max_vc + m + k_max + 1
+    n_cap = max_vc + 2 * m + k_max + 1  # a virtual border gives up to two lines per edge
     lines = np.zeros((n_cap, 4))
     proj = np.zeros((n_cap, 4))
     nb_idx = np.zeros(k_max + 1, dtype=np.int64)
@@ -556,9 +557,16 @@ def solve_all(pos, vel, pref, resp_mode, resp_scalar, resp_mat, vc_lines, vc_sta
         count = query_neighbors(i, pos, order, node_int, node_box, rng * rng, max_neighbors[i],
                                 resp_mode, resp_scalar, resp_mat, nb_idx, nb_d2, stack_node, stack_d2)
         n_strict = velocity_polygon_lines(lines, 0, vc_lines, vc_start[i], vc_start[i + 1])
-        n_hard = border_lines(lines, n_strict, pos[i, 0], pos[i, 1], border, border_radii[i], tau_obst[i],
-                              inv_dt, vmax[i], border_hard, border_d, border_k)
-        nl = agent_lines(lines, n_hard, i, pos, vel, radii, inv_tau[i], inv_dt, resp_mode, resp_scalar,
+        if border_hard:
+            n_hard = border_lines(lines, n_strict, pos[i, 0], pos[i, 1], border, border_radii[i], tau_obst[i],
+                                  inv_dt, vmax[i], True, border_d, border_k)
+            n_soft = n_hard
+        else:  # a virtual border: the centre's lines hard, the footprint's softened with the agents' in LP3
+            n_hard = border_lines(lines, n_strict, pos[i, 0], pos[i, 1], border, 0.0, tau_obst[i], inv_dt,
+                                  vmax[i], True, border_d, border_k)
+            n_soft = border_lines(lines, n_hard, pos[i, 0], pos[i, 1], border, border_radii[i], tau_obst[i],
+                                  inv_dt, vmax[i], False, border_d, border_k)
+        nl = agent_lines(lines, n_soft, i, pos, vel, radii, inv_tau[i], inv_dt, resp_mode, resp_scalar,
                          resp_mat, nb_idx, count)
         if evade and resp_mode == 1:
             opt_x, opt_y = evasion_optimum(i, pos, vel, pref, radii, vmax[i], resp_mat, nb_idx, count, border,
@@ -567,7 +575,7 @@ def solve_all(pos, vel, pref, resp_mode, resp_scalar, resp_mat, vc_lines, vc_sta
         else:
             opt_x = pref[i, 0]
             opt_y = pref[i, 1]
-        x, y, used = solve_lines(lines, nl, n_strict, n_hard, vmax[i], opt_x, opt_y, proj, border_hard)
+        x, y, used = solve_lines(lines, nl, n_strict, n_hard, vmax[i], opt_x, opt_y, proj)
         out_vel[i, 0] = x
         out_vel[i, 1] = y
         out_outcome[i] = used

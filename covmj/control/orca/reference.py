@@ -63,13 +63,14 @@ def reference_lines(i: int, p: Parameters, st: State) -> tuple[np.ndarray, np.nd
     if len(p.border_lines):
         a, dd = p.border_lines[:, :2], p.border_lines[:, 2:]
         dist = dd[:, 0] * (st.pos[i, 1] - a[:, 1]) - dd[:, 1] * (st.pos[i, 0] - a[:, 0])
-        rb = p.border_radii[i]
-        near = np.flatnonzero(dist < p.time_horizon_obst[i] * p.max_speeds[i] + rb)
-        near = near[np.argsort(dist[near], kind="stable")]
-        t = np.where((dist[near] >= rb) | (not p.border_hard), p.time_horizon_obst[i], p.time_step)
-        c = (rb - dist[near]) / t
-        inward = np.stack([-dd[near, 1], dd[near, 0]], axis=1)
-        lines.append(np.hstack([inward * c[:, None], dd[near]]))
+        # A wall: the footprint's lines, hard. A virtual border: the centre's (hard), then the footprint's.
+        for rb, hard in ((p.border_radii[i], True),) if p.border_hard else ((0.0, True), (p.border_radii[i], False)):
+            near = np.flatnonzero(dist < p.time_horizon_obst[i] * p.max_speeds[i] + rb)
+            near = near[np.argsort(dist[near], kind="stable")]
+            t = np.where((dist[near] >= rb) | (not hard), p.time_horizon_obst[i], p.time_step)
+            c = (rb - dist[near]) / t
+            inward = np.stack([-dd[near, 1], dd[near, 0]], axis=1)
+            lines.append(np.hstack([inward * c[:, None], dd[near]]))
     d2 = np.sum((st.pos - st.pos[i]) ** 2, axis=1)
     ok = d2 < p.neighbor_dist[i] ** 2
     ok[i] = False
