@@ -1,10 +1,12 @@
 """Collision study: how often covmj's defaults and the paper's method touch, and why.
 
 Perturbation (iii)-(vi) and recharging (away robots at full and at half speed), over seeds that no test
-uses (default 1000-1099), each run with covmj's defaults and with the paper's method (the evasion planner,
-its count of cooperative neighbours, the anti-squeeze switches and recharging's ``away_share`` off). Per case and method: runs with any contact, runs with robot-robot
-contact, onsets by kind and by cause, deepest penetration. A process pool runs the seeds; ``--out``
-writes every run's collision summary as JSON lines (resumable: runs already in the file are skipped).
+uses (default 1000-1099), each run with covmj's defaults and with the paper's method (presets/paper.toml's
+[avoidance]: the evasion planner, its count of cooperative neighbours, the soft border and the
+anti-squeeze switches off; and recharging's ``away_share`` = 0). Per case and method: runs with any
+contact, runs with robot-robot contact, onsets by kind and by cause, deepest penetration, runs where a
+robot's centre left the mission space, largest footprint overhang. A process pool runs the seeds;
+``--out`` writes every run's summary of these as JSON lines (resumable: runs already in the file are skipped).
 
     python benchmarks/collision_study.py --cases vi iv --seeds 1000 1100 --jobs 2 --out study.jsonl
     python benchmarks/collision_study.py --report study.jsonl      # the table of docs/reproduction.md

@@ -41,7 +41,7 @@ def drop_stale(module_file: str, sources: tuple[str, ...]) -> bool:
     except OSError:
         pass  # no stamp yet: caches of unknown age
     try:
-        stale = [p for p in cache.glob("*.nb[ic]")] if cache.is_dir() else []
+        stale = list(cache.glob("*.nb[ic]")) if cache.is_dir() else []
         for path in stale:
             path.unlink(missing_ok=True)
         cache.mkdir(exist_ok=True)

@@ -102,7 +102,7 @@ class Avoidance:
     safety_margin: float = 0.005  # m added to every radius
     inflate_by_noise: bool = True  # add the sensing noise amplitude to every radius
     border_margin: float = 0.0  # m kept between a footprint and the mission-space border (< 0: may overhang)
-    soft_border: bool = False  # true: when avoidance is infeasible, the footprint may overhang the (virtual) border, the centre not
+    soft_border: bool = False  # true: infeasible avoidance lets a footprint (not a centre) overhang the virtual border
     evade_noncooperative: bool = True  # plan ahead against agents that ignore the avoider (false: ORCA alone)
     evasion_horizon: float = 12.0  # s, how far ahead the evasion planner looks (long: dead ends show late)
     evasion_counts_cooperative: bool = True  # the planner's plans also must not drive into cooperative neighbours

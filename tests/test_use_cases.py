@@ -87,7 +87,8 @@ def test_push_through_pioneers_reach_the_far_side(seed: int) -> None:
 
 # ----------------------------------------------------------------------------------------- perturbation
 # Measured over seeds 0-19 for each of (iii)-(vi) (docs/reproduction.md): no collision, no robot leaving
-# the space (again with the soft border: footprints overhang by 32 mm at most, centres stay inside). Before the evasion planner, 1-5 runs in 10 had a robot-obstacle graze (seed 2 of (vi) was one).
+# the space (again with the soft border: footprints overhang by 32 mm at most, centres stay inside).
+# Before the evasion planner, 1-5 runs in 10 had a robot-obstacle graze (seed 2 of (vi) was one).
 @pytest.mark.parametrize("case,seed", [("iii", 0), ("iv", 1), ("v", 2), ("vi", 0), ("vi", 2),
                                        *(pytest.param(c, k, marks=pytest.mark.slow)
                                          for c, k in [("iii", 5), ("iv", 5), ("v", 5), ("vi", 8), ("vi", 9)])])

@@ -64,7 +64,8 @@ def reference_lines(i: int, p: Parameters, st: State) -> tuple[np.ndarray, np.nd
         a, dd = p.border_lines[:, :2], p.border_lines[:, 2:]
         dist = dd[:, 0] * (st.pos[i, 1] - a[:, 1]) - dd[:, 1] * (st.pos[i, 0] - a[:, 0])
         # A wall: the footprint's lines, hard. A virtual border: the centre's (hard), then the footprint's.
-        for rb, hard in ((p.border_radii[i], True),) if p.border_hard else ((0.0, True), (p.border_radii[i], False)):
+        sets = [(p.border_radii[i], True)] if p.border_hard else [(0.0, True), (p.border_radii[i], False)]
+        for rb, hard in sets:
             near = np.flatnonzero(dist < p.time_horizon_obst[i] * p.max_speeds[i] + rb)
             near = near[np.argsort(dist[near], kind="stable")]
             t = np.where((dist[near] >= rb) | (not hard), p.time_horizon_obst[i], p.time_step)
