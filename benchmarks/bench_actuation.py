@@ -23,7 +23,7 @@ CASES = (("recharging", None), ("perturbation", "vi"))
 
 def per_tick_us(sim: Simulation, ticks: int, repeats: int) -> float:
     """Best CPU time (µs) of one plan + n_substeps torques, with this tick's safe velocities and poses."""
-    tracker, world = sim.tracker, sim.world
+    tracker, world = sim.plant.tracker, sim.world
     v = np.array(sim.v_safe, dtype=float)
     poses = world.poses()
     best = np.inf

@@ -24,7 +24,7 @@ import time
 import gymnasium
 
 import covmj  # noqa: F401  (registers the ids)
-from covmj.envs._driver import Driver
+from covmj.sim import Simulation
 from covmj.envs.baselines import PaperCase, RandomPolicy, episode, paper_cases
 
 
@@ -53,7 +53,7 @@ def speed() -> None:
     bare, wrapped = [], []
     for rep in range(5):  # CPU time, best of five: the machine may be shared, and the loop is single-threaded
         start = time.process_time()
-        Driver(task.scenario, seed=rep, duration=task.episode_seconds).run()  # the loop alone, same scenario
+        Simulation(task.scenario, seed=rep, duration=task.episode_seconds).run()  # the loop alone, same scenario
         bare.append(time.process_time() - start)
         start = time.process_time()
         episode(env, policy, rep)

@@ -199,7 +199,7 @@ def _last_t(sim: Any) -> float:
     """Time of the last completed tick, on the control grid (0 before the first)."""
     if sim is None or sim.last_record is None:
         return 0.0
-    return on_grid(sim.last_record.t, sim.world.ctrl_dt)
+    return on_grid(sim.last_record.t, sim.plant.ctrl_dt)
 
 
 def _error(err: object) -> None:

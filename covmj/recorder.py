@@ -47,6 +47,8 @@ class TickRecord:
     | phase   | -         | 1 before the coverage team first converged, 2 after               |
     | states  | (n,)      | what each agent is doing ("covering", "charging", "obstacle", ...)|
     | battery | (k,)/None | battery levels of the agents that have one                        |
+    | estimates | (n, 2)  | the noisy positions the controllers used this tick                |
+    | drawn   | -         | team -> named arrays a video shows of it now (``Behaviour.drawn``)|
     """
 
     tick: int
@@ -59,6 +61,8 @@ class TickRecord:
     phase: int
     states: tuple[str, ...]
     battery: np.ndarray | None = None
+    estimates: np.ndarray | None = None
+    drawn: Mapping[str, Mapping[str, np.ndarray]] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -78,6 +82,7 @@ class RunInfo:
     boundary_violations: int
     max_border_excursion: float  # m
     converged_at: float | None  # s, when the coverage team first converged
+    collisions_by_kind: Mapping[str, int]  # every kind (zeros included), from the plant's collision counter
 
 
 RESULT_FILES = ("summary.json", "run.npz", "video.mp4")  # what a result folder may hold (Result.write replaces it)
@@ -263,7 +268,7 @@ class Recorder:
             raise ValueError(f"status: expected one of {', '.join(STATUSES)}, got {status!r}")
         series = self.series()
         series.update(_metadata_arrays(info))
-        counts = Counter(e.event.kind for e in events)
+        by_kind = {kind: int(count) for kind, count in info.collisions_by_kind.items()}
         by_class = dict.fromkeys(CLASSES, 0)  # every class present, so tables and sums need no defaults
         by_class.update(Counter(e.class_name for e in events))
         cost = series["cost"]
@@ -282,7 +287,7 @@ class Recorder:
             "real_time_factor": round(info.sim_time / info.wall_time, 3) if info.wall_time > 0 else None,
             "collisions": {
                 "total": len(events),
-                "by_kind": dict(sorted(counts.items())),
+                "by_kind": by_kind,
                 "by_cause": by_cause(events),
                 "by_class": by_class,
                 "events": [e.as_dict() for e in events],

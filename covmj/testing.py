@@ -13,7 +13,7 @@ from __future__ import annotations
 from typing import Any, Iterable, Mapping
 
 from covmj.control.causes import CAUSES
-from covmj.physics.collisions import KINDS
+from covmj.contacts import KINDS
 
 __all__ = ["assert_collisions", "collision_events", "format_event"]
 

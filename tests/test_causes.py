@@ -167,31 +167,6 @@ def test_bad_diagnostics_arguments_are_one_line_errors(kwargs, message) -> None:
         Diagnostics(**{**args, **kwargs})
 
 
-def test_share_evasion_gives_the_evaders_neighbours_the_larger_share() -> None:
-    from covmj.control import squeeze
-
-    # 0 evades obstacle 2 (2 ignores everybody); 1 cooperates with 0 and is far from 2.
-    cooperates = np.array([[0, 1, 1], [1, 0, 1], [0, 0, 0]], dtype=bool)
-    positions = np.array([[0.0, 0.0], [0.2, 0.0], [0.0, 0.5]])
-    evaders = squeeze.evading(cooperates, np.zeros(3, dtype=bool), positions, neighbor_dist=0.52)
-    assert evaders.tolist() == [True, False, False]
-    alpha = np.full((3, 3), 0.5)
-    squeeze.share_evasion(alpha, cooperates, evaders, 0.8)
-    assert alpha[1, 0] == pytest.approx(0.8) and alpha[0, 1] == pytest.approx(0.2)
-    assert alpha[0, 2] == 0.5  # toward the obstacle: untouched
-    parked = np.array([False, False, True])  # a parked obstacle threatens nobody
-    assert not squeeze.evading(cooperates, parked, positions, neighbor_dist=0.52).any()
-
-
-def test_yielders_are_the_close_cooperative_neighbours_of_an_lp3_robot() -> None:
-    from covmj.control import squeeze
-
-    cooperates = np.ones((3, 3), dtype=bool)
-    positions = np.array([[0.0, 0.0], [0.1, 0.0], [1.0, 0.0]])
-    still = squeeze.yielders(np.array([True, False, False]), cooperates, positions, reach=0.2)
-    assert still.tolist() == [False, True, False]
-
-
 def test_evasion_share_out_of_range_is_a_one_line_error() -> None:
     from covmj.scenario import ScenarioError
 

@@ -49,12 +49,13 @@ def test_other_files_of_the_cache_folder_are_left_alone(tmp_path: Path) -> None:
 
 
 def test_the_real_packages_list_their_cross_file_callees() -> None:
-    # orca's solve_all calls evasion.py; the period kernel calls physics/kernels.py and native.py.
+    # orca's solve_all calls evasion.py; the period kernel calls physics/kernels.py, native.py, collisions.py and
+    # the contact scan of covmj/contacts.py.
     import covmj.control.orca.kernels as orca_kernels
     import covmj.physics.period as period
 
     for module, sources in ((orca_kernels, ("kernels.py", "evasion.py")),
-                            (period, ("period.py", "kernels.py", "native.py"))):
+                            (period, ("period.py", "kernels.py", "native.py", "collisions.py", "../contacts.py"))):
         folder = Path(module.__file__).parent
         stamp = folder / "__pycache__" / jit_cache.STAMP  # written by the import (tests run in a writable tree)
         assert stamp.read_text() == jit_cache.sources_digest([folder / s for s in sources])

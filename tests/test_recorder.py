@@ -12,7 +12,7 @@ import pytest
 
 import covmj
 from covmj.control.taxonomy import CLASSES, LabelledEvent, label
-from covmj.physics.collisions import WALL, CollisionEvent
+from covmj.contacts import KINDS, WALL, CollisionEvent
 from covmj.recorder import Recorder, RunInfo, TickRecord
 
 NAMES, TEAMS = ["a_0", "a_1", "ob_0"], ["a", "a", "ob"]
@@ -32,7 +32,8 @@ def _records(n_ticks: int = 4) -> list[TickRecord]:
 def _info(**changes) -> RunInfo:
     values = dict(scenario="demo", scenario_path="/x/demo.toml", case=None, seed=3, avoidance=False, duration=0.2,
                   ctrl_dt=0.05, sim_time=0.2, wall_time=0.1, min_clearance=-0.002, boundary_violations=1,
-                  max_border_excursion=0.01, converged_at=None)
+                  max_border_excursion=0.01, converged_at=None,
+                  collisions_by_kind={k: int(k in ("agent-wall", "robot-obstacle", "robot-robot")) for k in KINDS})
     values.update(changes)
     return RunInfo(**values)
 
@@ -69,7 +70,7 @@ def test_summary_counts_and_labels_events() -> None:
     result = recorder.result(_info(), events, {"recharges": [1, 0]})
     col = result.summary["collisions"]
     assert col["total"] == len(col["events"]) == sum(col["by_kind"].values()) == 3
-    assert col["by_kind"] == {"agent-wall": 1, "robot-obstacle": 1, "robot-robot": 1}
+    assert col["by_kind"] == {k: int(k in ("agent-wall", "robot-obstacle", "robot-robot")) for k in KINDS}
     assert list(col["by_class"]) == list(CLASSES) and sum(col["by_class"].values()) == col["total"]
     assert {k: n for k, n in col["by_class"].items() if n} == {
         "phase1/intergroup/noncooperative": 1, "phase1/intragroup/cooperative": 1,

@@ -260,7 +260,7 @@ def test_a_flipped_base_is_divergence(tmp_path: Path) -> None:
         def before_tick(self, sim: Simulation) -> None:
             if abs(sim.time - 0.2) < 1e-9:
                 w = sim.world
-                w.data.qpos[w._root_quat_qpos[0]] = [0.0, 1.0, 0.0, 0.0]  # upside down
+                w.data.qpos[w.root_quat_qpos[0]] = [0.0, 1.0, 0.0, 0.0]  # upside down
                 w.data.qpos[w.root_qpos[0] + 2] += 0.1
 
     sim = Simulation(load_scenario("recharging"), duration=1.0, hooks=[Flip()])

@@ -8,7 +8,7 @@ import numpy as np
 
 import covmj
 from covmj.control import orca, taxonomy
-from covmj.physics.placement import _Placed
+from covmj.placement import _Placed
 from covmj.sim import Simulation
 
 
@@ -16,16 +16,16 @@ def test_all_s_ahv_polygons_turned_at_once_equal_each_one_turned_alone():
     sim = Simulation(covmj.load_scenario("sweeping"), seed=0, duration=0.1)
     n = sim.world.n
     yaw = np.random.default_rng(0).uniform(-4.0, 4.0, n)
-    turned = sim.avoiders.rotated(yaw)
-    assert sim.avoiders.body_polygons
+    turned = sim.control.setup.rotated(yaw)
+    assert sim.control.setup.body_polygons
     alone: list = [None] * n
-    for i, body in sim.avoiders.body_polygons.items():
+    for i, body in sim.control.setup.body_polygons.items():
         alone[i] = body.rotated(float(yaw[i]))
         np.testing.assert_array_equal(turned.lines[turned.start[i]:turned.start[i + 1]], alone[i].lines)
-    for i in set(range(n)) - set(sim.avoiders.body_polygons):
+    for i in set(range(n)) - set(sim.control.setup.body_polygons):
         assert turned.start[i] == turned.start[i + 1]  # holonomic agents: no velocity polygon
     # the kernel receives the same bits as from the polygons themselves
-    p, zeros = sim.avoiders.parameters, np.zeros((n, 2))
+    p, zeros = sim.control.setup.parameters, np.zeros((n, 2))
     from_polygons = orca.pack_state(p, zeros, zeros, zeros, velocity_polygons=alone)
     stacked = orca.pack_state(p, zeros, zeros, zeros, velocity_polygons=turned)
     np.testing.assert_array_equal(stacked.vc_lines, from_polygons.vc_lines)

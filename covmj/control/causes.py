@@ -241,14 +241,11 @@ def sensing_errors(positions: np.ndarray, estimates: np.ndarray, views: np.ndarr
     return err
 
 
-def diagnostics_for(avoidance: Any, noise: float, tracked_nonholonomic: np.ndarray, ctrl_dt: float,
+def diagnostics_for(radii: Any, neighbor_dist: float, time_horizon: float, ctrl_dt: float,
                     enabled: bool) -> Diagnostics:
-    """The ``Diagnostics`` of a run: ``avoidance`` is the scenario's ``[avoidance]`` table, ``noise`` its
-    sensing noise (m), ``tracked_nonholonomic`` (n,) marks the agents whose radii carry ε."""
-    nh = np.asarray(tracked_nonholonomic, dtype=bool)
-    n = len(nh)
-    allowances = Allowances(
-        tracking=np.where(nh, avoidance.tracking_error, 0.0) + avoidance.safety_margin,
-        sensing=np.full(n, noise if avoidance.inflate_by_noise else 0.0),
-        neighbor_dist=float(avoidance.neighbor_dist), wall=max(float(avoidance.border_margin), 0.0))
-    return Diagnostics(n, window_ticks(avoidance.time_horizon, ctrl_dt), ctrl_dt, allowances, avoidance=enabled)
+    """The ``Diagnostics`` of a run from what its avoidance radii are made of (``covmj.control.avoidance.Radii``):
+    the tracking allowance ε + safety margin, the noise inflation, the border margin against walls."""
+    n = len(radii.footprint)
+    allowances = Allowances(tracking=radii.tracking_allowance, sensing=np.full(n, radii.sensing),
+                            neighbor_dist=float(neighbor_dist), wall=max(float(radii.border_margin), 0.0))
+    return Diagnostics(n, window_ticks(time_horizon, ctrl_dt), ctrl_dt, allowances, avoidance=enabled)

@@ -35,8 +35,6 @@ __all__ = [
     "body_frame_polygon",
     "contains",
     "effective_angle",
-    "enlarged_radius",
-    "epsilon_for",
     "max_holonomic_speed",
     "optimal_linear_speed",
     "tracking_error",
@@ -56,14 +54,14 @@ def _positive(value: float, name: str, unit: str) -> float:
     return v
 
 
-def _positive_array(value: object, name: str, unit: str) -> np.ndarray:
+def positive_array(value: object, name: str, unit: str) -> np.ndarray:
     a = np.asarray(value, dtype=float)
     if not np.all(np.isfinite(a)) or np.any(a <= 0.0):
         raise ValueError(f"{name}: expected finite values > 0 {unit}, got {value!r}")
     return a
 
 
-def _finite_array(value: object, name: str, unit: str) -> np.ndarray:
+def finite_array(value: object, name: str, unit: str) -> np.ndarray:
     a = np.asarray(value, dtype=float)
     if not np.all(np.isfinite(a)):
         raise ValueError(f"{name}: expected finite values in {unit}, got {value!r}")
@@ -82,10 +80,10 @@ def effective_angle(theta: np.ndarray | float, bidirectional: bool = True) -> tu
     Forward only: θ_eff = wrap(θ), direction +1. Bidirectional: when |θ| > π/2 the robot drives in
     reverse, θ_eff = wrap(θ − π) ∈ (−π/2, π/2), direction −1 (|θ| = π/2 exactly stays forward).
     """
-    return _effective_angle(_finite_array(theta, "theta", "rad"), bidirectional)
+    return effective_angle_unchecked(finite_array(theta, "theta", "rad"), bidirectional)
 
 
-def _effective_angle(theta: np.ndarray, bidirectional: bool) -> tuple[np.ndarray, np.ndarray]:
+def effective_angle_unchecked(theta: np.ndarray, bidirectional: bool) -> tuple[np.ndarray, np.ndarray]:
     """``effective_angle`` for finite float arrays, unchecked: the per-tick path of ``covmj.control.tracking``."""
     th = wrap_angle(theta)
     if not bidirectional:
@@ -136,10 +134,10 @@ def max_holonomic_speed(theta: np.ndarray | float, eps: float, T: float, wheel_s
     Cases A–D of the module docstring, evaluated elementwise (all arguments broadcast); always in
     (0, v_w] for ε > 0.
     """
-    eps = _positive_array(eps, "eps", "m")
-    T = _positive_array(T, "T", "s")
-    vw = _positive_array(wheel_speed_limit, "wheel_speed_limit", "m/s")
-    l = _positive_array(axle_track, "axle_track", "m")
+    eps = positive_array(eps, "eps", "m")
+    T = positive_array(T, "T", "s")
+    vw = positive_array(wheel_speed_limit, "wheel_speed_limit", "m/s")
+    l = positive_array(axle_track, "axle_track", "m")
     th, _ = effective_angle(theta, bidirectional)
     a = np.abs(th)
     omega_max = 2 * vw / l
@@ -159,50 +157,14 @@ def max_holonomic_speed(theta: np.ndarray | float, eps: float, T: float, wheel_s
     return np.minimum(out, vw)
 
 
-def epsilon_for(v_h: np.ndarray, heading: np.ndarray | float, T: float, wheel_speed_limit: float,
-                axle_track: float, bidirectional: bool = True) -> np.ndarray:
-    """Return the tracking-error bound (m) of the saturated law for holonomic velocities ``v_h`` (..., 2).
-
-    It is the error at t = T of the arc the law commits to (with the linear speed the wheel limits
-    leave), or v_H |θ| / ω_max when the robot must turn in place (case D). For v_H inside S_AHV(ε) it
-    is ≤ ε and equals ε on the boundary (``max_holonomic_speed``). Above the top speed v_w the robot
-    keeps losing ground after T; the value is then the error at T. Use it to enlarge radii:
-    ``enlarged_radius(r, epsilon_for(...))``. ``heading`` and the robot parameters broadcast
-    against ``v_h[..., 0]``.
-    """
-    T = _positive_array(T, "T", "s")
-    vw = _positive_array(wheel_speed_limit, "wheel_speed_limit", "m/s")
-    l = _positive_array(axle_track, "axle_track", "m")
-    v = _finite_array(v_h, "v_h", "m/s")
-    if v.shape[-1:] != (2,):
-        raise ValueError(f"v_h: expected shape (..., 2), got {v.shape}")
-    speed = np.hypot(v[..., 0], v[..., 1])
-    theta = np.arctan2(v[..., 1], v[..., 0]) - _finite_array(heading, "heading", "rad")
-    th, _ = effective_angle(theta, bidirectional)
-    a = np.abs(th)
-    omega_max = 2 * vw / l
-    v_lim = np.maximum(vw - 0.5 * l * np.minimum(a / T, omega_max), 0.0)
-    lin = np.minimum(optimal_linear_speed(speed, a), v_lim)
-    # e(T) = |lin T (sinc a, (a/2) sinc²(a/2)) − v_H T (cos a, sin a)|
-    ex = lin * _sinc(a) - speed * np.cos(a)
-    ey = lin * (a / 2) * _sinc(a / 2) ** 2 - speed * np.sin(a)
-    arc = T * np.hypot(ex, ey)
-    return np.where(a / T > omega_max, speed * a / omega_max, arc)
-
-
-def enlarged_radius(radius: np.ndarray | float, eps: np.ndarray | float) -> np.ndarray:
-    """Return r' = r + ε (m): the radius avoidance uses for a robot that tracks within ε."""
-    return np.asarray(radius, dtype=float) + np.asarray(eps, dtype=float)
-
-
 def contains(vel: np.ndarray, heading: np.ndarray | float, eps: float, T: float, wheel_speed_limit: float,
              axle_track: float, bidirectional: bool = True, tol: float = 1e-12) -> np.ndarray:
     """Return whether world-frame velocities ``vel`` (..., 2) lie in the exact S_AHV (bool array)."""
-    v = _finite_array(vel, "vel", "m/s")
+    v = finite_array(vel, "vel", "m/s")
     if v.shape[-1:] != (2,):
         raise ValueError(f"vel: expected shape (..., 2), got {v.shape}")
     speed = np.hypot(v[..., 0], v[..., 1])
-    theta = np.arctan2(v[..., 1], v[..., 0]) - _finite_array(heading, "heading", "rad")
+    theta = np.arctan2(v[..., 1], v[..., 0]) - finite_array(heading, "heading", "rad")
     vmax = max_holonomic_speed(theta, eps, T, wheel_speed_limit, axle_track, bidirectional)
     return speed <= vmax + tol
 
@@ -406,7 +368,7 @@ def allowed_velocity_polygon(heading: float, eps: float, T: float, wheel_speed_l
     ``body_frame_polygon`` rotated by ``heading`` (rad); it contains the origin. Feed it to
     ``orca.solve(velocity_constraints=...)``.
     """
-    h = float(_finite_array(heading, "heading", "rad"))
+    h = float(finite_array(heading, "heading", "rad"))
     body = body_frame_polygon(eps, T, wheel_speed_limit, axle_track, bidirectional=bidirectional,
                               n_vertices=n_vertices, n_samples=n_samples)
     c, s = math.cos(h), math.sin(h)

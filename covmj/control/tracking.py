@@ -20,8 +20,8 @@ DEFAULT_STOP_SPEED = 1e-3  # m/s: holonomic commands slower than this stop the r
 
 
 # The checks of this module are the non-holonomic ones (one wording for the whole law).
-_finite = nh._finite_array
-_positive = nh._positive_array
+_finite = nh.finite_array
+_positive = nh.positive_array
 
 
 # ----------------------------------------------------------------------------- kinematics (no MuJoCo)
@@ -68,7 +68,7 @@ def unicycle_command(v: np.ndarray, heading: np.ndarray, T: float, vw: np.ndarra
     the simulation and whose parameters its constructor checked.
     """
     speed = np.hypot(v[:, 0], v[:, 1])
-    theta, direction = nh._effective_angle(np.arctan2(v[:, 1], v[:, 0]) - heading, bidirectional)
+    theta, direction = nh.effective_angle_unchecked(np.arctan2(v[:, 1], v[:, 0]) - heading, bidirectional)
     omega_max = 2 * vw / l
     omega = np.clip(theta / T, -omega_max, omega_max)
     v_lim = np.maximum(vw - 0.5 * l * np.abs(omega), 0.0)

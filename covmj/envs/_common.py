@@ -47,6 +47,11 @@ def scenario(name: str, case: str | None, **overrides: Any) -> Scenario:
         raise ValueError(str(err)) from None
 
 
+def top_speeds(sim: Any, team: str) -> np.ndarray:
+    """Speed limits (k,) m/s of the team's agents, as ORCA caps them."""
+    return sim.control.setup.parameters.max_speeds[sim.behaviour(team).agents].copy()
+
+
 class Frame:
     """Map the mission space's bounding box onto [-1, 1]^2 (x and y scaled separately)."""
 

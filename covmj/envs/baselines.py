@@ -16,7 +16,8 @@ from typing import Any, Callable
 
 import numpy as np
 
-from covmj.envs.perturbation import NOISE_RANGE, _base_scenario_dict
+from covmj.envs.perturbation import NOISE_RANGE, obstacle_team, paper_scenario
+from covmj.scenario import agent_radius
 
 Policy = Callable[[np.ndarray], np.ndarray]
 
@@ -31,17 +32,14 @@ class CaseParams:
 
 
 def paper_cases() -> dict[str, CaseParams]:
-    """The cases of ``scenarios/perturbation.toml`` as policy parameters."""
-    raw, _ = _base_scenario_dict()
-    template = next(t for t in raw["teams"] if t["behaviour"] == "obstacles")
-    ob = raw["obstacles"]
+    """The cases of ``scenarios/perturbation.toml`` as policy parameters (each case loaded and checked)."""
     out = {}
-    for name, case in raw["cases"].items():
-        out[name] = CaseParams(
-            noise=float(case.get("sensing", {}).get("noise", raw["sensing"]["noise"])),
-            rate=float(case.get("obstacles", {}).get("rate", ob["rate"])),
-            radius=float(case.get("teams", {}).get(template["name"], {}).get("radius", template["radius"])),
-            start_time=float(ob["start_time"]), stop_time=float(ob["stop_time"]))
+    for name in paper_scenario().cases:
+        case = paper_scenario(name)
+        ob = case.obstacles
+        out[name] = CaseParams(noise=float(case.sensing.noise), rate=float(ob.rate),
+                               radius=float(agent_radius(obstacle_team(case))), start_time=float(ob.start_time),
+                               stop_time=float(ob.stop_time))
     return out
 
 

@@ -32,9 +32,6 @@ class CoverageTask:
                  episode_seconds: float | None = None, decision_period: float | None = None,
                  avoidance: bool | None = None, collision_penalty: float = 1.0,
                  overrides: Mapping[str, Any] | None = None) -> None:
-        from covmj.envs._driver import Driver  # MuJoCo: only when an env is made
-
-        self._driver = Driver
         if overrides is not None and not isinstance(overrides, Mapping):
             raise ValueError(f"overrides: expected a mapping of scenario tables, got {overrides!r}")
         if episode_seconds is not None:
@@ -74,14 +71,14 @@ class CoverageTask:
 
     # ------------------------------------------------------------------ episode
     def reset(self, seed: int) -> np.ndarray:
-        self.sim = sim = self._driver(self.scenario, seed=seed, avoidance=self.avoidance,
-                                      duration=self.episode_seconds)
-        behaviour = sim.behaviour_of[self.team]
-        self.agents = behaviour.agents
-        self.speed = sim.top_speeds(self.team)
-        self.bound = coverage.lower_bound(sim.mission_region, self.count)
+        from covmj.sim import Simulation  # MuJoCo: only when an episode runs
+
+        self.sim = sim = Simulation(self.scenario, seed=seed, avoidance=self.avoidance, duration=self.episode_seconds)
+        self.agents = sim.behaviour(self.team).agents
+        self.speed = _common.top_speeds(sim, self.team)
+        self.bound = coverage.lower_bound(sim.mission_space, self.count)
         self._bounds = self.observation_bounds()
-        self.state = coverage.coverage_state(sim.world.positions()[self.agents], sim.mission_region)
+        self.state = coverage.coverage_state(sim.positions()[self.agents], sim.mission_space)
         return self.observation()
 
     def velocities(self, action: np.ndarray) -> np.ndarray:
@@ -93,25 +90,25 @@ class CoverageTask:
         """One decision step; returns observation, reward, info, truncated and each robot's collision onsets."""
         sim = self.sim
         v = self.velocities(action)
-        before_events = len(sim.collision_events())
+        before_events = len(sim.events)
         cells_before = self.state.cell_costs
         for _ in range(self.ticks):
             if sim.done:
                 break
             sim.step(preferred={self.team: v})
-        self.state = coverage.coverage_state(sim.world.positions()[self.agents], sim.mission_region)
+        self.state = coverage.coverage_state(sim.positions()[self.agents], sim.mission_space)
         onsets = np.zeros(self.count, dtype=int)
         index = {int(i): k for k, i in enumerate(self.agents)}
-        for e in sim.collision_events(before_events):
+        new_events = sim.events[before_events:]
+        for e in new_events:
             for i in e.event.agents:
                 if int(i) in index:
                     onsets[index[int(i)]] += 1
-        team_onsets = sum(1 for e in sim.collision_events(before_events)
-                          if any(int(i) in index for i in e.event.agents))
+        team_onsets = sum(1 for e in new_events if any(int(i) in index for i in e.event.agents))
         self.cell_terms = (cells_before - self.state.cell_costs) / self.bound
         terms = {"reward_coverage": float(self.cell_terms.sum()),
                  "reward_collisions": -self.collision_penalty * team_onsets}
-        total, by_kind = sim.collisions()
+        total, by_kind = len(sim.events), sim.collision_counts()
         info = {**terms, "coverage_cost": self.state.cost, "coverage_ratio": self.state.cost / self.bound,
                 "time": sim.time, "collisions_step": team_onsets, "collisions": total, "collisions_by_kind": by_kind}
         return self.observation(), float(sum(terms.values())), info, bool(sim.done), onsets
@@ -119,8 +116,8 @@ class CoverageTask:
     def observation(self) -> np.ndarray:
         sim = self.sim
         out = np.empty((self.count, 6))
-        out[:, 0:2] = self.frame.positions(sim.world.positions()[self.agents])
-        out[:, 2:4] = sim.world.velocities()[self.agents, :2] / self.speed[:, None]
+        out[:, 0:2] = self.frame.positions(sim.positions()[self.agents])
+        out[:, 2:4] = sim.velocities()[self.agents] / self.speed[:, None]
         out[:, 4:6] = self.frame.positions(self.state.centroids)
         flat = np.concatenate([out.reshape(-1), [max(0.0, 1.0 - sim.time / self.episode_seconds)]])
         return np.clip(flat, *self._bounds)

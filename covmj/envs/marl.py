@@ -87,8 +87,8 @@ class CoverageParallelEnv(_common.TaskEnv, ParallelEnv):
 
     def _observations(self) -> dict[str, np.ndarray]:
         task, sim = self.task, self.task.sim
-        xy = sim.world.positions()
-        vel = sim.world.velocities()[:, :2]
+        xy = sim.positions()
+        vel = sim.velocities()
         present = sim.in_game()
         out = {}
         for m, name in enumerate(self.possible_agents):

@@ -12,8 +12,8 @@ and the action's size picks the free obstacle of the closest radius.
 
 from __future__ import annotations
 
+import dataclasses
 import math
-import sys
 from dataclasses import dataclass
 from typing import Any
 
@@ -21,13 +21,9 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
+from covmj.control.behaviours import REGISTRY
 from covmj.envs import _common
-from covmj.scenario import ScenarioError, resolve_path, scenario_from_dict
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover - exercised on Python 3.10 only
-    import tomli as tomllib
+from covmj.scenario import Scenario, Team, agent_radius
 
 ROBOT_MODELS = ("epuck_holonomic", "epuck")  # holonomic or differential-drive e-pucks
 NOISE_RANGE = (0.01, 0.05)  # m, the paper's cases (i) and (ii)
@@ -50,9 +46,14 @@ class Layout:
     pool: int
 
 
-def _base_scenario_dict() -> tuple[dict, str]:
-    file = resolve_path("perturbation")
-    return tomllib.loads(file.read_text()), str(file)
+def paper_scenario(case: str | None = None, **overrides: Any) -> Scenario:
+    """``scenarios/perturbation.toml`` (a case of it), checked as ``covmj.load_scenario`` checks every file."""
+    return _common.scenario("perturbation", case, **overrides)
+
+
+def obstacle_team(scenario: Scenario) -> Team:
+    """The scenario's obstacle pool (the team whose behaviour is the obstacle stream)."""
+    return next(t for t in scenario.teams if REGISTRY[t.behaviour].starts_parked)
 
 
 class PerturbationTask:
@@ -64,9 +65,6 @@ class PerturbationTask:
     def __init__(self, *, episode_seconds: float = 40.0, decision_period: float = 1.0,
                  robots: str = "epuck_holonomic", control_noise: bool = True, sensing_noise: float = 0.01,
                  size_levels: int = 2, pool_size: int | None = None, collision_penalty: float = 1.0) -> None:
-        from covmj.envs._driver import Driver  # MuJoCo: only when an env is made
-
-        self._driver = Driver
         self.episode_seconds = _common.positive(episode_seconds, "episode_seconds")
         if robots not in ROBOT_MODELS:
             raise ValueError(f"robots: expected one of {ROBOT_MODELS}, got {robots!r}")
@@ -81,33 +79,29 @@ class PerturbationTask:
         self.collision_penalty = _common.non_negative(collision_penalty, "collision_penalty")
         self.control_noise, self.sensing_noise = control_noise, sensing_noise
 
-        raw, path = _base_scenario_dict()
-        ctrl_dt = float(raw["physics"]["ctrl_dt"])
+        # Case (i) is the unperturbed base; the env, not the scenario's stream, decides entries.
+        base = paper_scenario("i", duration=self.episode_seconds, obstacles={"rate": 0.0},
+                              sensing={"noise": sensing_noise}, teams={ROBOT_TEAM: {"model": robots}})
+        ctrl_dt = base.physics.ctrl_dt
         self.ticks = _common.whole_ticks(decision_period, ctrl_dt, "decision_period")
         self.decision_period = self.ticks * ctrl_dt
-        template = next(t for t in raw["teams"] if t["behaviour"] == "obstacles")
-        small, large = float(template["radius"]), float(raw["cases"]["v"]["teams"]["obstacles"]["radius"])
+        pool = obstacle_team(base)
+        small, large = agent_radius(pool), agent_radius(obstacle_team(paper_scenario("v")))  # the paper's two sizes
         self.radii = np.linspace(small, large, int(size_levels)) if size_levels > 1 else np.array([large])
         self.r_small, self.r_large = small, large
-        self.speed = float(raw["obstacles"]["speed"])
-        ys = [p[1] for p in raw["mission_space"]["polygon"]]
+        self.speed = float(base.obstacles.speed)
+        _, miny, _, maxy = base.region.bounds
         if pool_size is None:  # one entry every decision step, for a whole crossing of the largest obstacle
-            crossing = (max(ys) - min(ys) + 4 * large) / self.speed
+            crossing = (maxy - miny + 4 * large) / self.speed
             pool_size = math.ceil(crossing / self.decision_period) + 1
         if isinstance(pool_size, bool) or not isinstance(pool_size, (int, np.integer)) or pool_size < 1:
             raise ValueError(f"pool_size: expected an integer >= 1 or None, got {pool_size!r}")
         self.pool_size = int(pool_size)
-        teams = [t for t in raw["teams"] if t["behaviour"] != "obstacles"]
-        for k, r in enumerate(self.radii):
-            teams.append({**template, "name": f"obstacles_{k}", "radius": float(r), "count": self.pool_size})
-        raw["teams"] = teams
-        try:
-            # Case (i) is the unperturbed base; the env, not the scenario's stream, decides entries.
-            self.scenario = scenario_from_dict(
-                raw, where="perturbation.toml", case="i", path=path, duration=self.episode_seconds,
-                obstacles={"rate": 0.0}, sensing={"noise": sensing_noise}, teams={ROBOT_TEAM: {"model": robots}})
-        except ScenarioError as err:
-            raise ValueError(str(err)) from None
+        # One pool per size level (MuJoCo compiles geom sizes): radii between the two checked ones, pools sized
+        # for one entry per decision step with injection off, so the scenario's checks hold as they are.
+        pools = tuple(dataclasses.replace(pool, name=f"obstacles_{k}", radius=float(r), count=self.pool_size)
+                      for k, r in enumerate(self.radii))
+        self.scenario = base.replace(teams=tuple(t for t in base.teams if t is not pool) + pools)
         self.frame = _common.Frame(self.scenario.region.bounds)
         n_robots = next(t.count for t in self.scenario.teams if t.name == ROBOT_TEAM)
         pool = self.pool_size * len(self.radii)
@@ -132,11 +126,13 @@ class PerturbationTask:
 
     # ------------------------------------------------------------------ episode
     def reset(self, seed: int) -> np.ndarray:
-        self.sim = sim = self._driver(self.scenario, seed=seed, duration=self.episode_seconds)
-        robots = sim.behaviour_of[ROBOT_TEAM]
+        from covmj.sim import Simulation  # MuJoCo: only when an episode runs
+
+        self.sim = sim = Simulation(self.scenario, seed=seed, duration=self.episode_seconds)
+        robots = sim.behaviour(ROBOT_TEAM)
         self.robot_agents = robots.agents
-        self.robot_speed = sim.top_speeds(ROBOT_TEAM)
-        streams = [sim.behaviour_of[f"obstacles_{k}"] for k in range(len(self.radii))]
+        self.robot_speed = _common.top_speeds(sim, ROBOT_TEAM)
+        streams = [sim.behaviour(f"obstacles_{k}") for k in range(len(self.radii))]
         self.streams = streams
         self.slot_level = np.repeat(np.arange(len(streams)), self.pool_size)
         self.slot_agent = np.concatenate([s.agents for s in streams])
@@ -161,7 +157,7 @@ class PerturbationTask:
         if a[0] > 0:
             entered = self._enter(a[1], a[2])
             rejected = not entered
-        events_before = len(sim.collision_events())
+        events_before = len(sim.events)
         ratio_before = self.ratio
         for _ in range(self.ticks):
             if sim.done:
@@ -170,8 +166,8 @@ class PerturbationTask:
             sim.step(preferred=self._obstacle_velocities())
         rec = sim.last_record
         self.ratio = float(rec.cost / rec.bound)
-        onsets = len(sim.collision_events(events_before))
-        total, by_kind = sim.collisions()
+        onsets = len(sim.events) - events_before
+        total, by_kind = len(sim.events), sim.collision_counts()
         terms = {"reward_coverage": ratio_before - self.ratio, "reward_collisions": -self.collision_penalty * onsets}
         info = {**terms, "coverage_ratio": self.ratio, "coverage_cost": float(rec.cost), "time": sim.time,
                 "sensing_noise": float(self.noise), "obstacles_active": int(self.active.sum()),
@@ -189,7 +185,7 @@ class PerturbationTask:
         stream = self.streams[self.slot_level[slot]]
         x, y, r = self.entry_x(where, self.slot_radius[slot]), stream.entry_y, self.slot_radius[slot]
         others = np.flatnonzero(self.active)
-        if not self.entry_clear(x, r, self.sim.world.positions()[self.slot_agent[others]], self.slot_radius[others]):
+        if not self.entry_clear(x, r, self.sim.positions()[self.slot_agent[others]], self.slot_radius[others]):
             return False  # it would overlap one still entering: obstacles never collide by our hand
         self.sim.place_agent(int(self.slot_agent[slot]), x, y, math.pi / 2, 0.0, self.speed)
         self.active[slot] = True
@@ -212,7 +208,7 @@ class PerturbationTask:
     def _park_exited(self) -> None:
         if not self.active.any():
             return
-        ys = self.sim.world.positions()[self.slot_agent, 1]
+        ys = self.sim.positions()[self.slot_agent, 1]
         for slot in np.flatnonzero(self.active & (ys > self.exit_y)):
             px, py = self.parking[slot]
             self.sim.place_agent(int(self.slot_agent[slot]), px, py, 0.0, 0.0, 0.0)
@@ -229,8 +225,8 @@ class PerturbationTask:
     def observation(self) -> np.ndarray:
         sim, L = self.sim, self.layout
         out = np.zeros(L.size)
-        xy = sim.world.positions()
-        vel = sim.world.velocities()[:, :2]
+        xy = sim.positions()
+        vel = sim.velocities()
         robots = np.empty((L.n_robots, 4))
         robots[:, :2] = self.frame.positions(xy[self.robot_agents])
         robots[:, 2:] = vel[self.robot_agents] / self.robot_speed[:, None]

@@ -21,18 +21,20 @@ constructors and the public kinematics check theirs.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from covmj.control import nonholonomic as nh
 
 if TYPE_CHECKING:  # covmj.physics.world imports mujoco; the kinematic half of this module does not need it
     from covmj.physics.world import World
 
 __all__ = [
+    "ControlLayout",
     "HolonomicVelocityController",
     "Tracker",
+    "TrackerGains",
+    "TrackerState",
     "WheelSpeedPI",
     "holonomic_to_unicycle",
     "pi_gains",
@@ -165,7 +167,7 @@ def _wheel_space_inertia(world: World) -> np.ndarray:
     out = np.zeros((len(world.diff_drive_index), 2))
     if len(world.diff_drive_index) == 0:
         return out
-    owner = _dof_owner(world)
+    owner = world.agent_of_dof
     ok = owner >= 0
     pl = world.planar_index
     if len(pl):  # planar variants: the base carries the wheels' inertia as armature, the axis is the axle midpoint
@@ -179,7 +181,7 @@ def _wheel_space_inertia(world: World) -> np.ndarray:
             qvel[world.planar_qvel[:, 2]] = sign * r / track
             mq = np.zeros(m.nv)
             mujoco.mj_mulM(m, d, mq, qvel)
-            out[world._dd_planar, side] = np.bincount(owner[ok], weights=(qvel * mq)[ok], minlength=world.n)[pl]
+            out[world.dd_planar, side] = np.bincount(owner[ok], weights=(qvel * mq)[ok], minlength=world.n)[pl]
     dd = world.wheeled_index
     if len(dd) == 0:
         return out
@@ -205,23 +207,82 @@ def _wheel_space_inertia(world: World) -> np.ndarray:
         mujoco.mj_mulM(m, d, mq, qvel)
         # Aᵀ M A for this column: sum over the robot's dofs (robots are separate trees: no cross terms)
         per_dof = qvel * mq
-        out[world._dd_wheeled, side] = np.bincount(owner[ok], weights=per_dof[ok], minlength=world.n)[dd]
+        out[world.dd_wheeled, side] = np.bincount(owner[ok], weights=per_dof[ok], minlength=world.n)[dd]
     return out
 
 
-def _dof_owner(world: World) -> np.ndarray:
-    """Return (nv,) the agent owning each dof (-1 for none), through the dof's body root."""
-    m = world.model
-    owner_of_body = np.full(m.nbody, -1, dtype=int)
-    owner_of_body[world.base_bodies] = np.arange(world.n)
-    return owner_of_body[m.body_rootid[m.dof_bodyid]]
+class TrackerState(NamedTuple):
+    """What the tracking loops carry from step to step; ``plan`` and the kernels write it in place.
+
+    | field                | shape     | meaning                                                   |
+    |----------------------|-----------|-----------------------------------------------------------|
+    | wheel_reference      | (n_dd, 2) | wheel-speed references (rad/s), rows as ``diff_drive_index`` |
+    | integral             | (n_dd, 2) | the wheel PIs' integrators (rad)                          |
+    | velocity_reference   | (n_h, 2)  | holonomic velocity references (m/s)                       |
+    | yaw_reference        | (n_h,)    | the yaw each holonomic base holds (rad)                   |
+    | yaw                  | (n_h,)    | this step's wrapped yaw (scratch of the kernel)           |
+    """
+
+    wheel_reference: np.ndarray
+    integral: np.ndarray
+    velocity_reference: np.ndarray
+    yaw_reference: np.ndarray
+    yaw: np.ndarray
+
+
+class TrackerGains(NamedTuple):
+    """The tracking loops' constants, from the model (module docstring): the wheel PIs (n_dd, 2) and dt,
+    the planar drives' wheel radius, half track, lateral mass and grip (n_p,), the holonomic force law
+    (n_h,) and its time constant and yaw PD (ω_y², 2 ω_y)."""
+
+    kp: np.ndarray
+    ki: np.ndarray
+    max_torque: np.ndarray
+    dt: float
+    planar_radius: np.ndarray
+    planar_half_track: np.ndarray
+    lateral_mass: np.ndarray
+    lateral_grip: np.ndarray
+    mass: np.ndarray
+    yaw_inertia: np.ndarray
+    max_force: np.ndarray
+    max_yaw_torque: np.ndarray
+    damping: np.ndarray
+    time_constant: float
+    yaw_bandwidth_sq: float
+    two_yaw_bandwidth: float
+
+
+class ControlLayout(NamedTuple):
+    """Where each agent's joints and motors are in MuJoCo's arrays (``World``'s layout, as the kernels read it)."""
+
+    dd_wheeled: np.ndarray  # (n_w,) rows of the diff-drive arrays that have wheels
+    wheel_dofs: np.ndarray  # (n_w, 2)
+    wheel_actuators: np.ndarray  # (n_w, 2)
+    dd_planar: np.ndarray  # (n_p,) rows of the diff-drive arrays on a planar base
+    planar_qpos: np.ndarray  # (n_p, 3)
+    planar_qvel: np.ndarray  # (n_p, 3)
+    planar_yaw_offset: np.ndarray  # (n_p,)
+    planar_actuators: np.ndarray  # (n_p, 3)
+    yaw_qpos: np.ndarray  # (n_h,) the holonomic bases' yaw hinges
+    yaw_offset: np.ndarray  # (n_h,)
+    base_qvel: np.ndarray  # (n_h, 3)
+    base_actuators: np.ndarray  # (n_h, 3)
+
+    @classmethod
+    def of(cls, world: World) -> "ControlLayout":
+        c = np.ascontiguousarray
+        return cls(c(world.dd_wheeled), c(world.wheel_dofs), c(world.wheel_actuators), c(world.dd_planar),
+                   c(world.planar_qpos), c(world.planar_qvel), c(world.planar_yaw_offset, dtype=float),
+                   c(world.planar_actuators), c(world.base_qpos[:, 2]), c(world.yaw_offset, dtype=float),
+                   c(world.base_qvel), c(world.base_actuators))
 
 
 class Tracker:
     """Holonomic velocities -> ctrl for every agent of a ``covmj.physics.world.World``.
 
-    ``plan(v_holonomic, poses)`` at the control rate; ``torques()`` at every physics step returns the
-    full ctrl vector (``world.nu``). Gains come from the model (module docstring).
+    ``plan(v_holonomic, poses)`` at the control rate; ``apply()`` at every physics step writes the full
+    ctrl vector (``world.nu``; ``torques()`` returns a copy). Gains come from the model (module docstring).
 
     | argument           | unit | meaning                                                          |
     |--------------------|------|------------------------------------------------------------------|
@@ -230,9 +291,10 @@ class Tracker:
     | ``bandwidth_steps``| -    | loop bandwidth ω_c × sim_dt (poles at −ω_c)                       |
     | ``stop_speed``     | m/s  | slower holonomic commands stop a diff drive                       |
 
-    Attributes: ``wheel_inertia`` (n_dd, 2) kg m², ``kp``/``ki`` (n_dd, 2), ``bandwidth`` rad/s,
-    ``wheel_reference`` (n_dd, 2) rad/s, ``unicycle`` (n_dd, 2) [v, ω] of the last plan,
-    ``velocity_reference`` (n_h, 2) m/s, ``yaw_reference`` (n_h,) rad.
+    Attributes: ``wheel_inertia`` (n_dd, 2) kg m², ``kp``/``ki`` (n_dd, 2), ``bandwidth`` rad/s, ``unicycle``
+    (n_dd, 2) [v, ω] of the last plan; ``state`` (``TrackerState``), ``gains`` (``TrackerGains``) and
+    ``layout`` (``ControlLayout``): what ``kernels.controls`` runs on, on the Python path and in the compiled
+    control period (``covmj.physics.period``) alike.
     """
 
     def __init__(self, world: World, time_to_heading: float = 0.4, *, bidirectional: bool = True,
@@ -252,7 +314,7 @@ class Tracker:
         self.stop_speed = float(stop_speed)
         self.bandwidth = bandwidth_steps / world.sim_dt
         m = world.model
-        dd, ho = world.diff_drive_index, world.holonomic_index
+        dd, ho, pl = world.diff_drive_index, world.holonomic_index, world.planar_index
         specs = world.specs
 
         self._r = np.array([specs[k].wheel_radius for k in dd])
@@ -263,52 +325,70 @@ class Tracker:
         self.kp, self.ki = pi_gains(self.wheel_inertia, self.bandwidth) if len(dd) else (np.zeros((0, 2)),) * 2
         # torque limits: the wheel motors' ctrlrange; planar variants have no wheel motors, their spec's
         wheel_limit = np.array([[specs[k].max_torque] * 2 for k in dd], dtype=float).reshape(-1, 2)
-        wheel_limit[world._dd_wheeled] = m.actuator_ctrlrange[world.wheel_actuators, 1]
-        self._pi = WheelSpeedPI(self.kp, self.ki, wheel_limit if len(dd) else np.ones((0, 2)), world.sim_dt)
-        pl = world.planar_index
+        wheel_limit[world.dd_wheeled] = m.actuator_ctrlrange[world.wheel_actuators, 1]
+        pi = WheelSpeedPI(self.kp, self.ki, wheel_limit if len(dd) else np.ones((0, 2)), world.sim_dt)
+        lateral_mass = lateral_grip = np.zeros(0)
         if len(pl):
             mass = np.zeros(m.nv)
             mujoco.mj_forward(m, world.data)
             mujoco.mj_mulM(m, world.data, mass, _unit(m.nv, world.planar_qvel[:, 0]))
-            self._lateral_mass = mass[world.planar_qvel[:, 0]]  # slides are isotropic: sideways = forward
-            self._lateral_grip = np.array([float(m.numeric(f"{world.names[k]}/lateral_grip").data[0]) for k in pl])
-            self._planar_r = self._r[world._dd_planar]
-            self._planar_half = self._l[world._dd_planar] / 2
-        self.wheel_reference = np.zeros((len(dd), 2))
+            lateral_mass = mass[world.planar_qvel[:, 0]]  # slides are isotropic: sideways = forward
+            lateral_grip = np.array([float(m.numeric(f"{world.names[k]}/lateral_grip").data[0]) for k in pl])
         self.unicycle = np.zeros((len(dd), 2))
 
         mujoco.mj_forward(m, world.data)
-        self._holo = None
+        none = np.zeros(0)
+        holo = None
         if len(ho):
             mass = np.zeros(m.nv)
             mujoco.mj_mulM(m, world.data, mass, _unit(m.nv, world.base_qvel[:, 0]))
             yaw_i = np.zeros(m.nv)
             mujoco.mj_mulM(m, world.data, yaw_i, _unit(m.nv, world.base_qvel[:, 2]))
-            self._holo = HolonomicVelocityController(
+            holo = HolonomicVelocityController(
                 mass[world.base_qvel[:, 0]], yaw_i[world.base_qvel[:, 2]],
                 m.actuator_ctrlrange[world.base_actuators[:, 0], 1],
                 m.actuator_ctrlrange[world.base_actuators[:, 2], 1],
                 damping=m.dof_damping[world.base_qvel[:, 0]],
                 time_constant=1.0 / self.bandwidth, yaw_bandwidth=self.bandwidth)
+        c = np.ascontiguousarray
+        self.gains = TrackerGains(
+            kp=pi.kp, ki=pi.ki, max_torque=pi.max_torque, dt=pi.dt, planar_radius=c(self._r[world.dd_planar]),
+            planar_half_track=c(self._l[world.dd_planar] / 2), lateral_mass=c(lateral_mass, dtype=float),
+            lateral_grip=c(lateral_grip, dtype=float),
+            mass=c(holo.mass) if holo else none, yaw_inertia=c(holo.yaw_inertia) if holo else none,
+            max_force=c(holo.max_force) if holo else none, max_yaw_torque=c(holo.max_yaw_torque) if holo else none,
+            damping=c(holo.damping) if holo else none, time_constant=holo.time_constant if holo else 1.0,
+            yaw_bandwidth_sq=holo.yaw_bandwidth ** 2 if holo else 0.0,
+            two_yaw_bandwidth=2 * holo.yaw_bandwidth if holo else 0.0)
+        self.layout = ControlLayout.of(world)
         self._holo_max_speed = np.array([specs[k].max_speed for k in ho])
-        self._yaw_qpos = np.ascontiguousarray(world.base_qpos[:, 2])
-        self._yaw_buffers = tuple(np.empty(len(ho)) for _ in range(3))
-        self.velocity_reference = np.zeros((len(ho), 2))
-        self.yaw_reference = world.poses()[ho, 2].copy()
+        self.state = TrackerState(wheel_reference=np.zeros((len(dd), 2)), integral=pi.integral,
+                                  velocity_reference=np.zeros((len(ho), 2)),
+                                  yaw_reference=c(world.poses()[ho, 2]), yaw=np.empty(len(ho)))
+
+    @property
+    def wheel_reference(self) -> np.ndarray:
+        """(n_dd, 2) wheel-speed references (rad/s) of the last plan (``state.wheel_reference``; writable)."""
+        return self.state.wheel_reference
+
+    @property
+    def velocity_reference(self) -> np.ndarray:
+        """(n_h, 2) holonomic velocity references (m/s) of the last plan."""
+        return self.state.velocity_reference
+
+    @property
+    def yaw_reference(self) -> np.ndarray:
+        """(n_h,) the yaw each holonomic base holds (rad)."""
+        return self.state.yaw_reference
 
     def reset(self) -> None:
         """Zero references and integrators; hold the current yaw of holonomic agents."""
-        self._pi.reset()
-        self.wheel_reference[:] = 0.0
+        s = self.state
+        s.integral[:] = 0.0
+        s.wheel_reference[:] = 0.0
         self.unicycle[:] = 0.0
-        self.velocity_reference[:] = 0.0
-        self.yaw_reference = self.world.poses()[self.world.holonomic_index, 2].copy()
-
-    def _check_v(self, v_holonomic: np.ndarray) -> np.ndarray:
-        v = _finite(v_holonomic, "v_holonomic", "m/s")
-        if v.shape != (self.world.n, 2):
-            raise ValueError(f"v_holonomic: expected shape ({self.world.n}, 2), got {v.shape}")
-        return v
+        s.velocity_reference[:] = 0.0
+        s.yaw_reference[:] = self.world.poses()[self.world.holonomic_index, 2]
 
     def plan(self, v_holonomic: np.ndarray, poses: np.ndarray) -> None:
         """Set the references for the coming control period.
@@ -321,89 +401,23 @@ class Tracker:
             lin, omega = unicycle_command(v_holonomic[dd], poses[dd, 2], self.time_to_heading, self._vw, self._l,
                                           self.bidirectional, self.stop_speed)
             self.unicycle = np.stack([lin, omega], axis=1)
-            self.wheel_reference = wheel_speeds(lin, omega, self._r, self._l, self._wmax)
+            self.state.wheel_reference[:] = wheel_speeds(lin, omega, self._r, self._l, self._wmax)
         if len(ho):
             vh = v_holonomic[ho]
-            self.velocity_reference = saturate(vh, self._holo_max_speed, np.hypot(vh[:, 0], vh[:, 1]))
+            self.state.velocity_reference[:] = saturate(vh, self._holo_max_speed, np.hypot(vh[:, 0], vh[:, 1]))
 
     def apply(self) -> None:
         """Write this physics step's controls into ``world.data.ctrl`` (N m for wheels, N / N m for bases).
 
-        Compiled kernels (``covmj.physics.kernels``) compute exactly ``WheelSpeedPI`` and
-        ``HolonomicVelocityController``; this runs every physics step, so it reads MuJoCo's arrays in place.
+        One compiled call (``kernels.controls``), the same the compiled control period makes each step.
         """
-        wheel, planar, holonomic = self.kernel_arguments()
-        if wheel is not None:
-            kernels.wheel_pi(*wheel)
-        if planar is not None:
-            kernels.planar_drive(*planar)
-        if holonomic is not None:
-            # world.holonomic_yaws() into preallocated buffers (numpy's sin/cos: the bits the reference used)
-            yaw, sin, cos = self._yaw_buffers
-            self.world.data.qpos.take(self._yaw_qpos, out=yaw)  # the method: no dispatcher on this per-step path
-            np.add(yaw, self.world._yaw_offset, out=yaw)
-            np.arctan2(np.sin(yaw, out=sin), np.cos(yaw, out=cos), out=yaw)
-            kernels.holonomic_control(*holonomic)
-
-    def kernel_arguments(self) -> tuple[tuple | None, tuple | None, tuple | None]:
-        """The arguments of this step's ``kernels.wheel_pi``, ``planar_drive`` and ``holonomic_control``.
-
-        None where the world has no such agent. ``holonomic_control`` reads the wrapped yaw from
-        ``_yaw_buffers[0]``, which ``apply()`` (or the compiled period, ``covmj.physics.period``) fills first.
-        Read again every period: ``plan`` and ``reset`` replace the reference arrays.
-        """
-        w, d = self.world, self.world.data
-        pi = self._pi
-        wheel = planar = holonomic = None
-        if len(w.wheeled_index):
-            wheel = (self.wheel_reference, w._dd_wheeled, d.qvel, w.wheel_dofs, pi.kp, pi.ki, pi.max_torque, pi.dt,
-                     pi.integral, d.ctrl, w.wheel_actuators)
-        if len(w.planar_index):
-            planar = (self.wheel_reference, w._dd_planar, d.qpos, d.qvel, w.planar_qpos, w.planar_qvel,
-                      w._planar_yaw_offset, self._planar_r, self._planar_half, pi.kp, pi.ki, pi.max_torque, pi.dt,
-                      pi.integral, self._lateral_mass, self._lateral_grip, d.ctrl, w.planar_actuators)
-        h = self._holo
-        if h is not None:
-            holonomic = (self.velocity_reference, self.yaw_reference, self._yaw_buffers[0], d.qvel, w.base_qvel,
-                         h.mass, h.yaw_inertia, h.max_force, h.max_yaw_torque, h.damping, h.time_constant,
-                         h.yaw_bandwidth ** 2, 2 * h.yaw_bandwidth, d.ctrl, w.base_actuators)
-        return wheel, planar, holonomic
+        d = self.world.data
+        kernels.controls(d.qpos, d.qvel, d.ctrl, self.state, self.gains, self.layout)
 
     def torques(self) -> np.ndarray:
         """Return the ctrl vector (nu,) for the current physics step (``apply()``, then a copy of ``data.ctrl``)."""
         self.apply()
         return self.world.data.ctrl.copy()
-
-    def tracking_error_bound(self, v_h: np.ndarray, poses: np.ndarray | None = None) -> np.ndarray:
-        """Return ε (n,) (m): the tracking-error bound of each agent for holonomic velocities (n, 2).
-
-        Diff drives: ``nonholonomic.epsilon_for`` at the current heading (or ``poses``); holonomic: 0.
-        Enlarge radii by it: r' = r + ε.
-        """
-        v = self._check_v(v_h)
-        yaw = (self.world.poses() if poses is None else _finite(poses, "poses", "m, m, rad"))[:, 2]
-        out = np.zeros(self.world.n)
-        dd = self.world.diff_drive_index
-        if len(dd):
-            out[dd] = nh.epsilon_for(v[dd], yaw[dd], self.time_to_heading, self._vw, self._l,
-                                     self.bidirectional)
-        return out
-
-    def allowed_velocity_polygons(self, eps: np.ndarray | float, poses: np.ndarray | None = None,
-                                  n_vertices: int = 16) -> list[np.ndarray | None]:
-        """Return per agent the S_AHV polygon for allowed error ``eps`` (m), None for holonomic agents.
-
-        Built with this tracker's T and ``bidirectional`` so the avoidance layer and the law agree.
-        """
-        n = self.world.n
-        e = np.broadcast_to(_positive(eps, "eps", "m"), (n,))
-        yaw = (self.world.poses() if poses is None else _finite(poses, "poses", "m, m, rad"))[:, 2]
-        out: list[np.ndarray | None] = [None] * n
-        for j, k in enumerate(self.world.diff_drive_index):
-            out[k] = nh.allowed_velocity_polygon(yaw[k], float(e[k]), self.time_to_heading,
-                                                 float(self._r[j] * self._wmax[j]), float(self._l[j]),
-                                                 bidirectional=self.bidirectional, n_vertices=n_vertices)
-        return out
 
 
 def _unit(nv: int, index: np.ndarray) -> np.ndarray:

@@ -18,12 +18,13 @@ from __future__ import annotations
 
 import math
 from contextlib import contextmanager
-from typing import Any, Iterator
+from typing import Iterator
 
 import mujoco
 import numpy as np
 
 from covmj.physics.world import World
+from covmj.plant import Diverged  # re-exported: covmj.physics.divergence.Diverged
 
 TILT_LIMIT_DEG = 30.0  # deg between a diff-drive base's up axis and the world's
 LIFT_LIMIT = 0.5  # wheel radii a diff-drive base may rise above its start height
@@ -36,29 +37,17 @@ _WHAT = {mujoco.mjtWarning.mjWARN_BADQPOS: "position", mujoco.mjtWarning.mjWARN_
          mujoco.mjtWarning.mjWARN_BADQACC: "acceleration", mujoco.mjtWarning.mjWARN_BADCTRL: "control"}
 
 
-class Diverged(RuntimeError):
-    """The physics of a run diverged at time ``t`` (s); ``agent`` names the agent it showed in first.
-    ``result``: the run up to then (a ``covmj.recorder.Result``), where ``covmj.run`` raised it; else None."""
-
-    def __init__(self, t: float, agent: str, reason: str) -> None:
-        self.t, self.agent, self.reason = t, agent, reason
-        self.result: Any = None
-        super().__init__(f"diverged at t = {t:g} s: agent {agent}: {reason}")
-
-
 class DivergenceCheck:
     """Check a ``World`` for divergence once per control tick; see the module docstring."""
 
     def __init__(self, world: World) -> None:
         self.world = world
         m = world.model
-        agent_of_body = np.full(m.nbody, -1, dtype=int)
-        agent_of_body[world.base_bodies] = np.arange(world.n)
-        self._agent_of_dof = agent_of_body[m.body_rootid[m.dof_bodyid]]
+        self._agent_of_dof = world.agent_of_dof
         qpos_agent = np.full(m.nq, -1, dtype=int)  # qpos and dof addresses differ (free joints: 7 vs 6)
         for j in range(m.njnt):
             size = {0: 7, 1: 4}.get(int(m.jnt_type[j]), 1)  # free, ball, slide/hinge
-            qpos_agent[m.jnt_qposadr[j]:m.jnt_qposadr[j] + size] = agent_of_body[m.body_rootid[m.jnt_bodyid[j]]]
+            qpos_agent[m.jnt_qposadr[j]:m.jnt_qposadr[j] + size] = world.agent_of_body[m.jnt_bodyid[j]]
         self._agent_of_qpos = qpos_agent
         self._counts = self._warnings()
         self._cos_tilt = math.cos(math.radians(TILT_LIMIT_DEG))
@@ -89,7 +78,7 @@ class DivergenceCheck:
                 self._agent_of_dof[np.flatnonzero(~np.isfinite(data.qvel))[0]]
             raise Diverged(t, self._name(agent), "non-finite position or velocity")
         if self._dd.size:
-            q = data.qpos[w._root_quat_qpos]
+            q = data.qpos[w.root_quat_qpos]
             up_z = 1.0 - 2.0 * (q[:, 1] ** 2 + q[:, 2] ** 2)  # z of the body's up axis in the world
             tilted = np.flatnonzero(up_z < self._cos_tilt)
             if tilted.size:

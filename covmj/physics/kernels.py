@@ -11,13 +11,13 @@ operation, so results do not change (tests compare them bit for bit):
   anti-windup, saturated at the motor torque); ``planar_drive`` is the same PI for the planar
   diff-drive variant, its torques turned into base forces (no numpy reference: the variant is new);
 - ``holonomic_control`` is ``covmj.physics.actuation.HolonomicVelocityController.__call__`` (force law
-  with feed-forward and norm limit, yaw PD). Its yaw input stays a numpy computation: numpy's SIMD
-  ``sin``/``cos`` round differently from the C library's that numba calls, so the wrapped yaw is handed in;
-- ``contact_onsets`` is ``covmj.physics.collisions.CollisionCounter.update``/``_touch`` (entity pairs of
-  touching contacts, onsets after ``debounce`` apart, episode depths), with the per-pair memory kept in
-  dictionaries of the pairs that ever touched instead of (n + 1)² arrays.
+  with feed-forward and norm limit, yaw PD) on a yaw already wrapped to (-π, π].
 
-No MuJoCo import: the kernels see arrays only.
+``controls`` runs all three for one physics step on the tracker's state (``actuation.TrackerState``): it is
+the one function both the Python path (``Tracker.apply``) and the compiled control period call, so the two
+cannot drift apart. It wraps the holonomic yaw with the C library's ``sin``/``cos``/``atan2`` (numba's),
+not numpy's SIMD loops, whose last bits can differ; measured on every bundled scenario, no result moved
+(docs/performance.md, "The compiled control period"). No MuJoCo import: the kernels see arrays only.
 """
 
 from __future__ import annotations
@@ -25,10 +25,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, types
-from numba.typed import Dict
+from numba import njit
 
-__all__ = ["contact_onsets", "holonomic_control", "new_pair_table", "planar_drive", "wheel_pi"]
+__all__ = ["controls", "holonomic_control", "planar_drive", "wheel_pi"]
 
 
 @njit(cache=True)
@@ -136,63 +135,22 @@ def holonomic_control(v_ref, yaw_ref, yaw, qvel, base_qvel, mass, yaw_inertia, m
         ctrl[base_actuators[j, 2]] = torque
 
 
-def new_pair_table() -> Dict:
-    """Return an empty typed dict pair key (int64) -> float64, the per-pair memory of ``contact_onsets``."""
-    return Dict.empty(key_type=types.int64, value_type=types.float64)
-
-
 @njit(cache=True)
-def contact_onsets(geom, dist, entity_of_geom, n_entities, t, prev_t, debounce, last_touch, episode_depth):
-    """Scan one step's contacts; return (onset keys, their previous episode depth, their depth, min agent dist).
+def controls(qpos, qvel, ctrl, state, gains, layout):
+    """Write one physics step's controls of every agent into ``ctrl`` and advance the loops' state.
 
-    ``geom`` (ncon, 2) and ``dist`` (ncon,) are ``data.contact.geom`` / ``.dist``. Geoms map to entities
-    (agents 0..n-1, the wall n = ``n_entities`` - 1, -1 for the floor and static geoms); a pair's key is
-    ``lo * n_entities + hi``. Contacts with ``dist <= 0`` between two different entities touch: a pair not
-    touching at the previous update (``last_touch < prev_t``) that has been apart ``debounce`` (1e-9 s
-    slack) has an onset. ``last_touch`` and ``episode_depth`` (typed dicts, see ``new_pair_table``) are
-    updated in place. Onset keys come sorted; the min distance covers agent-agent contacts (wall
-    excluded; ``inf`` when there is none).
+    ``state``, ``gains`` and ``layout`` are ``covmj.physics.actuation``'s ``TrackerState``, ``TrackerGains``
+    and ``ControlLayout``; ``qpos``, ``qvel``, ``ctrl`` are MuJoCo's arrays, read and written in place.
     """
-    ncon = dist.shape[0]
-    wall = n_entities - 1
-    min_dist = np.inf
-    keys = np.empty(ncon, dtype=np.int64)
-    depths = np.empty(ncon)
-    is_new = np.zeros(ncon, dtype=np.bool_)
-    m = 0
-    for c in range(ncon):
-        a = entity_of_geom[geom[c, 0]]
-        b = entity_of_geom[geom[c, 1]]
-        if a < 0 or b < 0 or a == b:
-            continue
-        lo, hi = (a, b) if a < b else (b, a)
-        d = dist[c]
-        if hi < wall and d < min_dist:
-            min_dist = d
-        if d <= 0.0:
-            key = lo * n_entities + hi
-            last = last_touch.get(key, -np.inf)
-            keys[m] = key
-            depths[m] = -d
-            # the values before this update decide, also for a pair with several contacts this step
-            is_new[m] = (not last >= prev_t) and (t - last >= debounce - 1e-9)
-            m += 1
-    n_new = 0
-    for k in range(m):
-        if is_new[k]:
-            n_new += 1
-    onsets = np.unique(keys[:m][is_new[:m]]) if n_new else np.empty(0, dtype=np.int64)
-    old_depth = np.empty(onsets.size)
-    for k in range(onsets.size):  # a new episode of the pair starts at depth 0
-        old_depth[k] = episode_depth.get(onsets[k], 0.0)
-        episode_depth[onsets[k]] = 0.0
-    for k in range(m):
-        if depths[k] > episode_depth.get(keys[k], 0.0):
-            episode_depth[keys[k]] = depths[k]
-        elif keys[k] not in episode_depth:
-            episode_depth[keys[k]] = 0.0
-        last_touch[keys[k]] = t
-    new_depth = np.empty(onsets.size)
-    for k in range(onsets.size):
-        new_depth[k] = episode_depth[onsets[k]]
-    return onsets, old_depth, new_depth, min_dist
+    s, g, lay = state, gains, layout
+    wheel_pi(s.wheel_reference, lay.dd_wheeled, qvel, lay.wheel_dofs, g.kp, g.ki, g.max_torque, g.dt, s.integral,
+             ctrl, lay.wheel_actuators)
+    planar_drive(s.wheel_reference, lay.dd_planar, qpos, qvel, lay.planar_qpos, lay.planar_qvel, lay.planar_yaw_offset,
+                 g.planar_radius, g.planar_half_track, g.kp, g.ki, g.max_torque, g.dt, s.integral, g.lateral_mass,
+                 g.lateral_grip, ctrl, lay.planar_actuators)
+    for j in range(lay.yaw_qpos.shape[0]):
+        yaw = qpos[lay.yaw_qpos[j]] + lay.yaw_offset[j]
+        s.yaw[j] = math.atan2(math.sin(yaw), math.cos(yaw))
+    holonomic_control(s.velocity_reference, s.yaw_reference, s.yaw, qvel, lay.base_qvel, g.mass, g.yaw_inertia,
+                      g.max_force, g.max_yaw_torque, g.damping, g.time_constant, g.yaw_bandwidth_sq,
+                      g.two_yaw_bandwidth, ctrl, lay.base_actuators)

@@ -1,13 +1,12 @@
-"""MuJoCo's and numpy's C entry points, callable from compiled (numba) code, found and checked once.
+"""MuJoCo's C entry points, callable from compiled (numba) code, found and checked once.
 
 A whole control period runs as one compiled call (``covmj.physics.period``): it calls ``mj_step`` of
 ``libmujoco`` directly and reads ``mjData.time``, ``mjData.ncon`` and the contact array in place. What
 it needs is looked up here and *validated against the Python bindings* on a small probe model (a box on
 a plane, stepped): the ``mj_step`` symbol, the byte offsets of ``time``, ``ncon`` and ``arena`` inside
 ``mjData``, where ``data.contact``'s ``dist`` and ``geom`` fields lie (contacts are the first thing in
-the arena) and their stride. The holonomic yaw is wrapped with numpy's own ``sin``/``cos``/``arctan2``
-inner loops (their function pointers from the ufunc objects), checked bit for bit against the ufuncs:
-numpy's SIMD loops and the C library's functions that numba calls can round differently.
+the arena) and their stride. The raw ``mjModel*`` / ``mjData*`` come from the bindings' ``_address``
+(the maintainers' answer for C interop, google-deepmind/mujoco#2564), read in ``raw_pointers`` only.
 
 ``native()`` returns a ``Native`` or None when anything does not validate; callers then keep the Python
 path (``World.substeps``). Nothing here raises on a mismatch.
@@ -34,7 +33,7 @@ from llvmlite import ir
 from numba import njit, types
 from numba.extending import intrinsic
 
-__all__ = ["Native", "call_step", "call_ufunc", "load_f64", "load_i32", "native"]
+__all__ = ["Native", "call_step", "load_f64", "load_i32", "native"]
 
 _I8P = ir.IntType(8).as_pointer()
 
@@ -49,18 +48,6 @@ def call_step(typingctx, fn, model, data):
         builder.call(f, [builder.inttoptr(args[1], _I8P), builder.inttoptr(args[2], _I8P)])
         return context.get_dummy_value()
     return types.void(types.intp, types.intp, types.intp), codegen
-
-
-@intrinsic
-def call_ufunc(typingctx, fn, args, dims, steps):
-    """Call a numpy ufunc inner loop ``void f(char **args, npy_intp *dims, npy_intp *steps, void *data)``
-    at address ``fn`` with the given addresses (``data`` NULL)."""
-    def codegen(context, builder, signature, a):
-        fnty = ir.FunctionType(ir.VoidType(), [_I8P] * 4)
-        f = builder.inttoptr(a[0], fnty.as_pointer())
-        builder.call(f, [builder.inttoptr(x, _I8P) for x in a[1:]] + [ir.Constant(_I8P, None)])
-        return context.get_dummy_value()
-    return types.void(types.intp, types.intp, types.intp, types.intp), codegen
 
 
 @intrinsic
@@ -88,22 +75,13 @@ def _probe_steps(step, model, data, n, ncon_address, time_address, out):
         out[k, 1] = load_f64(time_address)
 
 
-@njit(cache=True)
-def _probe_ufunc(fn, arrays, n):
-    """Call inner loop ``fn`` on the contiguous float64 arrays at ``arrays`` (inputs, then the output), n each."""
-    dims = np.full(1, n, dtype=np.intp)
-    steps = np.full(arrays.shape[0], 8, dtype=np.intp)
-    call_ufunc(fn, arrays.ctypes.data, dims.ctypes.data, steps.ctypes.data)
-
-
 # ----------------------------------------------------------------------------- look-up and validation
 @dataclass(frozen=True)
 class Native:
     """Addresses and offsets for the compiled period (validated; see the module docstring).
 
     ``step``: address of ``mj_step``; ``time``, ``ncon``, ``arena``: byte offsets inside ``mjData``;
-    ``dist``, ``geom``: byte offsets of contact 0's fields from the arena start; ``stride``: bytes per
-    contact; ``sin``, ``cos``, ``arctan2``: numpy's float64 inner loops.
+    ``dist``, ``geom``: byte offsets of contact 0's fields from the arena start; ``stride``: bytes per contact.
     """
 
     step: int
@@ -113,31 +91,18 @@ class Native:
     dist: int
     geom: int
     stride: int
-    sin: int
-    cos: int
-    arctan2: int
 
-    def arena_address(self, data: mujoco.MjData) -> int:
-        """Where ``data``'s arena (and so its contact array) starts."""
-        return ctypes.c_void_p.from_address(data._address + self.arena).value or 0
-
-
-class _UFunc(ctypes.Structure):  # the head of numpy's PyUFuncObject (numpy/ufuncobject.h, stable ABI)
-    _fields_ = [("ob_refcnt", ctypes.c_ssize_t), ("ob_type", ctypes.c_void_p), ("nin", ctypes.c_int),
-                ("nout", ctypes.c_int), ("nargs", ctypes.c_int), ("identity", ctypes.c_int),
-                ("functions", ctypes.c_void_p), ("data", ctypes.c_void_p), ("ntypes", ctypes.c_int),
-                ("reserved1", ctypes.c_int), ("name", ctypes.c_char_p), ("types", ctypes.c_void_p)]
+    def pointers(self, model: mujoco.MjModel, data: mujoco.MjData) -> tuple[int, int, int]:
+        """The raw ``mjModel*`` and ``mjData*`` of the bindings' objects, and where ``data``'s arena (and so
+        its contact array) starts."""
+        model_at, data_at = raw_pointers(model, data)
+        return model_at, data_at, ctypes.c_void_p.from_address(data_at + self.arena).value or 0
 
 
-def _ufunc_loop(ufunc: np.ufunc, signature: str) -> int:
-    """Address of ``ufunc``'s legacy inner loop for ``signature`` (e.g. ``'d->d'``); 0 if none fits."""
-    head = _UFunc.from_address(id(ufunc))
-    if head.name is None or head.name.decode() != ufunc.__name__ or head.ntypes != ufunc.ntypes:
-        return 0
-    k = ufunc.types.index(signature)
-    if (ctypes.c_void_p * head.ntypes).from_address(head.data)[k]:  # the loop needs its data argument
-        return 0
-    return (ctypes.c_void_p * head.ntypes).from_address(head.functions)[k] or 0
+def raw_pointers(model: mujoco.MjModel, data: mujoco.MjData) -> tuple[int, int]:
+    """The ``mjModel*`` and ``mjData*`` behind the bindings' objects (their ``_address``: there is no public
+    spelling; the maintainers point C interop to it, google-deepmind/mujoco#2564)."""
+    return model._address, data._address  # noqa: SLF001
 
 
 _PROBE = """<mujoco><option timestep="0.002"/><worldbody><geom type="plane" size="1 1 0.1"/>
@@ -152,7 +117,7 @@ def _validated() -> Native | None:
     step = ctypes.cast(lib.mj_step, ctypes.c_void_p).value
     m = mujoco.MjModel.from_xml_string(_PROBE)
     d = mujoco.MjData(m)
-    base = d._address
+    model_at, base = raw_pointers(m, d)
     time = d.energy.ctypes.data - 8 - base  # time precedes energy[2]
     ncon = d.timer.duration.ctypes.data + int(mujoco.mjtTimer.mjNTIMER) * d.timer.duration.strides[0] - base
     arena = time + 8 + 16 + 8  # time, energy[2], buffer, arena
@@ -167,7 +132,7 @@ def _validated() -> Native | None:
     out = np.zeros((1, 2))
     native_ncon, python_ncon, times = [], [], []
     for _ in range(400):
-        _probe_steps(step, m._address, base, 1, base + ncon, base + time, out)
+        _probe_steps(step, model_at, base, 1, base + ncon, base + time, out)
         mujoco.mj_step(m, ref)
         native_ncon.append(int(out[0, 0]))
         python_ncon.append(int(d.ncon))
@@ -182,24 +147,12 @@ def _validated() -> Native | None:
     if not (0 <= dist < stride and 0 <= geom < stride and c.geom.strides == (stride, 4) and c.geom.dtype == np.int32
             and d.ncon > 1 and c.dist.dtype == np.float64):
         return None
-    loops = [_ufunc_loop(np.sin, "d->d"), _ufunc_loop(np.cos, "d->d"), _ufunc_loop(np.arctan2, "dd->d")]
-    if not all(loops):
-        return None
-    rng = np.random.default_rng(0)
-    for n in (1, 3, 36, 1001):
-        x = np.concatenate([rng.uniform(-40, 40, n), [0.0, -0.0, np.pi, -np.pi, 1e300, 3e-310]])
-        y = rng.uniform(-1, 1, x.size)
-        for fn, ufunc, inputs in zip(loops, (np.sin, np.cos, np.arctan2), ((x,), (x,), (x, y))):
-            got = np.empty_like(x)
-            _probe_ufunc(fn, np.array([a.ctypes.data for a in (*inputs, got)], dtype=np.intp), x.size)
-            if not np.array_equal(got, ufunc(*inputs)):
-                return None
-    return Native(step, time, ncon, arena, dist, geom, stride, *loops)
+    return Native(step, time, ncon, arena, dist, geom, stride)
 
 
 @lru_cache(maxsize=1)
 def native() -> Native | None:
-    """The validated entry points of this process's MuJoCo and numpy, or None (use the Python path)."""
+    """The validated entry points of this process's MuJoCo, or None (use the Python path)."""
     if os.environ.get("COVMJ_PYTHON_PERIOD"):  # forces the Python path (tests, debugging)
         return None
     try:

@@ -29,7 +29,6 @@ from covmj.physics import overlays as ov
 from covmj.physics.overlays import CAMERAS, MAX_FPS, VideoOptions  # noqa: F401 (the options live with the overlays)
 from covmj.physics.frames import FrameRenderer, RenderError
 from covmj.physics.playback import Cast, Playback, Row, collision_of_event, collisions_of_summary, rows_of
-from covmj.physics.placement import place_agents
 from covmj.physics.world import World
 
 __all__ = ["MAX_FPS", "CAMERAS", "RenderError", "VideoOptions", "Video", "VideoRecorder", "FrameRenderer",
@@ -38,8 +37,10 @@ __all__ = ["MAX_FPS", "CAMERAS", "RenderError", "VideoOptions", "Video", "VideoR
 def render_world(scenario: Any, seed: int) -> World:
     """The run's world again: the same scenario and seed compose the same model (starts do not matter)."""
 
+    from covmj.assembly import start_configs
+
     ph = scenario.physics
-    return World(scenario.mission_space.polygon, place_agents(scenario, np.random.default_rng(seed)),
+    return World(scenario.mission_space.polygon, start_configs(scenario, np.random.default_rng(seed)),
                  sim_dt=ph.sim_dt, ctrl_dt=ph.ctrl_dt, walls=ph.walls)
 
 

@@ -34,55 +34,22 @@ from __future__ import annotations
 import contextlib
 import math
 import warnings
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Iterator, Sequence
 
 import mujoco
 import numpy as np
-from scipy.spatial import cKDTree
-from shapely.geometry import Point, Polygon
 
+from covmj.contacts import WALL  # agent_of_geom value of wall geoms (a collision's wall index)
 from covmj.geometry import ConvexPolygon, convex_polygon, yaw_from_quat, yaw_quat
-
-from covmj.physics.arena import add_arena
 from covmj.paths import model_xml
-from covmj.specs import CATEGORIES, SPECS, ModelSpec
+from covmj.physics.arena import add_arena
+from covmj.placement import FIDELITIES, AgentConfig, check_agents, check_placement, positive_finite  # noqa: F401
+from covmj.plant import n_substeps  # noqa: F401 (re-exported: covmj.physics.world.n_substeps)
+from covmj.specs import SPECS, ModelSpec
 
-WALL = -2  # agent_of_geom value of wall geoms
 NOT_AGENT = -1  # agent_of_geom value of floor, border and other static geoms
 
-_DT_RTOL = 1e-6  # tolerance of "ctrl_dt is an integer multiple of sim_dt"
-
-
-@dataclass(frozen=True)
-class AgentConfig:
-    """One agent to place in the world.
-
-    | field    | unit | meaning                                                               |
-    |----------|------|-----------------------------------------------------------------------|
-    | model    | -    | a key of ``covmj.specs.SPECS`` (folder in ``assets/``)                 |
-    | x, y     | m    | start position                                                        |
-    | yaw      | rad  | start heading                                                         |
-    | name     | -    | unique name (MJCF prefix ``name/``); default ``f"{model}_{i}"``       |
-    | team     | -    | team label (taxonomy)                                                 |
-    | radius   | m    | obstacle only: disc radius (default: the spec's)                      |
-    | parked   | -    | may start outside the mission space (obstacle pools injected later)   |
-    | fidelity | -    | ``"full"`` (the model file) or ``"planar"`` (diff drives with a ``<model>_planar.xml``) |
-    """
-
-    model: str
-    x: float
-    y: float
-    yaw: float = 0.0
-    name: str | None = None
-    team: str = "team"
-    radius: float | None = None
-    parked: bool = False
-    fidelity: str = "full"
-
-
-FIDELITIES = ("full", "planar")
 
 
 def agent_xml(model: str, fidelity: str = "full") -> Path:
@@ -91,93 +58,12 @@ def agent_xml(model: str, fidelity: str = "full") -> Path:
     return path if fidelity == "full" else path.with_name(f"{model}_{fidelity}.xml")
 
 
-def _positive_finite(value: object, field: str) -> float:
-    try:
-        v = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise ValueError(f"{field}: expected a number, got {value!r}") from None
-    if not math.isfinite(v) or v <= 0.0:
-        raise ValueError(f"{field}: expected a finite value > 0, got {value!r}")
-    return v
-
-
-def n_substeps(sim_dt: float, ctrl_dt: float) -> int:
-    """Return ``ctrl_dt / sim_dt`` as an int, or raise ``ValueError`` if it is not an integer >= 1."""
-    sim_dt = _positive_finite(sim_dt, "sim_dt")
-    ctrl_dt = _positive_finite(ctrl_dt, "ctrl_dt")
-    k = round(ctrl_dt / sim_dt)
-    if k < 1 or abs(k * sim_dt - ctrl_dt) > _DT_RTOL * ctrl_dt:
-        raise ValueError(f"ctrl_dt: {ctrl_dt} s is not an integer multiple of sim_dt = {sim_dt} s")
-    return int(k)
-
-
-def _check_agents(agents: Sequence[AgentConfig]) -> tuple[list[str], np.ndarray]:
-    """Validate the agents' fields; return the resolved names and avoidance radii."""
-    names: list[str] = []
-    radii = np.zeros(len(agents))
-    per_model: dict[str, int] = {}
-    seen: dict[str, int] = {}
+def _check_planar_files(agents: Sequence[AgentConfig]) -> None:
+    """A planar diff drive needs its model's planar variant (``assets/<model>/<model>_planar.xml``)."""
     for k, a in enumerate(agents):
-        if not isinstance(a, AgentConfig):
-            raise ValueError(f"agents[{k}]: expected an AgentConfig, got {type(a).__name__}")
-        if a.model not in SPECS:
-            raise ValueError(f"agents[{k}].model: unknown model {a.model!r}; expected one of {sorted(SPECS)}")
-        for field in ("x", "y", "yaw"):
-            value = getattr(a, field)
-            if not isinstance(value, (int, float, np.floating, np.integer)) or not math.isfinite(value):
-                raise ValueError(f"agents[{k}].{field}: expected a finite number, got {value!r}")
-        if a.radius is not None:
-            if a.model != "obstacle":
-                raise ValueError(f"agents[{k}].radius: only obstacles take a radius (model is {a.model!r})")
-            radii[k] = _positive_finite(a.radius, f"agents[{k}].radius")
-        else:
-            radii[k] = SPECS[a.model].radius
-        if not isinstance(a.team, str) or not a.team:
-            raise ValueError(f"agents[{k}].team: expected a non-empty string, got {a.team!r}")
-        if a.fidelity not in FIDELITIES:
-            raise ValueError(f"agents[{k}].fidelity: expected one of {FIDELITIES}, got {a.fidelity!r}")
-        if a.fidelity == "planar" and (SPECS[a.model].holonomic or not agent_xml(a.model, "planar").is_file()):
+        if a.fidelity == "planar" and not agent_xml(a.model, "planar").is_file():
             raise ValueError(f"agents[{k}].fidelity: model {a.model!r} has no planar variant (diff drives with "
                              f"assets/{a.model}/{a.model}_planar.xml only)")
-        if a.name is None:
-            name = f"{a.model}_{per_model.get(a.model, 0)}"
-        elif not isinstance(a.name, str) or not a.name or "/" in a.name:
-            raise ValueError(f"agents[{k}].name: expected a non-empty string without '/', got {a.name!r}")
-        else:
-            name = a.name
-        per_model[a.model] = per_model.get(a.model, 0) + 1
-        if name in seen:
-            raise ValueError(f"agents[{k}].name: {name!r} is already the name of agents[{seen[name]}]")
-        seen[name] = k
-        names.append(name)
-
-    return names, radii
-
-
-def _check_placement(agents: Sequence[AgentConfig], polygon: Polygon, radii: np.ndarray) -> None:
-    """Raise if a footprint circle (``radii``) leaves the mission space or overlaps another at start."""
-    for k, a in enumerate(agents):
-        if a.parked:
-            continue
-        p = Point(a.x, a.y)
-        # 1e-9 m slack: an agent exactly touching the border is inside.
-        if not polygon.covers(p) or polygon.exterior.distance(p) < radii[k] - 1e-9:
-            raise ValueError(f"agents[{k}]: footprint (x={a.x}, y={a.y}, radius={radii[k]:.4g}) is not inside "
-                             "mission_space")
-    if len(agents) > 1:
-        # Candidate pairs from a kd-tree (memory linear in n), then the exact test; the first overlap in
-        # (i, j) order is the one reported, as a full pairwise scan would.
-        xy = np.array([[a.x, a.y] for a in agents], dtype=float)
-        pairs = cKDTree(xy).query_pairs(2 * float(radii.max()), output_type="ndarray")
-        if len(pairs):
-            i, j = pairs[:, 0], pairs[:, 1]
-            d = np.hypot(*(xy[i] - xy[j]).T)
-            bad = np.flatnonzero(d < radii[i] + radii[j] - 1e-9)
-            if len(bad):
-                first = bad[np.lexsort((j[bad], i[bad]))[0]]
-                a, b = int(i[first]), int(j[first])
-                raise ValueError(f"agents[{b}]: footprint overlaps agents[{a}] at start "
-                                 f"(distance {d[first]:.4g} m < {radii[a] + radii[b]:.4g} m)")
 
 
 def _body_radii(model: mujoco.MjModel, data: mujoco.MjData, base_bodies: np.ndarray,
@@ -282,7 +168,13 @@ class World:
         planar_actuators (n_p, 3) likewise; root_qpos/root_qvel (n_w,), base_qpos/base_qvel (n_h, 3),
         planar_qpos/planar_qvel (n_p, 3): addresses of each kind's joints.
         wheel_dofs (n_w, 2): qvel addresses of the wheel joints.
+        agent_of_body (nbody,), agent_of_dof (nv,): the agent owning each body / dof, ``NOT_AGENT`` (-1) for none.
         agent_of_geom (ngeom,): agent index, ``NOT_AGENT`` (-1) or ``WALL`` (-2).
+        xy_qpos (n, 2) and xy_offset (n, 2): position = ``qpos[xy_qpos] + xy_offset`` (``positions()``);
+        yaw_offset (n_h,), planar_yaw_offset (n_p,): a planar base's yaw = its hinge's qpos + the offset;
+        root_quat_qpos (n_w, 4): qpos addresses of the wheeled bases' quaternions; dd_wheeled (n_w,),
+        dd_planar (n_p,): rows of ``wheel_speeds()`` (aligned with diff_drive_index) of each kind. These are
+        the state layout the compiled control period (``covmj.physics.period``) reads too.
         mission_space: the validated ``geometry.ConvexPolygon`` (``vertices`` is a shortcut to its vertices).
         n_substeps: control period / physics step.
         spec: the composed ``mujoco.MjSpec`` (keyframe ``start`` holds the start state).
@@ -295,12 +187,13 @@ class World:
         self.sim_dt = float(sim_dt)
         self.ctrl_dt = float(ctrl_dt)
         if clearance_margin != 0.0:
-            clearance_margin = _positive_finite(clearance_margin, "clearance_margin")
+            clearance_margin = positive_finite(clearance_margin, "clearance_margin")
         self.clearance_margin = float(clearance_margin)
         if not isinstance(walls, bool):
             raise ValueError(f"walls: expected a bool, got {walls!r}")
         agents = list(agents)
-        self.names, self.radii = _check_agents(agents)
+        self.names, self.radii = check_agents(agents)
+        _check_planar_files(agents)
         self.n = len(agents)
         self.agents = tuple(agents)
         self.models = [a.model for a in agents]
@@ -315,8 +208,8 @@ class World:
         self.planar_index = np.flatnonzero(self.planar)
         self.holonomic_index = np.flatnonzero(self.holonomic)
         # rows of wheel_speeds() (aligned with diff_drive_index) that are wheeled / planar
-        self._dd_wheeled = np.searchsorted(self.diff_drive_index, self.wheeled_index)
-        self._dd_planar = np.searchsorted(self.diff_drive_index, self.planar_index)
+        self.dd_wheeled = np.searchsorted(self.diff_drive_index, self.wheeled_index)
+        self.dd_planar = np.searchsorted(self.diff_drive_index, self.planar_index)
         self.walls = walls
 
         self.spec = self._compose(agents)
@@ -331,7 +224,7 @@ class World:
         # The avoidance radius of a model need not enclose its body about the pose point (the Pioneer's
         # footprint is centred behind its axle): start checks and the clearance bound use the enclosing one.
         self.body_radii = _body_radii(self.model, self.data, self.base_bodies, self.agent_of_geom)
-        _check_placement(agents, self.mission_space.polygon, self.body_radii)
+        check_placement(agents, self.mission_space.polygon, self.body_radii)
 
     # ------------------------------------------------------------------ building
     def _compose(self, agents: Sequence[AgentConfig]) -> mujoco.MjSpec:
@@ -419,10 +312,12 @@ class World:
                                                                      (slide_qpos, slide_qvel, slide_act))
         self._slide_qpos = slide_qpos
 
-        # geom -> agent through the root body of the geom's body (agents hang directly off the world).
-        agent_of_body = np.full(m.nbody, NOT_AGENT, dtype=int)
-        agent_of_body[self.base_bodies] = np.arange(self.n)
-        self.agent_of_geom = agent_of_body[m.body_rootid[m.geom_bodyid]]
+        # geom and dof -> agent through the root body of their body (agents hang directly off the world).
+        self.agent_of_body = np.full(m.nbody, NOT_AGENT, dtype=int)
+        self.agent_of_body[self.base_bodies] = np.arange(self.n)
+        self.agent_of_body = self.agent_of_body[m.body_rootid]
+        self.agent_of_geom = self.agent_of_body[m.geom_bodyid]
+        self.agent_of_dof = self.agent_of_body[m.dof_bodyid]
         self.wall_geoms = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, g)
                                     for g in self.arena.wall_geoms], dtype=int)
         self.agent_of_geom[self.wall_geoms] = WALL
@@ -436,8 +331,8 @@ class World:
         # Pose of a planar base = base position at zero slides + slide values; yaw = yaw0 + hinge.
         slide_offset = d.xpos[self.base_bodies[sl], :2].copy()
         slide_yaw_offset = yaw_from_quat(d.xquat[self.base_bodies[sl]])
-        self._base_offset, self._yaw_offset = slide_offset[self._slide_holo], slide_yaw_offset[self._slide_holo]
-        self._planar_yaw_offset = slide_yaw_offset[self._slide_planar]
+        self._base_offset, self.yaw_offset = slide_offset[self._slide_holo], slide_yaw_offset[self._slide_holo]
+        self.planar_yaw_offset = slide_yaw_offset[self._slide_planar]
         self._root_z = d.qpos[self.root_qpos + 2].copy()
         qpos = m.qpos0.copy()
         for j, k in enumerate(sl):
@@ -454,13 +349,13 @@ class World:
                                  "x/y/z axes (slides must precede the yaw hinge)")
         self._qpos_start = qpos
         # Index arrays of the planar state, so poses()/positions()/velocities() are a few fancy reads.
-        self._xy_qpos = np.zeros((self.n, 2), dtype=int)
-        self._xy_qpos[self.wheeled_index] = self.root_qpos[:, None] + np.arange(2)
-        self._xy_qpos[sl] = self._slide_qpos[:, :2]
-        self._xy_offset = np.zeros((self.n, 2))
-        self._xy_offset[sl] = slide_offset
+        self.xy_qpos = np.zeros((self.n, 2), dtype=int)
+        self.xy_qpos[self.wheeled_index] = self.root_qpos[:, None] + np.arange(2)
+        self.xy_qpos[sl] = self._slide_qpos[:, :2]
+        self.xy_offset = np.zeros((self.n, 2))
+        self.xy_offset[sl] = slide_offset
         self._slide_offset = slide_offset
-        self._root_quat_qpos = self.root_qpos[:, None] + np.arange(3, 7)
+        self.root_quat_qpos = self.root_qpos[:, None] + np.arange(3, 7)
         self._root_qvel6 = self.root_qvel[:, None] + np.arange(6)
         # The start keyframe, so that model, to_xml() and the viewer all know the start state.
         self._start_key = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_KEY, "start")
@@ -504,25 +399,25 @@ class World:
 
     def positions(self) -> np.ndarray:
         """Return the planar positions ``(n, 2)`` (m); cheaper than ``poses()[:, :2]``."""
-        return self.data.qpos[self._xy_qpos] + self._xy_offset
+        return self.data.qpos[self.xy_qpos] + self.xy_offset
 
     def poses(self) -> np.ndarray:
         """Return the planar poses ``(n, 3)``: x (m), y (m), yaw (rad, in (-pi, pi])."""
         qpos = self.data.qpos
         out = np.empty((self.n, 3))
-        out[:, :2] = qpos[self._xy_qpos] + self._xy_offset
+        out[:, :2] = qpos[self.xy_qpos] + self.xy_offset
         if len(self.root_qpos):
-            out[self.wheeled_index, 2] = yaw_from_quat(qpos[self._root_quat_qpos])
+            out[self.wheeled_index, 2] = yaw_from_quat(qpos[self.root_quat_qpos])
         if len(self.base_qpos):
             out[self.holonomic_index, 2] = self.holonomic_yaws()
         if len(self.planar_qpos):
-            yaw = qpos[self.planar_qpos[:, 2]] + self._planar_yaw_offset
+            yaw = qpos[self.planar_qpos[:, 2]] + self.planar_yaw_offset
             out[self.planar_index, 2] = np.arctan2(np.sin(yaw), np.cos(yaw))
         return out
 
     def holonomic_yaws(self) -> np.ndarray:
         """Return the yaw (rad, in (-pi, pi]) of the holonomic agents ``(n_h,)``, as ``poses()`` has it."""
-        yaw = self.data.qpos[self.base_qpos[:, 2]] + self._yaw_offset
+        yaw = self.data.qpos[self.base_qpos[:, 2]] + self.yaw_offset
         return np.arctan2(np.sin(yaw), np.cos(yaw))  # not wrap_angle: its rounding differs in the last bit
 
     def velocities(self) -> np.ndarray:
@@ -530,7 +425,7 @@ class World:
         out = np.empty((self.n, 3))
         if len(self.root_qpos):
             v = self.data.qvel[self._root_qvel6]
-            w, x, y, z = self.data.qpos[self._root_quat_qpos].T
+            w, x, y, z = self.data.qpos[self.root_quat_qpos].T
             # Free joint: linear velocity in world frame, angular in body frame; world ω_z = (R ω)_z.
             r20, r21, r22 = 2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)
             out[self.wheeled_index, 0:2] = v[:, 0:2]
@@ -550,13 +445,13 @@ class World:
         if not len(self.planar_index):
             return self.data.qvel[self.wheel_dofs]
         out = np.empty((len(self.diff_drive_index), 2))
-        out[self._dd_wheeled] = self.data.qvel[self.wheel_dofs]
+        out[self.dd_wheeled] = self.data.qvel[self.wheel_dofs]
         vel = self.data.qvel[self.planar_qvel]
-        yaw = self.data.qpos[self.planar_qpos[:, 2]] + self._planar_yaw_offset
+        yaw = self.data.qpos[self.planar_qpos[:, 2]] + self.planar_yaw_offset
         forward = np.cos(yaw) * vel[:, 0] + np.sin(yaw) * vel[:, 1]
         r = np.array([self.specs[k].wheel_radius for k in self.planar_index])
         half = np.array([self.specs[k].axle_track / 2 for k in self.planar_index]) * vel[:, 2]
-        out[self._dd_planar] = np.stack([(forward - half) / r, (forward + half) / r], axis=1)
+        out[self.dd_planar] = np.stack([(forward - half) / r, (forward + half) / r], axis=1)
         return out
 
     def _agent(self, i: int) -> int:
@@ -617,8 +512,8 @@ class World:
 
     def _yaw_offset_of(self, i: int) -> float:
         if self.holonomic[i]:
-            return float(self._yaw_offset[int(np.searchsorted(self.holonomic_index, i))])
-        return float(self._planar_yaw_offset[int(np.searchsorted(self.planar_index, i))])
+            return float(self.yaw_offset[int(np.searchsorted(self.holonomic_index, i))])
+        return float(self.planar_yaw_offset[int(np.searchsorted(self.planar_index, i))])
 
     def to_xml(self) -> str:
         """Return the composed world as MJCF text (``python -m mujoco.viewer`` loads it; keyframe ``start``)."""

@@ -123,11 +123,11 @@ def test_obstacles_are_placed_by_the_hook_before_sensing_and_parked_after_leavin
     assert stream in sim.hooks  # behaviours that move agents do it through the hook mechanism
     first = stream.agents[0]
     record = sim.step()  # t = 0: the first obstacle is decided (and active), not yet moved
-    assert stream.active[0] and len(stream.pending) == 1 and sim.parked[first]
+    assert stream.active[0] and len(stream.pending) == 1 and (not sim.in_game()[first])
     assert record.states[first] == "obstacle"
     sim.step()  # its hook placed it below the border, one control period along its path
     x, y = sim.last_record.poses[first, :2]
-    assert not sim.parked[first]
+    assert sim.in_game()[first]
     assert stream.x_range[0] <= x <= stream.x_range[1]
     dt = scenario.physics.ctrl_dt
     assert y == pytest.approx(stream.entry_y + 0.3 * dt + 0.3 * dt, abs=0.01)  # placed, then one period of motion
@@ -136,7 +136,7 @@ def test_obstacles_are_placed_by_the_hook_before_sensing_and_parked_after_leavin
         assert sim.time < 9.0, "the first obstacle never left"
     # Up 2.15 m at 0.3 m/s: it left at the top after about 7.2 s and was parked again.
     assert sim.time == pytest.approx(7.2, abs=0.1)
-    assert sim.parked[first] and stream.injected == 8
+    assert (not sim.in_game()[first]) and stream.injected == 8
     assert sim.last_record.states[first] == "parked"
     assert np.allclose(sim.world.poses()[first, :2], stream.parking[0], atol=0.05)
 
@@ -166,9 +166,9 @@ def test_a_hook_runs_before_sensing_and_place_agent_parks_far_agents() -> None:
     sim.step()
     assert seen == [0.0, pytest.approx(0.05)]
     # The estimate the behaviours saw this tick is of the placed pose (noise 0.01 m).
-    assert np.hypot(*(sim.estimates[0] - [0.6, 0.6])) <= 0.01 + 1e-12
+    assert np.hypot(*(sim.last_record.estimates[0] - [0.6, 0.6])) <= 0.01 + 1e-12
     sim.step()
-    assert sim.parked.tolist() == [False, True, False, False]
+    assert (~sim.in_game()).tolist() == [False, True, False, False]
     with pytest.raises(ValueError, match=r"^i: expected an agent index in \[0, 4\), got 7$"):
         sim.place_agent(7, 0.0, 0.0, 0.0, 0.0, 0.0)
     with pytest.raises(ValueError, match=r"expected finite numbers"):
@@ -205,7 +205,7 @@ def test_orca_keeps_a_crowded_team_off_its_centroids_within_the_section_3_3_boun
     sim = Simulation(covmj.load_scenario(path), seed=0)
     s = sim.run().summary
     offset = s["metrics"]["centroid_offset"]
-    r = sim.avoiders.parameters.radii
+    r = sim.control.setup.parameters.radii
     assert offset["bound_m"] == pytest.approx(r.max(), abs=1e-6)
     # r'_i + r'_j = 0.208 m against 0.2 m between centroids: each robot is held about 4 mm off (ORCA's
     # half-planes leave a little more); without avoidance the offset is about 1 mm.
@@ -215,7 +215,7 @@ def test_orca_keeps_a_crowded_team_off_its_centroids_within_the_section_3_3_boun
 
 def test_sweeping_pairs_are_one_group_as_section_4_3_has_it() -> None:
     # A contact between members of two different pairs is intragroup and cooperative (Fig. 1, (3), (6)).
-    from covmj.control.taxonomy import label
+    from covmj.control.taxonomy import Cooperation, label
     from covmj.physics.collisions import CollisionEvent
 
     sim = Simulation(covmj.load_scenario("sweeping"), seed=0, duration=1.0)
@@ -223,7 +223,7 @@ def test_sweeping_pairs_are_one_group_as_section_4_3_has_it() -> None:
     assert set(team.groups()) == {team.name}
     a, b = int(team.pairs[0, 0]), int(team.pairs[1, 1])
     bump = CollisionEvent(t=0.1, agents=(a, b), names=("x", "y"), kind="robot-robot", depth=0.001, max_depth=0.001)
-    labelled = label(bump, team.groups(), sim.cooperates, phase=2)
+    labelled = label(bump, team.groups(), Cooperation(sim.plant.agents.n), phase=2)
     assert (labelled.relation, labelled.cooperative, labelled.class_name) == (
         "intragroup", True, "phase2/intragroup/cooperative")
 

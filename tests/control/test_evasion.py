@@ -27,8 +27,13 @@ def inset_lines(vertices: np.ndarray, margin: float) -> np.ndarray:
     return lines
 
 
+def plan_contact_time(px, py, ux, uy, pos, vel, radii, n, inset, horizon):
+    """The first contact (s, ``horizon`` if none sooner) with non-cooperative agents: the planner's score."""
+    return min(ev.contact_time(px, py, ux, uy, pos, vel, radii, np.ones(n), n, inset, horizon, False), horizon)
+
+
 def sampled_contact(p, u, others, vels, radii, inset, horizon, dt=1e-4):
-    """The plan of plan_contact_time, stepped densely: first t with a centre distance below the radius."""
+    """The plan of ``contact_time``, stepped densely: first t with a centre distance below the radius."""
     t_stop = min(ev.time_to_border(p[0], p[1], u[0], u[1], inset), horizon)
     for t in np.arange(0.0, horizon, dt):
         me = p + u * min(t, t_stop)
@@ -68,7 +73,7 @@ def test_plan_contact_time_matches_dense_sampling(px, py, ux, uy, others) -> Non
     radii = np.full(len(others), 0.1)
     inset = inset_lines(SQUARE, 0.05)
     assume(np.all(np.linalg.norm(pos - p, axis=1) >= 0.1))  # contact at t = 0: the closed-form test
-    got = ev.plan_contact_time(px, py, ux, uy, pos, vel, radii, len(others), inset, 4.0)
+    got = plan_contact_time(px, py, ux, uy, pos, vel, radii, len(others), inset, 4.0)
     want = sampled_contact(p, u, pos, vel, radii, inset, 4.0)
     assert got == pytest.approx(want, abs=2e-3)
 
@@ -95,8 +100,8 @@ def test_a_robot_in_front_of_an_obstacle_leaves_its_strip_instead_of_running_ahe
     got = _target([1.0, 1.0], [0.0, 0.0], 0.13, [[1.0, 0.5]], [[0.0, 0.12]], [0.14])
     assert abs(got[0]) > 0.0
     # ... and the plan it picked has no contact within the horizon.
-    t = ev.plan_contact_time(1.0, 1.0, got[0], got[1], np.array([[1.0, 0.5]]), np.array([[0.0, 0.12]]),
-                             np.array([0.14]), 1, inset_lines(SQUARE, 0.037), 12.0)
+    t = plan_contact_time(1.0, 1.0, got[0], got[1], np.array([[1.0, 0.5]]), np.array([[0.0, 0.12]]),
+                          np.array([0.14]), 1, inset_lines(SQUARE, 0.037), 12.0)
     assert t == 12.0
 
 
@@ -104,12 +109,12 @@ def test_a_robot_in_a_corner_escapes_away_from_the_wall() -> None:
     # Top-left corner, obstacle coming up the left wall: the only way out is to the right.
     got = _target([0.06, 1.6], [0.0, 0.0], 0.13, [[0.15, 1.0]], [[0.0, 0.12]], [0.14])
     assert got[0] > 0.02
-    t = ev.plan_contact_time(0.06, 1.6, got[0], got[1], np.array([[0.15, 1.0]]), np.array([[0.0, 0.12]]),
-                             np.array([0.14]), 1, inset_lines(SQUARE, 0.037), 12.0)
+    t = plan_contact_time(0.06, 1.6, got[0], got[1], np.array([[0.15, 1.0]]), np.array([[0.0, 0.12]]),
+                          np.array([0.14]), 1, inset_lines(SQUARE, 0.037), 12.0)
     assert t == 12.0
     # Staying put in the corner is hit once the obstacle gets there.
-    stay = ev.plan_contact_time(0.06, 1.6, 0.0, 0.0, np.array([[0.15, 1.0]]), np.array([[0.0, 0.12]]),
-                                np.array([0.14]), 1, inset_lines(SQUARE, 0.037), 12.0)
+    stay = plan_contact_time(0.06, 1.6, 0.0, 0.0, np.array([[0.15, 1.0]]), np.array([[0.0, 0.12]]),
+                             np.array([0.14]), 1, inset_lines(SQUARE, 0.037), 12.0)
     assert stay < 6.0
 
 
@@ -153,14 +158,14 @@ def test_first_approach_counts_a_packed_neighbour_only_while_closing_in() -> Non
     assert ev.first_approach(1.0, 0.0, -0.5, 0.0, 0.2, 10.0) == pytest.approx(1.6)  # else first_contact
 
 
-def test_blocked_time_halves_the_closing_with_a_reciprocating_neighbour() -> None:
+def test_contact_time_halves_the_closing_with_a_reciprocating_neighbour() -> None:
     # A still neighbour 0.5 m ahead, combined radius 0.1, approached at 0.1 m/s: contact after 4 s if it
     # stood still; with α = 0.5 it gives way by half, so 8 s.
-    t = ev.blocked_time(1.0, 1.0, 0.1, 0.0, np.array([[1.5, 1.0]]), np.zeros((1, 2)), np.array([0.1]),
-                        np.array([0.5]), 1, inset_lines(SQUARE, 0.037), 20.0)
+    t = ev.contact_time(1.0, 1.0, 0.1, 0.0, np.array([[1.5, 1.0]]), np.zeros((1, 2)), np.array([0.1]),
+                        np.array([0.5]), 1, inset_lines(SQUARE, 0.037), 20.0, True)
     assert t == pytest.approx(8.0)
-    assert ev.blocked_time(1.0, 1.0, -0.1, 0.0, np.array([[1.5, 1.0]]), np.zeros((1, 2)), np.array([0.1]),
-                           np.array([0.5]), 1, inset_lines(SQUARE, 0.037), 20.0) == math.inf
+    assert ev.contact_time(1.0, 1.0, -0.1, 0.0, np.array([[1.5, 1.0]]), np.zeros((1, 2)), np.array([0.1]),
+                           np.array([0.5]), 1, inset_lines(SQUARE, 0.037), 20.0, True) == math.inf
 
 
 def test_cooperative_neighbours_steer_the_planner_to_a_free_way_out() -> None:

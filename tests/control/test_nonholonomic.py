@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 
 from covmj.control import nonholonomic as nh
 from covmj.specs import SPECS
+from tracking_reference import epsilon_for
 
 T = 0.4
 ROBOTS = ["khepera3", "pioneer3dx", "epuck"]
@@ -137,14 +138,14 @@ def test_boundary_error_is_eps_and_error_grows_with_speed(name, bidirectional):
     vmax = nh.max_holonomic_speed(theta, eps, T, vw, l, bidirectional)
     assert np.all(np.isfinite(vmax)) and np.all(vmax > 0) and np.all(vmax <= vw)
     u = np.stack([np.cos(theta), np.sin(theta)], axis=1)
-    on = nh.epsilon_for(vmax[:, None] * u, 0.0, T, vw, l, bidirectional)
+    on = epsilon_for(vmax[:, None] * u, 0.0, T, vw, l, bidirectional)
     uncapped = vmax < vw * (1 - 1e-12)
     assert uncapped.sum() > 100
     np.testing.assert_allclose(on[uncapped], eps, rtol=1e-9)
     assert np.all(on[~uncapped] <= eps * (1 + 1e-9))
-    inside = nh.epsilon_for(0.999 * vmax[:, None] * u, 0.0, T, vw, l, bidirectional)
+    inside = epsilon_for(0.999 * vmax[:, None] * u, 0.0, T, vw, l, bidirectional)
     assert np.all(inside <= eps)
-    outside = nh.epsilon_for(1.001 * vmax[uncapped, None] * u[uncapped], 0.0, T, vw, l, bidirectional)
+    outside = epsilon_for(1.001 * vmax[uncapped, None] * u[uncapped], 0.0, T, vw, l, bidirectional)
     assert np.all(outside > eps)
 
 
@@ -210,11 +211,6 @@ def test_polygon_vertex_count_and_bigger_budget_is_not_worse():
     _polygon_checks(small, 0.0, 0.05, vw, l, True)
 
 
-def test_enlarged_radius():
-    assert float(nh.enlarged_radius(0.064, 0.02)) == pytest.approx(0.084)
-    np.testing.assert_allclose(nh.enlarged_radius(np.array([0.1, 0.2]), np.array([0.01, 0.0])), [0.11, 0.2])
-
-
 @pytest.mark.parametrize("kwargs, field", [
     (dict(eps=0.0), "eps"), (dict(eps=-1.0), "eps"), (dict(T=0.0), "T"), (dict(wheel_speed_limit=float("nan")),
                                                                         "wheel_speed_limit"),
@@ -237,8 +233,8 @@ positive = st.floats(1e-3, 10.0)
 def test_kinematic_functions_never_nan(theta, eps, T_, vw, l, bi, vx, vy, heading):
     v = nh.max_holonomic_speed(theta, eps, T_, vw, l, bi)
     assert np.isfinite(v) and 0 < v <= vw
-    e = nh.epsilon_for(np.array([vx, vy]), heading, T_, vw, l, bi)
+    e = epsilon_for(np.array([vx, vy]), heading, T_, vw, l, bi)
     assert np.isfinite(e) and e >= 0
     assert np.isfinite(nh.tracking_error(math.hypot(vx, vy), theta, T_))
     assert np.isfinite(nh.optimal_linear_speed(math.hypot(vx, vy), nh.effective_angle(theta, bi)[0]))
-    assert nh.epsilon_for(np.zeros(2), heading, T_, vw, l, bi) == 0.0
+    assert epsilon_for(np.zeros(2), heading, T_, vw, l, bi) == 0.0

@@ -28,7 +28,7 @@ def coverage_law(env: CoverageEnv, obs: np.ndarray) -> np.ndarray:
     task = env.task
     rows = obs[:-1].reshape(task.count, 6)
     positions = rows[:, :2] * task.frame.half + task.frame.centre
-    state = coverage.coverage_state(positions, task.sim.mission_region)
+    state = coverage.coverage_state(positions, task.sim.mission_space)
     co = task.scenario.coverage
     v = coverage.coverage_velocity(state.points, state.centroids, state.masses, co.gain, task.speed,
                                    law=co.law)

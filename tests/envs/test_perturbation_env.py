@@ -63,7 +63,7 @@ def test_noise_action_sets_the_sensing_noise_and_is_fixed_without_control() -> N
     env.reset(seed=0)
     _, _, _, _, info = env.step(np.array([-1.0, 0.0, 0.0, 1.0], dtype=np.float32))
     assert info["sensing_noise"] == pytest.approx(NOISE_RANGE[1])
-    assert env.task.sim.scenario.sensing.noise == pytest.approx(NOISE_RANGE[1])
+    assert env.task.sim.control.sensing.noise == pytest.approx(NOISE_RANGE[1])
     fixed = PerturbationEnv(episode_seconds=2.0, control_noise=False, sensing_noise=0.03)
     assert fixed.action_space.shape == (3,)
     fixed.reset(seed=0)

@@ -58,13 +58,12 @@ def head_on(gap: float = 0.1) -> tuple[World, CollisionCounter]:
 
 def test_two_robots_driven_head_on_collide_exactly_once():
     w, c = head_on()
-    events: list[CollisionEvent] = []
-    c.subscribe(events.append)
     run(w, c, 1.5, [0.15, 0.15])  # meet after ~0.35 s, then keep pushing for over a second
     assert c.total == 1
     assert c.by_kind() == {k: int(k == "robot-robot") for k in KINDS}
     (e,) = c.events
-    assert events == [e]
+    (onset,) = c.take_onsets()
+    assert onset.event is e and c.take_onsets() == []  # taken once
     assert e.agents == (0, 1) and e.names == ("khepera3_0", "khepera3_1") and e.kind == "robot-robot"
     assert 0.2 < e.t < 0.6
     assert 0.0 <= e.depth <= e.max_depth < 0.01
@@ -219,20 +218,17 @@ def test_debounce_zero_counts_every_separation_but_not_a_lasting_contact():
     assert c.total == 2
 
 
-def test_reset_subscribe_and_bad_debounce():
+def test_reset_and_bad_debounce():
     w, c = head_on()
-    seen: list[CollisionEvent] = []
-    unsubscribe = c.subscribe(seen.append)
     run(w, c, 1.0, [0.15, 0.15])
-    assert c.total == 1 and len(seen) == 1
-    unsubscribe()
+    assert c.total == 1
     w.reset()
     with pytest.raises(ValueError, match="reset"):
         c.update()  # the world went back in time without the counter
     c.reset()
-    assert c.total == 0 and c.events == [] and c.min_clearance == math.inf
+    assert c.total == 0 and c.events == [] and c.min_clearance == math.inf and c.take_onsets() == []
     run(w, c, 1.0, [0.15, 0.15])
-    assert c.total == 1 and len(seen) == 1  # unsubscribed
+    assert c.total == 1 and len(c.take_onsets()) == 1
     for bad in (-0.1, float("nan"), "soon"):
         with pytest.raises(ValueError, match="debounce"):
             CollisionCounter(w, debounce=bad)

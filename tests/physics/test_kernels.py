@@ -6,9 +6,10 @@ import math
 
 import numpy as np
 
+from covmj import contacts
 from covmj.physics import kernels
 from covmj.physics.actuation import HolonomicVelocityController, WheelSpeedPI
-from covmj.physics.collisions import CollisionCounter
+from covmj.physics.collisions import MIN_CONTACT, CollisionCounter
 from covmj.physics.world import AgentConfig, World
 
 ARENA = [[-0.45, -0.45], [0.45, -0.45], [0.45, 0.45], [-0.45, 0.45]]
@@ -69,7 +70,7 @@ def test_contact_onsets_match_the_counter_on_a_crowded_walled_world():
     counter = CollisionCounter(world)
     reference = rng.uniform(4.0, 14.0, (world.n, 2))
     ent = np.where(world.agent_of_geom == -2, world.n, world.agent_of_geom)
-    last, depth = kernels.new_pair_table(), kernels.new_pair_table()
+    last, depth = contacts.new_pair_table(), contacts.new_pair_table()
     got: list[tuple[float, int, float]] = []
     prev_t, min_dist = math.inf, math.inf
     for step in range(4000):
@@ -81,8 +82,8 @@ def test_contact_onsets_match_the_counter_on_a_crowded_walled_world():
         counter.update()
         c = world.data.contact
         t = world.time
-        onsets, _, new_depth, d = kernels.contact_onsets(c.geom, c.dist, ent, world.n + 1, t, prev_t,
-                                                         counter.debounce, last, depth)
+        onsets, _, new_depth, d = contacts.contact_onsets(c.geom, c.dist, ent, world.n + 1, t, prev_t,
+                                                          counter.debounce, last, depth)
         prev_t, min_dist = t, min(min_dist, d)
         got += [(t, int(k), float(v)) for k, v in zip(onsets, new_depth)]
     e = world.n + 1
@@ -90,7 +91,7 @@ def test_contact_onsets_match_the_counter_on_a_crowded_walled_world():
                 for ev in counter.events]
     assert len(expected) >= 5 and any(k % e == world.n for _, k, _ in got)  # robots and walls met
     assert got == expected
-    assert min_dist == counter._min_contact
+    assert min_dist == counter.clock[MIN_CONTACT]
     latest = {ev.agents: ev for ev in counter.events}  # the pair's last episode is the one still in the table
     for (i, j), ev in latest.items():
         assert depth[i * e + (world.n if j == -2 else j)] == ev.max_depth

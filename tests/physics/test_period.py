@@ -11,7 +11,7 @@ import covmj
 from covmj.physics import native as native_module
 from covmj.physics import period
 from covmj.physics.actuation import Tracker
-from covmj.physics.collisions import CollisionCounter
+from covmj.physics.collisions import MIN_ESTIMATE, CollisionCounter
 from covmj.physics.world import AgentConfig, World
 from covmj.sim import Simulation
 from covmj.specs import SPECS
@@ -65,7 +65,7 @@ def test_compiled_period_equals_the_python_loop_with_wheels_planar_bases_holonom
     assert ca.total >= 5 and any(e.agents[1] < 0 for e in ca.events)
     assert _events(ca) == _events(cb)
     assert ca.min_clearance == cb.min_clearance and ca.min_clearance_exact
-    np.testing.assert_array_equal(ta._pi.integral, tb._pi.integral)
+    np.testing.assert_array_equal(ta.state.integral, tb.state.integral)
 
 
 def test_clearance_bound_and_verlet_rebuilds_match_the_python_loop():
@@ -81,7 +81,7 @@ def test_clearance_bound_and_verlet_rebuilds_match_the_python_loop():
     np.testing.assert_array_equal(wa.data.qpos, wb.data.qpos)
     assert ca.total == cb.total == 0 and not ca.min_clearance_exact
     assert ca.min_clearance == cb.min_clearance < 0.2
-    assert ca._min_estimate == cb._min_estimate and ca._list_xy is not None
+    assert ca.clock[MIN_ESTIMATE] == cb.clock[MIN_ESTIMATE] and len(ca.verlet.xy) == wa.n
 
 
 def test_a_graze_shorter_than_one_control_period_is_counted_by_the_compiled_period():
@@ -107,21 +107,25 @@ def test_a_graze_shorter_than_one_control_period_is_counted_by_the_compiled_peri
     np.testing.assert_array_equal(wa.data.qpos, wb.data.qpos)
 
 
-def test_subscribers_see_the_world_at_the_onset_step():
+def test_onsets_carry_the_world_at_their_step_on_both_paths():
     r = SPECS["obstacle"].radius
     agents = [AgentConfig("obstacle", 0.0, 0.0), AgentConfig("obstacle", -0.3, 2 * r - 0.001)]
     (wa, ta, ca, pa), (wb, tb, cb, pb) = _pair(agents, walls=False)
-    seen = {id(ca): [], id(cb): []}
-    for w, c in ((wa, ca), (wb, cb)):
-        c.subscribe(lambda e, w=w, c=c: seen[id(c)].append((e.t, w.time, w.data.qpos.copy())))
     v = np.array([[0.0, 0.0], [0.3, 0.0]])
+    seen = {id(ca): [], id(cb): []}
     for _ in range(60):
-        for w, tr, p in ((wa, ta, pa), (wb, tb, pb)):
+        for w, tr, p, c in ((wa, ta, pa, ca), (wb, tb, pb, cb)):
             tr.plan(v, w.poses())
             p()
+            seen[id(c)] += c.take_onsets()
     a, b = seen[id(ca)], seen[id(cb)]
-    assert len(a) == len(b) == 1 and a[0][0] == a[0][1] == b[0][0]
-    np.testing.assert_array_equal(a[0][2], b[0][2])
+    assert len(a) == len(b) == 1 and a[0].event.t == b[0].event.t
+    np.testing.assert_array_equal(a[0].positions, b[0].positions)
+    np.testing.assert_array_equal(a[0].velocities, b[0].velocities)
+    # The state is the onset step's, not the period's end: the pair is still closing in there.
+    assert 0 < a[0].event.t < wa.time
+    gap = np.hypot(*(a[0].positions[1] - a[0].positions[0]))
+    assert gap <= 2 * r + 1e-9 and a[0].velocities[1, 0] > 0.0
 
 
 def test_a_run_with_collisions_is_the_same_on_both_paths(monkeypatch):
@@ -130,9 +134,9 @@ def test_a_run_with_collisions_is_the_same_on_both_paths(monkeypatch):
     results = []
     for compiled in (True, False):
         sim = Simulation(sc, seed=1, avoidance=False, duration=6.0)
-        assert isinstance(sim._period, period.CompiledPeriod)
+        assert isinstance(sim.plant.period, period.CompiledPeriod)
         if not compiled:
-            sim._period = _python_period(sim.world, sim.tracker, sim._counter)
+            sim.plant.period = _python_period(sim.world, sim.plant.tracker, sim.plant.counter)
         results.append(sim.run())
     a, b = results
     for s in (a.summary, b.summary):
@@ -145,18 +149,18 @@ def test_a_run_with_collisions_is_the_same_on_both_paths(monkeypatch):
 
 def test_without_validated_entry_points_the_python_loop_runs(monkeypatch):
     native_module.native.cache_clear()
-    monkeypatch.setattr(native_module, "_ufunc_loop", lambda ufunc, signature: 0)
+    monkeypatch.setattr(native_module, "_validated", lambda: None)  # as when an entry point does not validate
     try:
         assert native_module.native() is None
         sc = covmj.load_scenario("perturbation", case="iii")
         sim = Simulation(sc, seed=0, duration=0.5)
-        assert not isinstance(sim._period, period.CompiledPeriod)
+        assert not isinstance(sim.plant.period, period.CompiledPeriod)
         fallback = sim.run()
     finally:
         monkeypatch.undo()
         native_module.native.cache_clear()
     compiled = Simulation(sc, seed=0, duration=0.5)
-    assert isinstance(compiled._period, period.CompiledPeriod)
+    assert isinstance(compiled.plant.period, period.CompiledPeriod)
     result = compiled.run()
     np.testing.assert_array_equal(fallback.series["poses"], result.series["poses"])
 

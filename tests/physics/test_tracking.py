@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 
 from covmj.control import nonholonomic as nh
 from covmj.specs import SPECS
+from tracking_reference import epsilon_for
 from covmj.physics.actuation import (HolonomicVelocityController, WheelSpeedPI, holonomic_to_unicycle, pi_gains,
                             unicycle_to_wheel_speeds)
 
@@ -47,7 +48,7 @@ def _replanned_run(v_h: np.ndarray, name: str, ctrl_dt: float, t_end: float, dt:
     t = 0.0
     for _ in range(int(round(t_end / ctrl_dt))):
         v, w = holonomic_to_unicycle(v_h, h, T, r, l, wmax)
-        bounds.append(nh.epsilon_for(v_h, h, T, r * wmax, l))
+        bounds.append(epsilon_for(v_h, h, T, r * wmax, l))
         x0, y0 = x.copy(), y.copy()
         dev = np.zeros(n)
         for k in range(1, sub + 1):
@@ -238,7 +239,11 @@ def driven():
     for _ in range(60):  # 3 s
         p0, v0 = world.poses(), world.velocities()
         tracker.plan(cmd, p0)
-        eps = tracker.tracking_error_bound(cmd, p0)
+        eps = np.zeros(world.n)  # the law's bound for the diff drives; holonomic agents track exactly
+        dd = world.diff_drive_index
+        vw = np.array([SPECS[world.models[k]].wheel_radius * SPECS[world.models[k]].max_wheel_speed for k in dd])
+        track = np.array([SPECS[world.models[k]].axle_track for k in dd])
+        eps[dd] = epsilon_for(cmd[dd], p0[dd, 2], T, vw, track, tracker.bidirectional)
         # slack: the law assumes the robot already drives its linear speed; what it lacks at the tick
         # (e.g. starting from rest, bounded by the motor torque) costs at most that deficit × period.
         fwd = v0[:, 0] * np.cos(p0[:, 2]) + v0[:, 1] * np.sin(p0[:, 2])
@@ -316,8 +321,6 @@ def test_gains_derived_from_model(driven):
 def test_tracker_checks_its_public_entries_and_plan_matches_the_checked_kinematics(driven):
     tr, w = driven["tracker"], driven["world"]
     n = w.n
-    with pytest.raises(ValueError, match="^v_holonomic: "):
-        tr.tracking_error_bound(np.zeros((n + 1, 2)))
     with pytest.raises(ValueError, match="^v_h: expected shape"):
         holonomic_to_unicycle(np.zeros((2, 3)), np.zeros(2), 0.4, 0.02, 0.09, 14.0)
     # plan() trusts its arrays (per tick) but computes what the checked public functions give.
@@ -331,5 +334,3 @@ def test_tracker_checks_its_public_entries_and_plan_matches_the_checked_kinemati
     lin, omega = holonomic_to_unicycle(v[dd], poses[dd, 2], tr.time_to_heading, r, l, wmax)
     np.testing.assert_array_equal(tr.unicycle, np.stack([lin, omega], axis=1))
     np.testing.assert_array_equal(tr.wheel_reference, unicycle_to_wheel_speeds(lin, omega, r, l, wmax))
-    polys = tr.allowed_velocity_polygons(0.02)
-    assert all((p is None) == h for p, h in zip(polys, driven["world"].holonomic))

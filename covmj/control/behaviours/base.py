@@ -3,8 +3,8 @@
 A behaviour class declares what the scenario loader, the simulation and the recorder need from it:
 ``kind`` (the scenario's ``behaviour = "..."`` value), ``section`` and ``config`` (the scenario table it
 reads and its frozen dataclass), ``check`` (the table's validation), ``requires`` and ``build`` (how it is
-made from a scenario) and ``metrics`` (its part of the summary). ``covmj.control.behaviours.REGISTRY``
-lists the classes; nothing else names them.
+made from a scenario) and ``metrics`` (its part of the summary). Defining the class registers it:
+``REGISTRY`` maps each ``kind`` to its class, and nothing else lists them.
 """
 
 from __future__ import annotations
@@ -115,6 +115,10 @@ class RunSeries:
     avoidance_radii: np.ndarray | None = None
 
 
+#: kind -> class of every behaviour defined (``Behaviour.__init_subclass__`` fills it).
+REGISTRY: dict[str, type["Behaviour"]] = {}
+
+
 class Behaviour:
     """What every team's behaviour provides; the defaults suit a team that always cooperates.
 
@@ -128,8 +132,18 @@ class Behaviour:
     config: ClassVar[type | None] = None  # the frozen dataclass of that table
     covers: ClassVar[bool] = False  # a coverage team: its generators define the run's coverage cost and phase
     reactive: ClassVar[bool] = True  # false: its agents follow their own velocity whatever others do (obstacles)
+    starts_parked: ClassVar[bool] = False  # a pool: its agents wait far outside until the behaviour places them
     state: ClassVar[str] = "idle"  # the label of every member when ``states`` is not overridden
     converged_at: float | None = None  # coverage teams: when they first converged (phase 1 -> 2)
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        """Register a class that names its own ``kind`` (a subclass that inherits one is not a new kind)."""
+        super().__init_subclass__(**kwargs)
+        if "kind" in cls.__dict__:
+            if cls.kind in REGISTRY:
+                raise TypeError(f"behaviour kind {cls.kind!r} is defined twice: {REGISTRY[cls.kind].__qualname__} "
+                                f"and {cls.__qualname__}")
+            REGISTRY[cls.kind] = cls
 
     def __init__(self, name: str, agents: np.ndarray) -> None:
         self.name = name
@@ -182,6 +196,10 @@ class Behaviour:
 
     def metrics(self, run: RunSeries) -> dict:
         """Use-case metrics for the summary, from the behaviour's state and the recorded run."""
+        return {}
+
+    def drawn(self) -> Mapping[str, np.ndarray]:
+        """What a video shows of the team at this tick beyond poses and states (recorded every tick)."""
         return {}
 
 

@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 
 from dataclasses import dataclass
-from typing import Any, Protocol, Sequence
+from typing import Protocol, Sequence
 
 import numpy as np
 from shapely.geometry import Polygon
@@ -38,7 +38,7 @@ class Obstacles:
 class Placer(Protocol):
     """What ``before_tick`` needs of the simulation (``covmj.sim.Simulation`` is one)."""
 
-    world: Any  # has poses() -> (n, 3)
+    def poses(self) -> np.ndarray: ...
 
     def place_agent(self, i: int, x: float, y: float, yaw: float, vx: float, vy: float) -> None: ...
 
@@ -47,6 +47,7 @@ class ObstacleStream(Behaviour):
     kind = "obstacles"
     section, config = "obstacles", Obstacles
     reactive = False
+    starts_parked = True
 
     @classmethod
     def check(cls, config: Obstacles, teams: Sequence[TeamSpec], region: Polygon, checks: Checks) -> None:
@@ -118,7 +119,7 @@ class ObstacleStream(Behaviour):
         for k, x, y in self.pending:
             sim.place_agent(int(self.agents[k]), x, y, math.pi / 2, 0.0, self.params.speed)
         self.pending = []
-        ys = sim.world.poses()[self.agents, 1]
+        ys = sim.poses()[self.agents, 1]
         for k in np.flatnonzero(self.active & (ys > self.exit_y)):
             px, py = self.parking[k]
             sim.place_agent(int(self.agents[k]), px, py, 0.0, 0.0, 0.0)

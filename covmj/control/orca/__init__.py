@@ -114,9 +114,7 @@ class OrcaInfo:
 def _run(p: Parameters, st: State, record: bool, outcome: np.ndarray | None = None
          ) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
     n = p.n
-    k_max = int(p.max_neighbors.max()) if n else 0
-    max_vc = int(np.max(np.diff(st.vc_start))) if n else 0
-    cap = max_vc + 2 * p.border_lines.shape[0] + k_max + 1  # a virtual border: two lines per edge
+    cap, k_max = _k.line_capacity(st.vc_start, p.max_neighbors, p.border_lines.shape[0]) if n else (1, 0)
     out_vel = np.zeros((n, 2))
     if record:
         out = (np.zeros((n, cap, 4)), np.zeros((n, 3), dtype=np.int64),
@@ -126,7 +124,7 @@ def _run(p: Parameters, st: State, record: bool, outcome: np.ndarray | None = No
     if outcome is None:
         outcome = np.zeros(n, dtype=np.int8)
     _k.solve_all(st.pos, st.vel, st.pref, st.resp_mode, st.resp_scalar, st.resp_mat, st.vc_lines, st.vc_start,
-                 p.kernel_args, record, out_vel, out, outcome)
+                 p.kernel, record, out_vel, out, outcome)
     return out_vel, out
 
 

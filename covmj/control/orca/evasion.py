@@ -78,49 +78,36 @@ def time_to_border(px, py, ux, uy, inset_lines):
 
 
 @njit(cache=True)
-def plan_contact_time(px, py, ux, uy, others_pos, others_vel, others_radius, n_others, inset_lines,
-                      horizon):
-    """First contact time (s, ``horizon`` if none sooner) of the plan "drive at u, then wait at the
-    border" against agents that keep their velocities; ``others_radius`` are combined radii."""
+def _meet(qx, qy, wx, wy, radius, duration, approach):
+    return first_approach(qx, qy, wx, wy, radius, duration) if approach else \
+        first_contact(qx, qy, wx, wy, radius, duration)
+
+
+@njit(cache=True)
+def contact_time(px, py, ux, uy, pos, vel, radius, share, n, inset_lines, horizon, approach):
+    """When (s; inf if not within ``horizon``) the plan "drive at u, then wait at the border" first meets one
+    of the ``n`` agents at ``pos`` that keep their velocities ``vel``; ``radius`` are combined radii.
+
+    Each agent's time is divided by the planner's ``share`` of that pair's avoidance: a cooperative neighbour
+    gives way by the rest (with α = 0.5 contact comes at the earliest twice as late); a non-cooperative one
+    leaves it all (share 1). ``approach``: a pair already closer than its radius counts only while it closes
+    in (``first_approach``: cooperative neighbours packed within the inflated radii), else at once.
+    """
     t_stop = min(time_to_border(px, py, ux, uy, inset_lines), horizon)
     sx = px + ux * t_stop
     sy = py + uy * t_stop
     best = math.inf
-    for k in range(n_others):
-        ox = others_pos[k, 0]
-        oy = others_pos[k, 1]
-        vx = others_vel[k, 0]
-        vy = others_vel[k, 1]
-        rr = others_radius[k]
-        t = first_contact(px - ox, py - oy, ux - vx, uy - vy, rr, t_stop)
-        if t == math.inf and t_stop < horizon:
-            t2 = first_contact(sx - ox - vx * t_stop, sy - oy - vy * t_stop, -vx, -vy, rr, horizon - t_stop)
+    for k in range(n):
+        ox = pos[k, 0]
+        oy = pos[k, 1]
+        vx = vel[k, 0]
+        vy = vel[k, 1]
+        t = _meet(px - ox, py - oy, ux - vx, uy - vy, radius[k], t_stop, approach)
+        if t == math.inf and t_stop < horizon:  # the waiting leg, from the stop at the border
+            t2 = _meet(sx - ox - vx * t_stop, sy - oy - vy * t_stop, -vx, -vy, radius[k], horizon - t_stop, approach)
             if t2 < math.inf:
                 t = t_stop + t2
-        best = min(best, t)
-    return min(best, horizon)
-
-
-@njit(cache=True)
-def blocked_time(px, py, ux, uy, co_pos, co_vel, co_radius, co_share, n_co, inset_lines, horizon):
-    """When (s; inf if not within ``horizon``) the plan "drive at u, then wait at the border" runs into a
-    cooperative neighbour that keeps its velocity (``first_approach``), divided by the agent's share
-    ``co_share`` of the pair's avoidance (the neighbour gives way by the rest: with α = 0.5 contact
-    comes at the earliest twice as late)."""
-    t_stop = min(time_to_border(px, py, ux, uy, inset_lines), horizon)
-    best = math.inf
-    for k in range(n_co):
-        qx = px - co_pos[k, 0]
-        qy = py - co_pos[k, 1]
-        vx = co_vel[k, 0]
-        vy = co_vel[k, 1]
-        t = first_approach(qx, qy, ux - vx, uy - vy, co_radius[k], t_stop)
-        if t == math.inf and t_stop < horizon:
-            t2 = first_approach(qx + (ux - vx) * t_stop, qy + (uy - vy) * t_stop, -vx, -vy, co_radius[k],
-                                horizon - t_stop)
-            if t2 < math.inf:
-                t = t_stop + t2
-        best = min(best, t / co_share[k])
+        best = min(best, t / share[k])
     return best
 
 
@@ -131,11 +118,12 @@ def evasion_target(px, py, pref_x, pref_y, vmax, others_pos, others_vel, others_
     non-cooperative agents for ``horizon``, else the candidate plan whose first contact with them is
     latest (ties: nearest the preferred velocity). With ``co_horizon`` > 0 and cooperative neighbours,
     every candidate within ``TOLERANCE`` s of that latest contact competes on the earlier of its contact
-    and ``blocked_time`` (how soon it drives into a cooperative neighbour, within ``co_horizon``)."""
+    and how soon it drives into a cooperative neighbour (``contact_time``, within ``co_horizon``)."""
     if n_others == 0:
         return pref_x, pref_y
-    if plan_contact_time(px, py, pref_x, pref_y, others_pos, others_vel, others_radius, n_others,
-                         inset_lines, horizon) >= horizon:
+    alone = np.ones(n_others)  # non-cooperative agents leave the planner all of the avoidance
+    if contact_time(px, py, pref_x, pref_y, others_pos, others_vel, others_radius, alone, n_others, inset_lines,
+                    horizon, False) >= horizon:
         return pref_x, pref_y
     m = DIRECTIONS * len(SPEED_FRACTIONS) + 1
     cand_x = np.zeros(m)  # candidate 0: stand still
@@ -151,16 +139,16 @@ def evasion_target(px, py, pref_x, pref_y, vmax, others_pos, others_vel, others_
             cand_y[k] = cy * f * vmax
             k += 1
     for k in range(m):
-        t_nc[k] = plan_contact_time(px, py, cand_x[k], cand_y[k], others_pos, others_vel, others_radius,
-                                    n_others, inset_lines, horizon)
+        t_nc[k] = min(contact_time(px, py, cand_x[k], cand_y[k], others_pos, others_vel, others_radius, alone,
+                                   n_others, inset_lines, horizon, False), horizon)
     score = t_nc
     if co_horizon > 0.0 and n_co > 0:
         latest = t_nc.max()
         score = np.full(m, -1.0)  # out of the running
         for k in range(m):
             if t_nc[k] >= latest - TOLERANCE:
-                score[k] = min(t_nc[k], blocked_time(px, py, cand_x[k], cand_y[k], co_pos, co_vel, co_radius,
-                                                     co_share, n_co, inset_lines, co_horizon))
+                score[k] = min(t_nc[k], contact_time(px, py, cand_x[k], cand_y[k], co_pos, co_vel, co_radius,
+                                                     co_share, n_co, inset_lines, co_horizon, True))
     best = 0
     best_d = pref_x * pref_x + pref_y * pref_y
     for k in range(1, m):

@@ -7,11 +7,13 @@ nothing; ``checked_state`` is the same with the checks, for the public :func:`co
 
 from __future__ import annotations
 
+import inspect
 from dataclasses import dataclass
 from typing import Any, Sequence
 
 import numpy as np
 
+from covmj.control.orca.kernels import KernelParams
 from covmj.geometry import ConvexPolygon, convex_polygon
 
 #: Solvers a :class:`Parameters` may select: RVO2's linear programs, or the OSQP cross-check.
@@ -43,18 +45,13 @@ class Parameters:
     solver: str
     #: The mission space's edges as kernel lines (m, 4); (0, 4) without one.
     border_lines: np.ndarray
-    #: The arguments :func:`covmj.control.orca.kernels.solve_all` takes from the parameters, built once.
-    kernel_args: tuple
+    #: What :func:`covmj.control.orca.kernels.solve_all` takes from the parameters, built once.
+    kernel: KernelParams
 
     def replaced(self, **changes: Any) -> "Parameters":
         """A copy with the named fields changed and validated again (e.g. ``solver="qp"``); the others,
         ``border_radii`` included, keep their values."""
-        kept = dict(radii=self.radii, max_speeds=self.max_speeds, time_horizon=self.time_horizon,
-                    time_step=self.time_step, neighbor_dist=self.neighbor_dist, max_neighbors=self.max_neighbors,
-                    time_horizon_obst=self.time_horizon_obst, mission_space=self.mission_space,
-                    border_radii=self.border_radii, border_hard=self.border_hard,
-                    evasion_horizon=self.evasion_horizon, evasion_cooperative=self.evasion_cooperative,
-                    solver=self.solver)
+        kept = {name: getattr(self, name) for name in inspect.signature(parameters).parameters if name != "n"}
         return parameters(self.n, **{**kept, **changes})
 
 
@@ -132,16 +129,16 @@ def parameters(n: int, radii: Any, max_speeds: Any, *, time_horizon: Any, time_s
         raise ValueError(f"solver: expected one of {SOLVERS}, got {solver!r}")
     if solver == "qp" and horizon is not None:
         raise ValueError("evasion_horizon: the 'qp' solver is ORCA alone; pass None")
-    inv_dt = float(1.0 / dt)
     # The kernel never reads the horizon without evasion; any (n,) array fills the slot.
-    kernel_args = (r, vmax, np.ascontiguousarray(1.0 / tau), tau_obst, nd, maxn, rb,
-                   tau if horizon is None else horizon, border, inv_dt, bool(border_hard), horizon is not None,
-                   co_horizon)
+    kernel = KernelParams(radii=r, max_speeds=vmax, inv_tau=np.ascontiguousarray(1.0 / tau), tau_obst=tau_obst,
+                          neighbor_dist=nd, max_neighbors=maxn, border_radii=rb,
+                          evasion_horizon=tau if horizon is None else horizon, border=border, inv_dt=float(1.0 / dt),
+                          border_hard=bool(border_hard), evade=horizon is not None, evasion_cooperative=co_horizon)
     return Parameters(n=n, radii=r, max_speeds=vmax, time_horizon=tau, time_horizon_obst=tau_obst,
                       time_step=float(dt), neighbor_dist=nd, max_neighbors=maxn, mission_space=region,
                       border_radii=rb, border_hard=bool(border_hard), evasion_horizon=horizon,
                       evasion_cooperative=co_horizon, solver=solver,
-                      border_lines=border, kernel_args=kernel_args)
+                      border_lines=border, kernel=kernel)
 
 
 def velocity_polygon(value: Any, name: str = "velocity polygon") -> ConvexPolygon:

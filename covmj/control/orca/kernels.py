@@ -10,6 +10,7 @@ only arrays written to are the outputs and scratch buffers handed in, so the hot
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -507,35 +508,61 @@ def record_agent(i, lines, nl, n_strict, n_hard, x, y, used, nb_idx, count, out)
     out_pen[i] = pen
 
 
+class KernelParams(NamedTuple):
+    """What ``solve_all`` takes from ``Parameters``, built once per run by field name (units as there)."""
+
+    radii: np.ndarray  # (n,) m
+    max_speeds: np.ndarray  # (n,) m/s
+    inv_tau: np.ndarray  # (n,) 1/τ, 1/s
+    tau_obst: np.ndarray  # (n,) s
+    neighbor_dist: np.ndarray  # (n,) m
+    max_neighbors: np.ndarray  # (n,) int64
+    border_radii: np.ndarray  # (n,) m
+    evasion_horizon: np.ndarray  # (n,) s; read only with ``evade``
+    border: np.ndarray  # (m, 4) mission-space edges as lines
+    inv_dt: float  # 1/Δt, 1/s
+    border_hard: bool
+    evade: bool
+    evasion_cooperative: np.ndarray  # (n,) s
+
+
+@njit(cache=True)
+def line_capacity(vc_start, max_neighbors, n_border):
+    """Lines one agent can have at most (velocity polygon + up to two per border edge + neighbours + 1), and
+    the most neighbours of any agent: the sizes of ``solve_all``'s scratch and of the recorded lines."""
+    max_vc = 0
+    for i in range(vc_start.shape[0] - 1):
+        max_vc = max(max_vc, vc_start[i + 1] - vc_start[i])
+    k_max = 0
+    for i in range(max_neighbors.shape[0]):
+        k_max = max(k_max, max_neighbors[i])
+    return max_vc + 2 * n_border + k_max + 1, k_max  # a virtual border gives up to two lines per edge
+
+
 @njit(cache=True)
 def solve_all(pos, vel, pref, resp_mode, resp_scalar, resp_mat, vc_lines, vc_start, params, record, out_vel, out,
               out_outcome):
     """Compute every agent's new velocity from the old state (RVO2 ``doStep``'s first loop).
 
     Per agent, RVO2's ``computeNewVelocity`` sections: neighbour search, hard lines (velocity polygon,
-    then border), agent lines, the optimisation target (evasion), LP2/LP3. ``params`` is
-    ``Parameters.kernel_args``: ``(radii, vmax, inv_tau, tau_obst, neighbor_dist, max_neighbors,
-    border_radii, evasion_horizon, border, inv_dt, border_hard, evade, evasion_cooperative)``;
-    ``border`` holds the (m, 4)
-    mission-space edges of a CCW convex polygon (m may be 0). Agent i owns velocity-polygon rows
+    then border), agent lines, the optimisation target (evasion), LP2/LP3. ``params`` is a
+    ``KernelParams`` (``Parameters.kernel``); its ``border`` holds the (m, 4) mission-space edges of a
+    CCW convex polygon (m may be 0). Agent i owns velocity-polygon rows
     ``vc_start[i]:vc_start[i+1]``. With ``record``, ``out`` = (lines, counts ``(n_strict, n_hard,
     n_lines)``, neighbours, LP3 flags, largest penetration) is filled. ``out_outcome`` (n,) int8 always
     receives each agent's ``LP2_SOLVED`` / ``LP3_RAN`` / ``HARD_CONFLICT`` (cheap: one byte per agent).
     """
-    radii, vmax, inv_tau, tau_obst, neighbor_dist, max_neighbors, border_radii, horizon, border, inv_dt, \
-        border_hard, evade, co_horizon = params
+    p = params
+    radii, vmax, inv_tau, tau_obst, neighbor_dist = p.radii, p.max_speeds, p.inv_tau, p.tau_obst, p.neighbor_dist
+    max_neighbors, border_radii, horizon, border, inv_dt = p.max_neighbors, p.border_radii, p.evasion_horizon, \
+        p.border, p.inv_dt
+    border_hard, evade, co_horizon = p.border_hard, p.evade, p.evasion_cooperative
     n = pos.shape[0]
     if n == 0:
         return
     order, node_int, node_box = build_tree(pos)
-    max_vc = 0
-    for i in range(n):
-        max_vc = max(max_vc, vc_start[i + 1] - vc_start[i])
-    k_max = 0
-    for i in range(n):
-        k_max = max(k_max, max_neighbors[i])
+    n_cap, k_max = line_capacity(vc_start, max_neighbors, border.shape[0])
     m = border.shape[0]
-    n_cap = max_vc + 2 * m + k_max + 1  # a virtual border gives up to two lines per edge
     lines = np.zeros((n_cap, 4))
     proj = np.zeros((n_cap, 4))
     nb_idx = np.zeros(k_max + 1, dtype=np.int64)
