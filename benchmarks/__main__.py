@@ -9,6 +9,9 @@ What it measures, each as a ratio or a cost per n within this one run (the machi
   counting, recording) against bare ``mujoco.mj_step`` on the same compiled world, zero controls, ms per
   simulated second, on ``scenarios/large_coverage.toml`` scaled to n robots at the same area per robot;
 - **build**: building that simulation (world composition and compile, tracker, counter), s;
+- **plant**: on perturbation (vi), the time a control tick spends inside its plant (``Simulation.plant_time``:
+  tracking, physics, contact or overlap scan) under MuJoCo and under the kinematic plant, runs interleaved,
+  and the kinematic plant's share of the MuJoCo plant's (issue 21's bar: at most a tenth);
 - **render**: video frames (``benchmarks/bench_render.py``, in a subprocess with ``MUJOCO_GL`` (default
   ``egl``)): ms per frame at 640×360 and 1280×720 without and with all overlays, on recorded runs of
   recharging and perturbation (vi); the note gives the overlays' cost as % of the plain frame;
@@ -48,7 +51,7 @@ DOCS = ROOT / "docs" / "performance.md"
 BEGIN, END = "<!-- benchmarks:begin -->", "<!-- benchmarks:end -->"
 AREA_PER_ROBOT = 0.36  # m², the recharging scenario's density (4 robots in 1.2 x 1.2 m)
 
-PARTS = ("orca", "coverage", "loop", "memory", "render")
+PARTS = ("orca", "coverage", "loop", "plant", "memory", "render")
 FULL = {"orca": (250, 1000, 5000), "coverage": (12, 100, 1000, 5000), "loop": (12, 100, 1000),
         "memory": (100, 1000, 5000)}
 TINY = {"orca": (20, 40), "coverage": (4, 12), "loop": (4, 9), "memory": (4, 9)}
@@ -170,6 +173,33 @@ def bench_loop(sizes, repeats: int, seconds: float) -> tuple[Series, Series, Ser
         bare.rows.append((n, t_bare * per, f"{sim.time / t_bare:.2f}x real time"))
         build.rows.append((n, t_build, ""))
     return loop, bare, build
+
+
+# ---------------------------------------------------------------------------------------------- plant
+def bench_plant(repeats: int, seconds: float) -> tuple[Series, Series]:
+    """µs per control tick inside the plant on perturbation (vi), MuJoCo and kinematic, interleaved."""
+    import covmj
+    from covmj.sim import Simulation
+
+    scenario = covmj.load_scenario("perturbation", case="vi")
+    for physics in ("mujoco", "kinematic"):
+        Simulation(scenario, seed=3, duration=0.5, physics=physics).run()  # compile outside the timings
+    best = {"mujoco": math.inf, "kinematic": math.inf}
+    tick = dict(best)
+    n = 0
+    for _ in range(repeats):
+        for physics in best:
+            sim = Simulation(scenario, seed=3, duration=seconds, physics=physics)
+            sim.run()
+            n = len(sim.plant.agents.names)
+            best[physics] = min(best[physics], 1e6 * sim.plant_time / sim.tick_count)
+            tick[physics] = min(tick[physics], 1e6 * sim.wall_time / sim.tick_count)
+    share = best["kinematic"] / best["mujoco"]
+    mj, kin = Series("plant: MuJoCo, per tick", "µs"), Series("plant: kinematic, per tick", "µs")
+    mj.rows.append((n, best["mujoco"], f"perturbation (vi); whole tick {tick['mujoco']:.0f} µs"))
+    kin.rows.append((n, best["kinematic"], f"{share:.3f} of the MuJoCo plant's (target <= 0.1); whole tick "
+                                           f"{tick['kinematic']:.0f} µs"))
+    return mj, kin
 
 
 # ---------------------------------------------------------------------------------------------- memory
@@ -305,6 +335,8 @@ def main(argv: list[str] | None = None) -> int:
         loop, bare, build = bench_loop(sizes["loop"], repeats, seconds)
         series += [loop, bare, build]
         found["loop"] = loop
+    if "plant" in only:
+        series += list(bench_plant(repeats, 0.5 if args.tiny else 10.0))
     if "memory" in only:
         mem = bench_memory(sizes["memory"], "holonomic5000")
         series.append(mem)

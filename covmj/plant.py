@@ -88,6 +88,10 @@ class PlantState:
     velocities: np.ndarray
     parked: np.ndarray
 
+    def __post_init__(self) -> None:
+        for array in (self.poses, self.velocities, self.parked):
+            array.flags.writeable = False  # a plant may hand the same state to the next tick: nobody edits it
+
 
 class Diverged(RuntimeError):
     """The physics of a run diverged at time ``t`` (s); ``agent`` names the agent it showed in first.

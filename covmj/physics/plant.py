@@ -4,7 +4,8 @@
 velocities -> wheel-speed references at the control rate -> PI torques at the physics rate), the
 ``CollisionCounter`` and the ``DivergenceCheck``, advanced one control period per ``advance`` by the
 compiled period (``covmj.physics.period``). It is handed its world; ``MujocoPlant.build`` makes one from
-placed agents.
+placed agents. The state at a period's end is read once and handed out again by ``observe`` until the next
+period or ``place``: move agents through ``place`` (``Simulation.place_agent``), not by writing ``world.data``.
 """
 
 from __future__ import annotations
@@ -44,6 +45,7 @@ class MujocoPlant:
         self.mission_space: ConvexPolygon = world.mission_space
         self.ctrl_dt = world.ctrl_dt
         self.parked = parked_mask(world.mission_space.polygon, world.positions())
+        self._state: PlantState | None = None  # the state after the last period, until something moves an agent
         self._divergence = DivergenceCheck(world)
         self.period = control_period(world, tracker, counter)  # compiled where possible (public: tests swap it)
 
@@ -59,8 +61,11 @@ class MujocoPlant:
         return self.world.time
 
     def observe(self) -> PlantState:
-        w = self.world
-        return PlantState(t=w.time, poses=w.poses(), velocities=w.velocities()[:, :2], parked=self.parked.copy())
+        if self._state is None:  # nothing ran since the last period's end state was read: it is still the state
+            w = self.world
+            self._state = PlantState(t=w.time, poses=w.poses(), velocities=w.velocities()[:, :2],
+                                     parked=self.parked.copy())
+        return self._state
 
     def poses(self) -> np.ndarray:
         return self.world.poses()
@@ -73,6 +78,7 @@ class MujocoPlant:
         w = self.world
         t_end = on_grid(w.time + w.ctrl_dt, w.ctrl_dt)
         self.tracker.plan(v_safe, poses)
+        self._state = None
         diverged = None
         try:
             self.period()
@@ -92,6 +98,7 @@ class MujocoPlant:
         return None
 
     def place(self, i: int, x: float, y: float, yaw: float, vx: float, vy: float) -> None:
+        self._state = None
         self.world.set_pose(i, x, y, yaw)
         self.world.set_velocity(i, vx, vy)
         self.parked[i] = parked_mask(self.mission_space.polygon, np.array([[x, y]]))[0]
