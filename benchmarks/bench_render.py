@@ -82,7 +82,7 @@ def measure(run_dir: Path, width: int, height: int, repeats: int) -> dict:
     """
     import mujoco
 
-    from covmj.physics import overlays as ov
+    from covmj.render import layers as ov
 
     timer = _Timer()
     timer.reset()
@@ -118,7 +118,7 @@ def measure(run_dir: Path, width: int, height: int, repeats: int) -> dict:
 
 def _open(run_dir: Path, width: int, height: int, timer: _Timer) -> tuple[dict, list]:
     """The plain and the overlay video of the run, their phases wrapped by ``timer``, and the rows."""
-    from covmj.physics.render import VideoOptions, open_run
+    from covmj.render import VideoOptions, open_run
 
     videos = {}
     for kind, overlays in (("plain", "none"), ("overlays", "all")):

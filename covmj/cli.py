@@ -55,7 +55,7 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _video_options(parser: argparse.ArgumentParser) -> None:
-    """The options every video takes (``covmj.physics.render.VideoOptions``)."""
+    """The options every video takes (``covmj.render.VideoOptions``)."""
     g = parser.add_argument_group("video")
     g.add_argument("--overlays", default="all", help="comma list of cells,velocities,trails,states,collisions,caption; "
                    "'all' (default: those that apply) or 'none'")
@@ -68,7 +68,7 @@ def _video_options(parser: argparse.ArgumentParser) -> None:
 
 
 def _video(args: argparse.Namespace) -> Any:
-    from covmj.physics.render import VideoOptions
+    from covmj.render import VideoOptions
 
     return VideoOptions(width=args.width, height=args.height, speed=args.speed, camera=args.camera,
                         overlays=args.overlays)
@@ -382,7 +382,7 @@ def run_to_folder(sim: Any, out: str | Path, *, progress: bool = False, video: A
     A run that diverges or fails still writes what it has (``summary.json`` with ``status`` "diverged" or
     "failed", the series up to the last good tick) and prints one ``covmj: error:`` line (status 1).
     Interrupts propagate (``KeyboardInterrupt``); nothing is written then. ``video``: also render
-    ``out/video.mp4`` with these ``covmj.physics.render.VideoOptions``, drawn from the tick records (a view of the
+    ``out/video.mp4`` with these ``covmj.render.VideoOptions``, drawn from the tick records (a view of the
     run: it changes nothing in it).
     """
     from covmj.physics.divergence import Diverged, quiet_mujoco
@@ -395,7 +395,7 @@ def run_to_folder(sim: Any, out: str | Path, *, progress: bool = False, video: A
     options, video = video, None
     try:
         if scratch is not None:
-            from covmj.physics.render import VideoRecorder
+            from covmj.render import VideoRecorder
 
             # Built from the scenario and seed; it reads the tick records and the events, nothing else.
             video = VideoRecorder(sim.scenario, sim.seed, scratch / "video.mp4", options, events=sim.events)
@@ -436,7 +436,7 @@ def run_to_folder(sim: Any, out: str | Path, *, progress: bool = False, video: A
 
 
 def _render(args: argparse.Namespace) -> int:
-    from covmj.physics.render import render_run
+    from covmj.render import render_run
 
     path = render_run(args.run_dir, args.out, _video(args))
     print(f"wrote {path}")

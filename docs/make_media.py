@@ -14,8 +14,8 @@ from pathlib import Path
 
 import imageio.v3 as iio
 
-from covmj.physics.playback import Row
-from covmj.physics.render import Video, VideoOptions, VideoRecorder
+from covmj.render.playback import Row
+from covmj.render import Video, VideoOptions, VideoRecorder
 from covmj.scenario import load_scenario
 from covmj.sim import Simulation
 

@@ -7,7 +7,7 @@ recorded pose (x, y, yaw) and calls ``mj_kinematics``; it never reads or writes 
 rows from ``run.npz`` + ``summary.json``. Both round the records as ``run.npz`` stores them, so their
 frames are the same, and a run's results do not depend on whether it was filmed.
 
-Overlays (``covmj.physics.overlays``, ``covmj.physics.playback``) are switched by name: ``cells``,
+Overlays (``covmj.render.layers``, ``covmj.render.playback``) are switched by name: ``cells``,
 ``velocities``, ``trails``, ``states``, ``collisions``, ``caption``.
 
 Rendering needs an OpenGL context: set ``MUJOCO_GL`` (``egl`` headless, ``osmesa`` software, ``glfw`` with
@@ -25,10 +25,10 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from covmj.physics import overlays as ov
-from covmj.physics.overlays import CAMERAS, MAX_FPS, VideoOptions  # noqa: F401 (the options live with the overlays)
-from covmj.physics.frames import FrameRenderer, RenderError
-from covmj.physics.playback import Cast, Playback, Row, collision_of_event, collisions_of_summary, rows_of
+from covmj.render import layers as ov
+from covmj.render.layers import CAMERAS, MAX_FPS, VideoOptions  # noqa: F401 (the options live with the overlays)
+from covmj.render.frames import FrameRenderer, RenderError
+from covmj.render.playback import Cast, Playback, Row, collision_of_event, collisions_of_summary, rows_of
 from covmj.physics.placement import place_agents
 from covmj.physics.world import World
 

@@ -29,7 +29,7 @@ from shapely.geometry import Polygon
 from covmj.control import coverage, roadmap, voronoi
 from covmj.control.behaviours.crossing import plan_path
 from covmj.geometry import convex_polygon
-from covmj.physics import overlays as ov
+from covmj.render import layers as ov
 
 WALL = -2  # the wall's index in a collision (``covmj.physics.world.WALL``)
 MARKER_SECONDS = 1.0  # s a collision marker stays after the onset

@@ -3,7 +3,7 @@
 ``FrameRenderer`` owns a copy of the run's model (plus what only videos show, such as the charging strip),
 its own ``MjData`` and its own OpenGL context; it never touches the running simulation. Per frame it sets
 every agent's recorded pose, calls ``mj_kinematics``, renders, and draws the overlays
-(``covmj.physics.overlays``) of a ``covmj.physics.playback.Playback``. ``covmj.physics.render`` turns its
+(``covmj.render.layers``) of a ``covmj.render.playback.Playback``. ``covmj.render.video`` turns its
 frames into videos.
 """
 
@@ -20,9 +20,9 @@ import mujoco
 import numpy as np
 
 from covmj.geometry import yaw_from_quat
-from covmj.physics import overlays as ov
-from covmj.physics.overlays import VideoOptions
-from covmj.physics.playback import Cast, Playback, Row
+from covmj.render import layers as ov
+from covmj.render.layers import VideoOptions
+from covmj.render.playback import Cast, Playback, Row
 from covmj.physics.world import World
 
 

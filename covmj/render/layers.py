@@ -3,7 +3,7 @@
 Four surfaces, each suited to what it carries:
 
 - the **floor layer** (``Layer``): shapes given in world coordinates on the floor, projected through the
-  frame's camera (``Camera``) and drawn in screen space; ``covmj.physics.frames`` puts them in only where the
+  frame's camera (``Camera``) and drawn in screen space; ``covmj.render.frames`` puts them in only where the
   floor shows (the bare floor of the empty scene, found once from its depth buffer, where the frame still
   has the empty scene's colour), so they show in every camera and hide behind the bodies. Everything that
   lies on the floor goes there: Voronoi cells and centroids, swept and planned paths, trails, collision
@@ -12,7 +12,7 @@ Four surfaces, each suited to what it carries:
 - the **overhead layer**: velocity arrows at the height of the bodies' tops, projected through the same
   camera and drawn over the frame (they are above the bodies they belong to; a MuJoCo arrow geom costs
   about 0.3 ms on llvmpipe, one drawn here a few microseconds).
-- the **scene**: the charging strip as a thin floor mesh (``covmj.physics.frames``) and the collision
+- the **scene**: the charging strip as a thin floor mesh (``covmj.render.frames``) and the collision
   markers (``add_marker``), geoms added after ``mjv_updateScene``.
 - the **frame** (``draw_caption``): text drawn into the rendered RGB image from Pillow's font, glyph by
   glyph (MuJoCo's own overlay text has one fixed font and no colour swatches).

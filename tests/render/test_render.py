@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from covmj.physics import overlays as ov
+from covmj.render import layers as ov
 
 ROOT = Path(__file__).resolve().parents[2]
 W, H = 192, 108
@@ -49,7 +49,7 @@ _PROBE = textwrap.dedent(f"""
     import numpy as np
     from covmj.scenario import load_scenario
     from covmj.sim import Simulation
-    from covmj.physics.render import VideoOptions, VideoRecorder, open_run
+    from covmj.render import VideoOptions, VideoRecorder, open_run
 
     out = Path(sys.argv[1])
     options = VideoOptions(width={W}, height={H}, speed=4.0)
@@ -173,7 +173,7 @@ def test_no_opengl_backend_is_one_line_naming_mujoco_gl(tmp_path: Path, backend:
 
 # ------------------------------------------------------------------------------------------ no GL needed
 def test_speed_sets_the_frame_interval_and_rate() -> None:
-    from covmj.physics.render import MAX_FPS, VideoOptions
+    from covmj.render import MAX_FPS, VideoOptions
 
     for speed, every, fps in ((1.0, 1, 20.0), (4.0, 4, 20.0), (8.0, 7, 8 / 0.35), (0.5, 1, 10.0)):
         o = VideoOptions(speed=speed)
@@ -189,7 +189,7 @@ def test_speed_sets_the_frame_interval_and_rate() -> None:
     (dict(overlays="cells,arrows"), r"^overlays: unknown 'arrows'; expected 'all', 'none' or a comma list of cells,"),
 ])
 def test_video_options_refuse_bad_values_in_one_line(kwargs, message) -> None:
-    from covmj.physics.render import VideoOptions
+    from covmj.render import VideoOptions
 
     with pytest.raises(ValueError, match=message):
         VideoOptions(**kwargs)
@@ -211,7 +211,7 @@ def test_camera_projects_like_a_pinhole_looking_down() -> None:
 
 
 def _rows(n: int, poses: np.ndarray, dt: float = 0.05):
-    from covmj.physics.playback import Row
+    from covmj.render.playback import Row
 
     for k in range(1, n + 1):
         yield Row(tick=k, t=round(k * dt, 6), poses=poses, v_pref=np.zeros((len(poses), 2)),
@@ -219,8 +219,8 @@ def _rows(n: int, poses: np.ndarray, dt: float = 0.05):
 
 
 def test_a_collision_is_marked_between_the_pair_for_a_second_and_counted_by_kind() -> None:
-    from covmj.physics.playback import Cast, Collision, Playback
-    from covmj.physics.frames import caption
+    from covmj.render.playback import Cast, Collision, Playback
+    from covmj.render.frames import caption
     from covmj.scenario import load_scenario
 
     scenario = load_scenario("recharging")
@@ -248,7 +248,7 @@ def test_a_collision_is_marked_between_the_pair_for_a_second_and_counted_by_kind
 
 
 def test_recharging_cells_are_those_of_the_covering_robots_only() -> None:
-    from covmj.physics.playback import Cast, Playback, Row
+    from covmj.render.playback import Cast, Playback, Row
     from covmj.scenario import load_scenario
 
     scenario = load_scenario("recharging")
@@ -268,7 +268,7 @@ def test_recharging_cells_are_those_of_the_covering_robots_only() -> None:
 def test_video_files_are_written_atomically(tmp_path: Path, suffix: str) -> None:
     # No EGL needed: the writer alone. An aborted video (interrupt, failure) leaves an older file as it was and
     # no partial file; a finished one replaces it in one rename.
-    from covmj.physics.render import _Writer
+    from covmj.render.video import _Writer
 
     out = tmp_path / f"video{suffix}"
     out.write_bytes(b"older video")
