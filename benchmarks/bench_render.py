@@ -82,16 +82,17 @@ def measure(run_dir: Path, width: int, height: int, repeats: int) -> dict:
     """
     import mujoco
 
-    from covmj.render import layers as ov
+    from covmj.render import caption as captions
 
     timer = _Timer()
     timer.reset()
-    # GL calls and the overlay drawing are timed by wrapping them where frames.py looks them up.
+    # GL calls and the overlay drawing are timed by wrapping them where frames.py looks them up
+    # (``mujoco``, ``covmj.render.caption``).
     saved = {name: getattr(mujoco, name) for name in ("mjr_render", "mjr_readPixels")}
-    saved_caption = ov.draw_caption
+    saved_caption = captions.draw_caption
     for name, fn in saved.items():
         setattr(mujoco, name, timer.wrap("gl", fn))
-    ov.draw_caption = timer.wrap("caption", saved_caption)
+    captions.draw_caption = timer.wrap("caption", saved_caption)
     passes: dict[str, list[dict]] = {"plain": [], "overlays": []}
     try:
         for p in range(repeats + 1):  # pass 0 warms up (numba loads, caches fill) and is not counted
@@ -107,7 +108,7 @@ def measure(run_dir: Path, width: int, height: int, repeats: int) -> dict:
     finally:
         for name, fn in saved.items():
             setattr(mujoco, name, fn)
-        ov.draw_caption = saved_caption
+        captions.draw_caption = saved_caption
     out = {}
     for kind, ps in passes.items():
         n = ps[0]["frames"]

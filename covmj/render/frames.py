@@ -14,16 +14,18 @@ import math
 import os
 import sys
 import warnings
-from typing import Any, Sequence
+from typing import Any
 
 import mujoco
 import numpy as np
 
 from covmj.geometry import yaw_from_quat
-from covmj.render import layers as ov
-from covmj.render.layers import VideoOptions
-from covmj.render.playback import Cast, Playback, Row
+from covmj.render import caption, layers, scene
+from covmj.render.options import VideoOptions
+from covmj.render.palette import (CELL_EDGE, CENTROID, CHARGING_STRIP, COLLISION_COLOURS, RGB, V_PREF, V_SAFE, mix,
+                                  rgba)
 from covmj.physics.world import World
+from covmj.render.playback import Cast, Playback, Row
 
 
 _FLOOR_OVERLAYS = frozenset({"cells", "trails", "states", "collisions"})
@@ -76,15 +78,15 @@ class FrameRenderer:
         self.pixel = 2 * float(top.pos[2]) * math.tan(math.radians(top.fovy) / 2) / options.height
         strip = "states" in self.overlays and getattr(cast.scenario, "recharging", None) is not None
         if strip:
-            _add_floor_patch(spec, "covmj_charging_strip", cast.scenario.recharging.charging_area)
+            scene.add_floor_patch(spec, "covmj_charging_strip", cast.scenario.recharging.charging_area)
         self.model = spec.compile()
         if strip:
-            _light_patch(self.model, "covmj_charging_strip", ov.CHARGING_STRIP)
+            scene.light_patch(self.model, "covmj_charging_strip", CHARGING_STRIP)
         self.data = mujoco.MjData(self.model)
         self._pose_layout()
         self._cover_geoms, self.tops = self._agent_geoms()
         self._rgba = self.model.geom_rgba.copy()
-        self._colours: dict[ov.RGB, np.ndarray] = {}  # state colours as MuJoCo rgba
+        self._colours: dict[RGB, np.ndarray] = {}  # state colours as MuJoCo rgba
         self._gl, self._mjr = _gl_context(options.width, options.height, self.model)
         self.scene = mujoco.MjvScene(self.model, maxgeom=self.model.ngeom + 4 * world.n + 256)
         self.option = mujoco.MjvOption()
@@ -95,19 +97,19 @@ class FrameRenderer:
         self._rgb = np.empty((options.height, options.width, 3), dtype=np.uint8)
         self._depth = np.empty((options.height, options.width), dtype=np.float32)
         camera = self._camera_model()
-        self.layer: ov.Layer | None = None
+        self.layer: layers.Layer | None = None
         if self.overlays & _FLOOR_OVERLAYS:
-            self.layer = ov.Layer(camera)
+            self.layer = layers.Layer(camera)
             self._bare_floor = self._static_floor()
-        self.overhead = ov.Layer(camera)
-        self.arrow_seconds = ov.arrow_scale(cast.diagonal, float(np.max(world.max_speeds)) if world.n else 1.0)
+        self.overhead = layers.Layer(camera)
+        self.arrow_seconds = layers.arrow_scale(cast.diagonal, float(np.max(world.max_speeds)) if world.n else 1.0)
 
     # ---------------------------------------------------------------------------------------- building
-    def _camera_model(self) -> ov.Camera:
+    def _camera_model(self) -> layers.Camera:
         mujoco.mj_kinematics(self.model, self.data)
         mujoco.mj_camlight(self.model, self.data)
         k = self.camera.fixedcamid
-        return ov.Camera(self.data.cam_xpos[k], self.data.cam_xmat[k], float(self.model.cam_fovy[k]),
+        return layers.Camera(self.data.cam_xpos[k], self.data.cam_xmat[k], float(self.model.cam_fovy[k]),
                          self.options.width, self.options.height)
 
     def _static_floor(self) -> np.ndarray:
@@ -212,7 +214,7 @@ class FrameRenderer:
             for i, geoms in enumerate(self._cover_geoms):
                 colour = self.cast.colour(i, row.states[i])
                 if colour not in self._colours:
-                    self._colours[colour] = ov.rgba(colour)
+                    self._colours[colour] = rgba(colour)
                 self.model.geom_rgba[geoms] = self._colours[colour]
         mujoco.mjv_updateScene(self.model, self.data, self.option, None, self.camera, mujoco.mjtCatBit.mjCAT_ALL,
                                self.scene)
@@ -221,8 +223,8 @@ class FrameRenderer:
                 i, j = mk.agents
                 z = self.tops[i] if j < 0 else min(self.tops[i], self.tops[j])
                 r = 0.6 * (self.cast.radii[i] if j < 0 else min(self.cast.radii[i], self.cast.radii[j]))
-                ov.add_marker(self.scene, np.array([*mk.position, z]), max(r, 3 * self.pixel),
-                              ov.COLLISION_COLOURS.get(mk.kind, (0, 0, 0)))
+                scene.add_marker(self.scene, np.array([*mk.position, z]), max(r, 3 * self.pixel),
+                              COLLISION_COLOURS.get(mk.kind, (0, 0, 0)))
         mujoco.mjr_render(self.viewport, self.scene, self._mjr)
         mujoco.mjr_readPixels(self._rgb, None, self.viewport, self._mjr)
         frame = np.flipud(self._rgb).copy()
@@ -232,9 +234,9 @@ class FrameRenderer:
             box = self._arrows(row)
             if box is not None:
                 k, rgb, alpha = self.overhead.drawn(box)
-                ov.paint(frame.reshape(-1, 3), k, rgb, alpha)
+                layers.paint(frame.reshape(-1, 3), k, rgb, alpha)
         if "caption" in self.overlays:
-            frame = ov.draw_caption(frame, caption(self.cast, playback), self.cast.legend(self.overlays))
+            frame = caption.draw_caption(frame, caption.caption(self.cast, playback), self.cast.legend(self.overlays))
         return frame
 
     def _floor(self, frame: np.ndarray, pb: Playback) -> None:
@@ -253,7 +255,7 @@ class FrameRenderer:
             x0, y0, x1, y1 = changed
             lasting = layer.lasting_array(changed)
             ground = self._empty[y0:y1, x0:x1].copy()
-            ov.blend(ground, lasting)
+            layers.blend(ground, lasting)
             self._ground[y0:y1, x0:x1] = ground
             new = (lasting[..., 3] > 0) & ~self._ground_drawn[y0:y1, x0:x1]
             self._ground_drawn[y0:y1, x0:x1] |= new
@@ -277,9 +279,9 @@ class FrameRenderer:
             keep = showing(k)
             k = k[keep]
         if len(lasting):
-            ov.paint(out, lasting, ground.take(lasting, axis=0))
+            layers.paint(out, lasting, ground.take(lasting, axis=0))
         if box is not None:
-            ov.paint(out, k, ov.mix_pixels(ground.take(k, axis=0), rgb[keep], alpha[keep]))
+            layers.paint(out, k, layers.mix_pixels(ground.take(k, axis=0), rgb[keep], alpha[keep]))
 
     def _visible(self, row: Row) -> np.ndarray:
         """Agents near the mission space (parked obstacle pools wait far outside it)."""
@@ -295,7 +297,7 @@ class FrameRenderer:
         if "trails" in self.overlays:
             trails = list(pb.trails())
             states = pb.row.states
-            layer.add(ov.polylines(draw, layer, [pts for _, pts in trails],
+            layer.add(layers.polylines(draw, layer, [pts for _, pts in trails],
                                    [cast.colour(i, states[i] if states else "") for i, _ in trails], 2, alpha=170))
         if "cells" in self.overlays:
             cells = pb.cell_rings()
@@ -304,18 +306,18 @@ class FrameRenderer:
                 team = cast.coverage_team
                 sweeping = team is not None and cast.team_kind[team] == "pair_sweeping"
                 # Each sweeping pair's cell in its spiral member's colour; coverage cells grey.
-                colours = [cast.base[cast.team_agents[team][k * cast.pair_size]] if sweeping else ov.CELL_EDGE
+                colours = [cast.base[cast.team_agents[team][k * cast.pair_size]] if sweeping else CELL_EDGE
                            for k, _ in rings]
-                layer.add(ov.polylines(draw, layer, [ring for _, ring in rings], colours, 3 if sweeping else 2))
-                layer.add(ov.crosses(draw, layer, centroids, 4, ov.CENTROID, 1.5))
+                layer.add(layers.polylines(draw, layer, [ring for _, ring in rings], colours, 3 if sweeping else 2))
+                layer.add(layers.crosses(draw, layer, centroids, 4, CENTROID, 1.5))
             for i, path in pb.planned_paths():
-                colour = ov.mix(cast.colour(i, "crossing"), (0, 0, 0), 0.3)
-                layer.add(ov.polyline(draw, layer, path, colour, 3))
-                layer.add(ov.ring(draw, layer, path[-1], 2 * float(cast.radii[i]) / 3, colour, 2))
+                colour = mix(cast.colour(i, "crossing"), (0, 0, 0), 0.3)
+                layer.add(layers.polyline(draw, layer, path, colour, 3))
+                layer.add(layers.ring(draw, layer, path[-1], 2 * float(cast.radii[i]) / 3, colour, 2))
         if "collisions" in self.overlays:
             for mk in pb.markers:
-                layer.add(ov.ring(draw, layer, mk.position, 1.6 * float(cast.radii[mk.agents[0]]),
-                                  ov.COLLISION_COLOURS.get(mk.kind, (0, 0, 0)), 3))
+                layer.add(layers.ring(draw, layer, mk.position, 1.6 * float(cast.radii[mk.agents[0]]),
+                                  COLLISION_COLOURS.get(mk.kind, (0, 0, 0)), 3))
 
     def _arrows(self, row: Row) -> tuple[int, int, int, int] | None:
         """Draw the velocity arrows into the overhead layer; return what it covers (None: nothing)."""
@@ -327,7 +329,7 @@ class FrameRenderer:
         start = np.column_stack([row.poses[agents, :2], self.tops[agents] + 2 * self.pixel]).repeat(2, axis=0)
         v = np.stack([row.v_safe[agents], row.v_pref[agents]], axis=1).reshape(-1, 2)
         end = start + np.column_stack([v * scale, np.zeros(len(v))])
-        layer.add(ov.arrows(layer.draw, layer, start, end, [ov.V_SAFE, ov.V_PREF] * len(agents),
+        layer.add(layers.arrows(layer.draw, layer, start, end, [V_SAFE, V_PREF] * len(agents),
                             np.tile([3.0, 1.0], len(agents))))
         return layer.box()
 
@@ -338,35 +340,3 @@ class FrameRenderer:
         if self._gl is not None:
             self._gl.free()
             self._gl = None
-
-
-def _add_floor_patch(spec: mujoco.MjSpec, name: str, polygon: Sequence[Sequence[float]]) -> None:
-    """A convex polygon painted on the floor: a 0.2 mm thin prism (a mesh) with a matte material of its own,
-    in the floor's geom group (the floor overlays still draw over it), below the border lines."""
-    v = np.asarray(polygon, dtype=float)
-    prism = np.vstack([np.column_stack([v, np.full(len(v), 0.0001)]), np.column_stack([v, np.full(len(v), 0.0003)])])
-    spec.add_mesh(name=name, uservert=prism.ravel().tolist())
-    spec.add_material(name=name, specular=0.0, shininess=0.0)
-    spec.worldbody.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_MESH, meshname=name, material=name,
-                            contype=0, conaffinity=0, group=0)
-
-
-def _light_patch(model: mujoco.MjModel, name: str, colour: ov.RGB) -> None:
-    """Give the patch's material the colour that shows as ``colour`` seen from above: divided by the light a
-    horizontal surface gets (head light and every light's ambient and diffuse, all pointing down)."""
-    head = model.vis.headlight
-    light = float(head.ambient[0] + head.diffuse[0] + np.sum(model.light_ambient[:, 0] + model.light_diffuse[:, 0]))
-    k = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_MATERIAL, name)
-    model.mat_rgba[k] = np.clip(ov.rgba(colour) / np.array([light, light, light, 1.0], dtype=np.float32), 0.0, 1.0)
-
-
-def caption(cast: Cast, pb: Playback) -> str:
-    """The caption line: scenario and case, simulated time, H / bound, collisions so far by kind."""
-    s = cast.scenario
-    row = pb.row
-    ratio = pb.ratio()
-    total = sum(pb.counts.values())
-    kinds = ", ".join(f"{k} {v}" for k, v in sorted(pb.counts.items()))
-    return (f"{s.name}{f' case {s.case}' if s.case else ''}   t {row.t:6.2f} s   "
-            f"H/bound {'n/a' if not math.isfinite(ratio) else f'{ratio:.3f}'}   "
-            f"collisions {total}{f' ({kinds})' if kinds else ''}")

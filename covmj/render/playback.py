@@ -29,7 +29,7 @@ from shapely.geometry import Polygon
 from covmj.control import coverage, roadmap, voronoi
 from covmj.control.behaviours.crossing import plan_path
 from covmj.geometry import convex_polygon
-from covmj.render import layers as ov
+from covmj.render import layers, palette as ov
 
 WALL = -2  # the wall's index in a collision (``covmj.physics.world.WALL``)
 MARKER_SECONDS = 1.0  # s a collision marker stays after the onset
@@ -214,7 +214,7 @@ class Playback:
         trail_seconds: how far back trails reach (s).
     """
 
-    def __init__(self, cast: Cast, layer: ov.Layer | None, overlays: frozenset[str], ctrl_dt: float,
+    def __init__(self, cast: Cast, layer: layers.Layer | None, overlays: frozenset[str], ctrl_dt: float,
                  trail_seconds: float = 3.0) -> None:
         self.cast, self.layer, self.overlays = cast, layer, overlays
         self.ctrl_dt = float(ctrl_dt)
@@ -290,7 +290,7 @@ class Playback:
         for k in sweeping:
             i = agents[k]
             seg = np.stack([self.previous.poses[i, :2], row.poses[i, :2]])
-            self.layer.touch(ov.band(self.layer.lasting_draw, self.layer, seg, self.cast.base[i],
+            self.layer.touch(layers.band(self.layer.lasting_draw, self.layer, seg, self.cast.base[i],
                                      2 * self.cast.radii[i], alpha=90))
 
     def _midpoints(self, row: Row, agents: np.ndarray) -> np.ndarray:

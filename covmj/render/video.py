@@ -18,15 +18,12 @@ working backend ``RenderError`` says so in one line.
 from __future__ import annotations
 
 import json
-import math
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
 
-from covmj.render import layers as ov
-from covmj.render.layers import CAMERAS, MAX_FPS, VideoOptions  # noqa: F401 (the options live with the overlays)
+from covmj.render.options import CAMERAS, MAX_FPS, VideoOptions
 from covmj.render.frames import FrameRenderer, RenderError
 from covmj.render.playback import Cast, Playback, Row, collision_of_event, collisions_of_summary, rows_of
 from covmj.physics.placement import place_agents

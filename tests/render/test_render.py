@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from covmj.render import layers as ov
+from covmj.render import layers, options, palette
 
 ROOT = Path(__file__).resolve().parents[2]
 W, H = 192, 108
@@ -127,8 +127,8 @@ def test_overlays_change_the_frame_and_none_draws_none(frames) -> None:
 def test_a_voronoi_edge_is_drawn_where_the_cells_put_it(frames) -> None:
     x, y = (int(v) for v in np.floor(frames["edge"]))
     edge, plain = frames["cells"][y, x], frames["plain"][-1][y, x]
-    assert tuple(edge) == ov.CELL_EDGE
-    assert tuple(plain) != ov.CELL_EDGE
+    assert tuple(edge) == palette.CELL_EDGE
+    assert tuple(plain) != palette.CELL_EDGE
 
 
 def test_results_are_the_same_with_and_without_video_and_covmj_render_matches(egl, tmp_path: Path) -> None:
@@ -196,14 +196,14 @@ def test_video_options_refuse_bad_values_in_one_line(kwargs, message) -> None:
 
 
 def test_overlay_names_parse() -> None:
-    assert ov.parse_overlays("all") == frozenset(ov.OVERLAYS) == ov.parse_overlays(None)
-    assert ov.parse_overlays("none") == frozenset()
-    assert ov.parse_overlays(" cells, trails ") == {"cells", "trails"}
+    assert options.parse_overlays("all") == frozenset(options.OVERLAYS) == options.parse_overlays(None)
+    assert options.parse_overlays("none") == frozenset()
+    assert options.parse_overlays(" cells, trails ") == {"cells", "trails"}
 
 
 def test_camera_projects_like_a_pinhole_looking_down() -> None:
     # A camera 2 m above (1, 1) looking straight down (MuJoCo's identity frame looks along -z, +y up).
-    cam = ov.Camera([1.0, 1.0, 2.0], np.eye(3), fovy=90.0, width=200, height=100)
+    cam = layers.Camera([1.0, 1.0, 2.0], np.eye(3), fovy=90.0, width=200, height=100)
     px, depth = cam.project(np.array([[1.0, 1.0], [2.0, 1.0], [1.0, 2.0]]))
     # focal = 50 px (half the height at 45°); 1 m aside at 2 m depth is 25 px; +y is up the image.
     np.testing.assert_allclose(px, [[100, 50], [125, 50], [100, 25]])
@@ -220,13 +220,13 @@ def _rows(n: int, poses: np.ndarray, dt: float = 0.05):
 
 def test_a_collision_is_marked_between_the_pair_for_a_second_and_counted_by_kind() -> None:
     from covmj.render.playback import Cast, Collision, Playback
-    from covmj.render.frames import caption
+    from covmj.render.caption import caption
     from covmj.scenario import load_scenario
 
     scenario = load_scenario("recharging")
     radii = np.array([0.1, 0.3, 0.1, 0.1])
     cast = Cast(scenario, [f"c{k}" for k in range(4)], ["coverers"] * 4, ["robot"] * 4, radii)
-    pb = Playback(cast, None, frozenset(ov.OVERLAYS), ctrl_dt=0.05)
+    pb = Playback(cast, None, frozenset(options.OVERLAYS), ctrl_dt=0.05)
     pb.add_collisions([Collision(t=0.1, agents=(0, 1), kind="robot-robot"),
                        Collision(t=0.3, agents=(2, -2), kind="agent-wall")])
     poses = np.array([[0.2, 0.6, 0.0], [0.6, 0.6, 0.0], [0.05, 0.9, 0.0], [0.9, 0.9, 0.0]])
