@@ -4,9 +4,10 @@ The simulation hands the recorder a ``TickRecord`` after every tick and, at the 
 metadata (``RunInfo``), its labelled collision events and each behaviour's metrics; the recorder
 knows nothing of the simulation. ``Result.summary`` is the stable, documented dictionary written to
 ``summary.json`` (see ``docs/scenarios.md``, "Outputs"); ``Result.series`` holds the time series and
-what a later re-render needs (per-agent state labels per tick, teams, radii, the run's metadata),
-written to ``run.npz`` as plain arrays (it loads with ``allow_pickle=False``). The pair is written as one
-folder swapped in with a rename, so an interrupted run never leaves a half-written or mixed result.
+what a later re-render needs (per-agent state labels and the behaviours' drawings per tick, teams,
+radii, the run's metadata), written to ``run.npz`` as plain arrays (it loads with ``allow_pickle=False``).
+The pair is written as one folder swapped in with a rename, so an interrupted run never leaves a
+half-written or mixed result.
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from typing import Any, Iterator, Mapping, Sequence
 import numpy as np
 
 from covmj.control.causes import CAUSES
+from covmj.drawn import Drawn, DrawnLog
 from covmj.control.taxonomy import CLASSES, LabelledEvent
 
 
@@ -47,6 +49,7 @@ class TickRecord:
     | phase   | -         | 1 before the coverage team first converged, 2 after               |
     | states  | (n,)      | what each agent is doing ("covering", "charging", "obstacle", ...)|
     | battery | (k,)/None | battery levels of the agents that have one                        |
+    | drawn   | -         | team -> what a video shows of it now (``Behaviour.drawn()``)      |
     """
 
     tick: int
@@ -59,6 +62,7 @@ class TickRecord:
     phase: int
     states: tuple[str, ...]
     battery: np.ndarray | None = None
+    drawn: Drawn = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -78,6 +82,7 @@ class RunInfo:
     boundary_violations: int
     max_border_excursion: float  # m
     converged_at: float | None  # s, when the coverage team first converged
+    video_digest: str = ""  # what a video of the run takes from its scenario (covmj.drawn.video_digest)
 
 
 RESULT_FILES = ("summary.json", "run.npz", "video.mp4")  # what a result folder may hold (Result.write replaces it)
@@ -231,6 +236,7 @@ class Recorder:
         self.radii = np.asarray(radii, dtype=float)
         self.rows: dict[str, list] = {k: [] for k in _ROWS}
         self.battery: list[np.ndarray] = []
+        self.drawn = DrawnLog()
 
     def record(self, record: TickRecord) -> None:
         self.rows["t"].append(record.t)
@@ -243,6 +249,7 @@ class Recorder:
         self.rows["states"].append(record.states)
         if record.battery is not None:
             self.battery.append(record.battery.copy())
+        self.drawn.add(record.drawn)
 
     def series(self) -> dict[str, np.ndarray]:
         """The time series so far, plus who the agents are."""
@@ -254,6 +261,7 @@ class Recorder:
         out["names"] = np.asarray(self.names)
         out["teams"] = np.asarray(self.teams)
         out["radii"] = self.radii.copy()
+        out.update(self.drawn.arrays())
         return out
 
     def result(self, info: RunInfo, events: Sequence[LabelledEvent], metrics: dict[str, Any], *,
@@ -324,7 +332,8 @@ def _metadata_arrays(info: RunInfo) -> dict[str, np.ndarray]:
     """The run's metadata as 0-d arrays (no pickled objects in run.npz); no case is ""."""
     return {"scenario": np.asarray(info.scenario), "scenario_path": np.asarray(info.scenario_path),
             "case": np.asarray(info.case or ""), "seed": np.asarray(info.seed), "avoidance": np.asarray(info.avoidance),
-            "duration": np.asarray(info.duration), "ctrl_dt": np.asarray(info.ctrl_dt)}
+            "duration": np.asarray(info.duration), "ctrl_dt": np.asarray(info.ctrl_dt),
+            "video_digest": np.asarray(info.video_digest)}
 
 
 def _finite_or_none(x: float | None) -> float | None:

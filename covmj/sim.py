@@ -23,6 +23,7 @@ from shapely.geometry import Point
 from covmj.control import causes, coverage, nonholonomic, orca, sensing, squeeze, taxonomy
 from covmj.geometry import ConvexPolygon, convex_polygon
 from covmj.control.behaviours import REGISTRY, Behaviour, RunSeries, Setup, Tick
+from covmj.drawn import video_digest
 from covmj.physics.actuation import Tracker
 from covmj.physics.collisions import CollisionCounter, CollisionEvent
 from covmj.physics.divergence import DivergenceCheck, Diverged
@@ -434,7 +435,8 @@ class Simulation:
                 batteries.append(battery)
         record = TickRecord(tick=self._tally.ticks, t=self.world.time, poses=poses, v_pref=v_pref, v_safe=v_safe, cost=h,
                             bound=bound, phase=self.phase, states=tuple(states),
-                            battery=np.concatenate(batteries) if batteries else None)
+                            battery=np.concatenate(batteries) if batteries else None,
+                            drawn={b.name: b.drawn() for b in self.behaviours})
         self._recorder.record(record)
         self.last_record = record
         return record
@@ -484,7 +486,8 @@ class Simulation:
                        sim_time=self.time if status == "ok" else float(series["t"][-1]) if len(series["t"]) else 0.0,
                        wall_time=self._tally.wall_time, min_clearance=self._counter.min_clearance,
                        boundary_violations=self._tally.violations, max_border_excursion=self._tally.max_excursion,
-                       converged_at=self._primary.converged_at if self._primary is not None else None)
+                       converged_at=self._primary.converged_at if self._primary is not None else None,
+                       video_digest=video_digest(s))
         return self._recorder.result(info, self.events, metrics, status=status, error=error)
 
     def coverage_cost(self) -> tuple[float, float]:

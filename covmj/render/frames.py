@@ -1,6 +1,6 @@
 """Frames of a run: a MuJoCo scene rendered offscreen from recorded poses, with the overlays drawn in.
 
-``FrameRenderer`` owns a copy of the run's model (plus what only videos show, such as the charging strip),
+``FrameRenderer`` owns a copy of the run's model (plus what only videos show: the teams' floor patches),
 its own ``MjData`` and its own OpenGL context; it never touches the running simulation. Per frame it sets
 every agent's recorded pose, calls ``mj_kinematics``, renders, and draws the overlays
 (``covmj.render.layers``) of a ``covmj.render.playback.Playback``. ``covmj.render.video`` turns its
@@ -20,12 +20,12 @@ import mujoco
 import numpy as np
 
 from covmj.geometry import yaw_from_quat
-from covmj.render import caption, layers, scene
-from covmj.render.options import VideoOptions
-from covmj.render.palette import (CELL_EDGE, CENTROID, CHARGING_STRIP, COLLISION_COLOURS, RGB, V_PREF, V_SAFE, mix,
-                                  rgba)
 from covmj.physics.world import World
-from covmj.render.playback import Cast, Playback, Row
+from covmj.render import caption, layers, scene
+from covmj.render.cast import Cast
+from covmj.render.options import VideoOptions
+from covmj.render.palette import CELL_EDGE, CENTROID, COLLISION_COLOURS, RGB, V_PREF, V_SAFE, mix, rgba
+from covmj.render.playback import Playback, Row
 
 
 _FLOOR_OVERLAYS = frozenset({"cells", "trails", "states", "collisions"})
@@ -76,12 +76,12 @@ class FrameRenderer:
         top = next(c for c in spec.cameras if c.name == "top")
         # Metres per screen pixel on the floor under the top camera: arrow and marker sizes follow.
         self.pixel = 2 * float(top.pos[2]) * math.tan(math.radians(top.fovy) / 2) / options.height
-        strip = "states" in self.overlays and getattr(cast.scenario, "recharging", None) is not None
-        if strip:
-            scene.add_floor_patch(spec, "covmj_charging_strip", cast.scenario.recharging.charging_area)
+        patches = cast.patches if "states" in self.overlays else ()
+        for k, patch in enumerate(patches):
+            scene.add_floor_patch(spec, f"covmj_patch_{k}", patch.vertices)
         self.model = spec.compile()
-        if strip:
-            scene.light_patch(self.model, "covmj_charging_strip", CHARGING_STRIP)
+        for k, patch in enumerate(patches):
+            scene.light_patch(self.model, f"covmj_patch_{k}", patch.colour)
         self.data = mujoco.MjData(self.model)
         self._pose_layout()
         self._cover_geoms, self.tops = self._agent_geoms()
@@ -298,26 +298,25 @@ class FrameRenderer:
             trails = list(pb.trails())
             states = pb.row.states
             layer.add(layers.polylines(draw, layer, [pts for _, pts in trails],
-                                   [cast.colour(i, states[i] if states else "") for i, _ in trails], 2, alpha=170))
+                                       [cast.colour(i, states[i] if states else "") for i, _ in trails], 2, alpha=170))
         if "cells" in self.overlays:
             cells = pb.cell_rings()
             if cells is not None:
-                rings, centroids = cells
-                team = cast.coverage_team
-                sweeping = team is not None and cast.team_kind[team] == "pair_sweeping"
-                # Each sweeping pair's cell in its spiral member's colour; coverage cells grey.
-                colours = [cast.base[cast.team_agents[team][k * cast.pair_size]] if sweeping else CELL_EDGE
-                           for k, _ in rings]
-                layer.add(layers.polylines(draw, layer, [ring for _, ring in rings], colours, 3 if sweeping else 2))
+                rings, centroids, owners = cells
+                # Cells that have owners in their colours, a little wider; the others grey.
+                colours = [CELL_EDGE if owners is None else cast.base[owners[k]] for k, _ in rings]
+                layer.add(layers.polylines(draw, layer, [ring for _, ring in rings], colours,
+                                           2 if owners is None else 3))
                 layer.add(layers.crosses(draw, layer, centroids, 4, CENTROID, 1.5))
+            states = pb.row.states
             for i, path in pb.planned_paths():
-                colour = mix(cast.colour(i, "crossing"), (0, 0, 0), 0.3)
+                colour = mix(cast.colour(i, states[i] if states else ""), (0, 0, 0), 0.3)
                 layer.add(layers.polyline(draw, layer, path, colour, 3))
                 layer.add(layers.ring(draw, layer, path[-1], 2 * float(cast.radii[i]) / 3, colour, 2))
         if "collisions" in self.overlays:
             for mk in pb.markers:
                 layer.add(layers.ring(draw, layer, mk.position, 1.6 * float(cast.radii[mk.agents[0]]),
-                                  COLLISION_COLOURS.get(mk.kind, (0, 0, 0)), 3))
+                                      COLLISION_COLOURS.get(mk.kind, (0, 0, 0)), 3))
 
     def _arrows(self, row: Row) -> tuple[int, int, int, int] | None:
         """Draw the velocity arrows into the overhead layer; return what it covers (None: nothing)."""

@@ -13,24 +13,9 @@ RGB = tuple[int, int, int]
 
 CELL_EDGE: RGB = (64, 74, 92)
 CENTROID: RGB = (25, 25, 25)
-CHARGING_STRIP: RGB = (178, 206, 242)
 V_PREF: RGB = (30, 80, 235)
 V_SAFE: RGB = (220, 25, 25)
 
-# What an agent is doing (a behaviour's state label) -> colour; labels not listed take the team's colour.
-STATE_COLOURS: dict[str, RGB] = {
-    "away": (215, 35, 35),  # recharging robots on their way (paper Fig. 3b-c: red)
-    "charging": (245, 180, 0),
-    "crossing": (95, 95, 100),  # the paper's grey Pioneers
-    "waiting": (170, 170, 175),
-    "arrived": (40, 40, 45),
-    "obstacle": (45, 95, 200),  # the paper's blue dynamic obstacles (Fig. 5)
-    "parked": (45, 95, 200),
-    "done": (150, 150, 150),
-}
-# Sweeping pairs (paper Fig. 4 right): the first member spirals, the second goes back and forth.
-SPIRAL_COLOURS: tuple[RGB, ...] = ((215, 40, 40), (140, 60, 190), (245, 130, 20))
-BACK_AND_FORTH_COLOURS: tuple[RGB, ...] = ((40, 90, 220), (225, 200, 20), (40, 160, 60))
 # Team colours by the agents' category, in team order within a category.
 TEAM_COLOURS: dict[str, tuple[RGB, ...]] = {
     "robot": ((45, 160, 75), (30, 150, 160), (150, 100, 50), (120, 120, 40)),

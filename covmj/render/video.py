@@ -25,7 +25,8 @@ import numpy as np
 
 from covmj.render.options import CAMERAS, MAX_FPS, VideoOptions
 from covmj.render.frames import FrameRenderer, RenderError
-from covmj.render.playback import Cast, Playback, Row, collision_of_event, collisions_of_summary, rows_of
+from covmj.render.cast import Cast
+from covmj.render.playback import Playback, Row, collision_of_event, collisions_of_summary, rows_of
 from covmj.physics.placement import place_agents
 from covmj.physics.world import World
 

@@ -195,6 +195,25 @@ def test_video_options_refuse_bad_values_in_one_line(kwargs, message) -> None:
         VideoOptions(**kwargs)
 
 
+def test_the_render_package_names_no_behaviour_kind_and_imports_no_behaviour() -> None:
+    # What a video shows of a behaviour comes from its class's view and its recorded drawings (issue 19).
+    import ast
+
+    from covmj.control.behaviours import REGISTRY
+
+    named = {cls.kind for cls in REGISTRY.values()} | {cls.section for cls in REGISTRY.values() if cls.section}
+    own = {cls.__module__ for cls in REGISTRY.values()}
+    found = []
+    for path in sorted((ROOT / "covmj" / "render").glob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Constant) and node.value in named:
+                found.append(f"{path.name}:{node.lineno} {node.value!r}")
+            if isinstance(node, ast.ImportFrom) and (node.module in own or any(
+                    f"{node.module}.{a.name}" in own for a in node.names)):
+                found.append(f"{path.name}:{node.lineno} imports {node.module}")
+    assert not found
+
+
 def test_overlay_names_parse() -> None:
     assert options.parse_overlays("all") == frozenset(options.OVERLAYS) == options.parse_overlays(None)
     assert options.parse_overlays("none") == frozenset()
@@ -219,7 +238,8 @@ def _rows(n: int, poses: np.ndarray, dt: float = 0.05):
 
 
 def test_a_collision_is_marked_between_the_pair_for_a_second_and_counted_by_kind() -> None:
-    from covmj.render.playback import Cast, Collision, Playback
+    from covmj.render.cast import Cast
+    from covmj.render.playback import Collision, Playback
     from covmj.render.caption import caption
     from covmj.scenario import load_scenario
 
@@ -248,15 +268,23 @@ def test_a_collision_is_marked_between_the_pair_for_a_second_and_counted_by_kind
 
 
 def test_recharging_cells_are_those_of_the_covering_robots_only() -> None:
-    from covmj.render.playback import Cast, Playback, Row
+    # The recharging team draws its covering members as its generators; a video tessellates just those.
+    from covmj.control.behaviours.recharging import CHARGING, COVERING, TO_CHARGER, RechargingBehaviour
+    from covmj.render.cast import Cast
+    from covmj.render.playback import Playback, Row
     from covmj.scenario import load_scenario
 
     scenario = load_scenario("recharging")
+    team = RechargingBehaviour("coverers", np.arange(4), np.full(4, 0.3), np.full(4, 0.07), scenario.coverage,
+                               scenario.recharging)
+    team.mode = [COVERING, TO_CHARGER, CHARGING, COVERING]
+    assert team.states() == ["covering", "away", "charging", "covering"]
+    np.testing.assert_array_equal(team.drawn()["generators"], [[0], [3]])
     cast = Cast(scenario, [f"c{k}" for k in range(4)], ["coverers"] * 4, ["robot"] * 4, np.full(4, 0.07))
     pb = Playback(cast, None, frozenset({"cells"}), ctrl_dt=0.05)
     poses = np.array([[0.3, 0.3, 0], [0.9, 0.3, 0], [0.3, 0.9, 0], [0.9, 0.9, 0]], dtype=float)
     pb.update(Row(tick=1, t=0.05, poses=poses, v_pref=np.zeros((4, 2)), v_safe=np.zeros((4, 2)), cost=1.0,
-                  bound=1.0, states=("covering", "away", "charging", "covering")))
+                  bound=1.0, states=tuple(team.states()), drawn={"coverers": team.drawn()}))
     cells, centroids = pb.cells()
     assert len(cells) == 2  # two robots are away: the others' cells split the whole space
     assert sum(c.area for c in cells) == pytest.approx(1.44)

@@ -3,7 +3,8 @@
 A behaviour class declares what the scenario loader, the simulation and the recorder need from it:
 ``kind`` (the scenario's ``behaviour = "..."`` value), ``section`` and ``config`` (the scenario table it
 reads and its frozen dataclass), ``check`` (the table's validation), ``requires`` and ``build`` (how it is
-made from a scenario) and ``metrics`` (its part of the summary). ``covmj.control.behaviours.REGISTRY``
+made from a scenario), ``metrics`` (its part of the summary) and ``view`` with ``drawn`` (what a video of
+it shows, ``covmj.control.behaviours.view``). ``covmj.control.behaviours.REGISTRY``
 lists the classes; nothing else names them.
 """
 
@@ -15,6 +16,7 @@ from typing import Any, ClassVar, Mapping, Protocol, Sequence
 import numpy as np
 from shapely.geometry import Polygon
 
+from covmj.control.behaviours.view import View
 from covmj.geometry import ConvexPolygon
 
 
@@ -175,6 +177,15 @@ class Behaviour:
     def states(self) -> list[str]:
         """What each member is doing now (recorded per tick, e.g. "covering", "charging")."""
         return [self.state] * len(self.agents)
+
+    @classmethod
+    def view(cls, config: Any, count: int) -> View:
+        """How the team of ``count`` agents looks in a video, from the behaviour's table (``view.View``)."""
+        return View()
+
+    def drawn(self) -> Mapping[str, np.ndarray]:
+        """What a video shows of the team at this tick beyond poses and states (names: ``view.DRAWN``)."""
+        return {}
 
     def batteries(self) -> np.ndarray | None:
         """Battery levels of the members (recorded per tick), or None for a team without batteries."""

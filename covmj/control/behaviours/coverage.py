@@ -99,6 +99,10 @@ class CoverageBehaviour(Behaviour):
     def preferred(self, tick: Tick) -> np.ndarray:
         return self.coverage_velocities(tick)
 
+    def drawn(self) -> dict[str, np.ndarray]:
+        # Each covering member is one generator (a video tessellates their true positions).
+        return {"generators": self.agents[self.covering()][:, None]}
+
     def metrics(self, run: RunSeries) -> dict:
         offset = centroid_offset(self, run)
         return {} if offset is None else {"centroid_offset": offset}

@@ -16,7 +16,12 @@ from shapely.geometry import Point, Polygon
 from covmj.control import coverage, roadmap
 from covmj.control.behaviours.base import Behaviour, Checks, PathFollower, RunSeries, Setup, TeamSpec, Tick
 from covmj.control.behaviours.coverage import CoverageBehaviour
+from covmj.control.behaviours.view import View, padded
 from covmj.geometry import convex_polygon
+
+
+GREY = (95, 95, 100)  # the paper's grey Pioneers (Fig. 4 left)
+_STATE_COLOURS = {"crossing": GREY, "waiting": (170, 170, 175), "arrived": (40, 40, 45)}
 
 
 @dataclass(frozen=True)
@@ -62,6 +67,10 @@ class CrossingBehaviour(Behaviour):
                 checks.non_negative(getattr(config, name), f"crossing.{name}")
 
     @classmethod
+    def view(cls, config: Crossing, count: int) -> View:
+        return View(colours=_STATE_COLOURS, members=(GREY,) * count)
+
+    @classmethod
     def build(cls, setup: Setup) -> "CrossingBehaviour":
         roadmap_team = setup.teams[setup.config.roadmap_team]
         # Plan paths that clear the roadmap team by one of their bodies plus the robot's own.
@@ -81,6 +90,7 @@ class CrossingBehaviour(Behaviour):
         self.started_at: float | None = None
         self._next_plan = 0.0
         self.paths: list[np.ndarray] = []
+        self._drawn_paths = np.zeros((0, 0, 2))  # self.paths NaN-padded, for drawn()
         self.reached = np.zeros(len(self.agents), dtype=bool)
         self.reached_at: list[float | None] = [None] * len(self.agents)
 
@@ -119,6 +129,7 @@ class CrossingBehaviour(Behaviour):
             self.started_at = tick.t
             self.path_clearance = [round(roadmap.polyline_clearance(p, generators), 4) for p in self.paths]
         self.followers = [PathFollower(p, self.crossing.speed, self.crossing.waypoint_tolerance, dt=tick.dt) for p in self.paths]
+        self._drawn_paths = padded(self.paths)
         self._next_plan = tick.t + self.crossing.replan_period
 
     @staticmethod
@@ -134,6 +145,13 @@ class CrossingBehaviour(Behaviour):
         if self.followers is None:
             return ["waiting"] * len(self.agents)
         return ["arrived" if reached else "crossing" for reached in self.reached]
+
+    def drawn(self) -> dict[str, np.ndarray]:
+        # The paths being followed, of the robots still on their way.
+        if self.followers is None:
+            return {}
+        going = ~self.reached
+        return {"paths": self._drawn_paths[going], "path_agents": self.agents[going]}
 
     def metrics(self, run: RunSeries) -> dict:
         return {"reached_goal": self.reached.tolist(), "reached_at": self.reached_at,

@@ -22,6 +22,9 @@ import numpy as np
 from shapely.geometry import Polygon
 
 from covmj.control.behaviours.base import Behaviour, Checks, RunSeries, Setup, TeamSpec, Tick
+from covmj.control.behaviours.view import View
+
+BLUE = (45, 95, 200)  # the paper's blue dynamic obstacles (Fig. 5)
 
 
 @dataclass(frozen=True)
@@ -64,6 +67,10 @@ class ObstacleStream(Behaviour):
             checks.require(team.count >= needed, f"teams[{team.index}].count",
                            f"a pool of {team.count} obstacles is too small for rate {config.rate:g}/s and a "
                            f"{crossing_time:.0f} s crossing; expected >= {needed}")
+
+    @classmethod
+    def view(cls, config: Obstacles, count: int) -> View:
+        return View(colours={"obstacle": BLUE, "parked": BLUE}, legend=(("obstacles", BLUE),))
 
     @classmethod
     def build(cls, setup: Setup) -> "ObstacleStream":

@@ -19,9 +19,12 @@ from shapely.ops import nearest_points
 
 from covmj.control.behaviours.base import Checks, RunSeries, Setup, TeamSpec, Tick, go_to
 from covmj.control.behaviours.coverage import Coverage, CoverageBehaviour
+from covmj.control.behaviours.view import Patch, View
 
 COVERING, TO_CHARGER, CHARGING, RETURNING = "covering", "to_charger", "charging", "returning"
 _STATES = {COVERING: "covering", TO_CHARGER: "away", CHARGING: "charging", RETURNING: "away"}
+# Paper Fig. 3: red robots on their way, a blue charging strip (amber while charging: covmj's).
+AWAY, CHARGING_COLOUR, CHARGER = (215, 35, 35), (245, 180, 0), (178, 206, 242)
 
 
 @dataclass(frozen=True)
@@ -65,6 +68,12 @@ class RechargingBehaviour(CoverageBehaviour):
         for m, level in enumerate(config.initial_levels):
             checks.require(0 <= level <= config.capacity, f"recharging.initial_levels[{m}]",
                            f"expected a level in [0, {config.capacity:g}], got {level:g}")
+
+    @classmethod
+    def view(cls, config: Recharging, count: int) -> View:
+        return View(colours={"away": AWAY, "charging": CHARGING_COLOUR},
+                    legend=(("covering", None), ("away", AWAY), ("charging", CHARGING_COLOUR), ("charger", CHARGER)),
+                    patches=(Patch(tuple(config.charging_area), CHARGER),))
 
     @classmethod
     def build(cls, setup: Setup) -> "RechargingBehaviour":

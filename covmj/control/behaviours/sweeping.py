@@ -17,8 +17,13 @@ from shapely.geometry import Polygon
 from covmj.control import coverage, sweep
 from covmj.control.behaviours.base import Checks, PathFollower, RunSeries, Setup, TeamSpec, Tick, go_to
 from covmj.control.behaviours.coverage import Coverage, CoverageBehaviour
+from covmj.control.behaviours.view import View, padded
 
 _PATTERNS = {"spiral": sweep.spiral_path, "boustrophedon": sweep.boustrophedon_path}
+_LABELS = {"spiral": "spiral", "boustrophedon": "back-and-forth"}
+# Paper Fig. 4 right: each pair in its colours, the first member's set and the second's (red/blue, ...).
+MEMBER_COLOURS = (((215, 40, 40), (140, 60, 190), (245, 130, 20)), ((40, 90, 220), (225, 200, 20), (40, 160, 60)))
+DONE = ((150, 150, 150), 0.6)  # a robot whose path is done fades that far toward grey
 
 
 @dataclass(frozen=True)
@@ -50,6 +55,13 @@ class PairSweepingBehaviour(CoverageBehaviour):
                            f"expected a multiple of the group size {len(config.patterns)}, got {team.count}")
 
     @classmethod
+    def view(cls, config: Sweeping, count: int) -> View:
+        size = len(config.patterns)
+        members = tuple(MEMBER_COLOURS[m % size % 2][m // size % len(MEMBER_COLOURS[0])] for m in range(count))
+        legend = tuple(dict.fromkeys((_LABELS[p], MEMBER_COLOURS[k % 2][0]) for k, p in enumerate(config.patterns)))
+        return View(faded={"done": DONE}, members=members, legend=legend)
+
+    @classmethod
     def build(cls, setup: Setup) -> "PairSweepingBehaviour":
         return cls(setup.name, setup.agents, setup.max_speeds, setup.radii[setup.agents], setup.coverage,
                    setup.config)
@@ -65,6 +77,8 @@ class PairSweepingBehaviour(CoverageBehaviour):
         self.offsets = np.stack([offsets, np.zeros(self.size)], axis=1)
         self.followers: list[PathFollower] | None = None
         self.cells: list | None = None
+        self._drawn_cells: dict[str, np.ndarray] = {}
+        self._first_members = self.agents[self.pairs[:, 0]]  # each pair's cell is drawn in its first member's colour
         self.sweep_started_at: float | None = None
         self.patterns = [sweeping.patterns[k % self.size] for k in range(len(self.agents))]
 
@@ -85,6 +99,8 @@ class PairSweepingBehaviour(CoverageBehaviour):
             path = _PATTERNS[self.patterns[k]](cell, r, self.sweeping.pass_spacing, offset=max(r - self.sweeping.overhang, 0.0))
             self.followers.append(PathFollower(path, self.sweeping.speed, self.sweeping.waypoint_tolerance, dt=tick.dt))
         self.sweep_started_at = tick.t
+        rings = [np.asarray(c.exterior.coords) if not c.is_empty else np.zeros((0, 2)) for c in self.cells]
+        self._drawn_cells = {"cells": padded(rings), "cell_agents": self._first_members}
 
     def cooperation(self, cooperates: np.ndarray, groups: list[str]) -> None:
         # A robot that finished its path gives way: robots still sweeping ignore it (it takes α = 1),
@@ -122,6 +138,12 @@ class PairSweepingBehaviour(CoverageBehaviour):
         if self.followers is None:
             return ["covering"] * len(self.agents)
         return ["done" if f.done else p for f, p in zip(self.followers, self.patterns)]
+
+    def drawn(self) -> dict[str, np.ndarray]:
+        if self.followers is None:  # deploying: one generator per pair, its members' midpoint
+            return {"generators": self.agents[self.pairs], "cell_agents": self._first_members}
+        sweeping = np.array([not f.done for f in self.followers])
+        return {**self._drawn_cells, "footprints": self.agents[sweeping]}
 
     def metrics(self, run: RunSeries) -> dict:
         out = {"sweep_started_at": self.sweep_started_at, "sweep_done": self.sweep_done, "patterns": self.patterns}
