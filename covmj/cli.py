@@ -44,6 +44,8 @@ def _parser() -> argparse.ArgumentParser:
     render.add_argument("run_dir", type=Path, help="a folder written by `covmj run`")
     render.add_argument("--out", type=Path, default=None, help="the .mp4 or .gif to write (default: RUN_DIR/video.mp4)")
     _video_options(render)
+    render.add_argument("--quiet", action="store_true", help="no progress bar (none either when stderr is not a "
+                        "terminal)")
 
     mjcf = sub.add_parser("mjcf", help="write the composed MuJoCo world of a scenario (for python -m mujoco.viewer)")
     mjcf.add_argument("scenario")
@@ -366,7 +368,8 @@ def run_to_folder(sim: Any, out: str | Path, *, progress: bool = False, video: A
             from covmj.render import VideoRecorder
 
             # Built from the scenario and seed; it reads the tick records and the events, nothing else.
-            video = VideoRecorder(sim.scenario, sim.seed, scratch / "video.mp4", options, events=sim.events)
+            video = VideoRecorder(sim.scenario, sim.seed, scratch / "video.mp4", options, events=sim.events,
+                                  duration=sim.duration)
             sim.listeners.append(video)
         failure: Exception | None = None
         with quiet_mujoco():
@@ -406,7 +409,7 @@ def run_to_folder(sim: Any, out: str | Path, *, progress: bool = False, video: A
 def _render(args: argparse.Namespace) -> int:
     from covmj.render import render_run
 
-    path = render_run(args.run_dir, args.out, _video(args))
+    path = render_run(args.run_dir, args.out, _video(args), progress=not args.quiet)
     print(f"wrote {path}")
     return 0
 

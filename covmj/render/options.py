@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import sys
 from dataclasses import dataclass, field
 from typing import Iterable
 
@@ -33,6 +34,7 @@ def parse_overlays(text: str | Iterable[str] | None) -> frozenset[str]:
 
 
 MAX_FPS = 25.0  # frames per second at most: the frame interval is the fewest ticks that keep below it
+MIN_FPS = 1.0  # frames per second at least: slower is a slide show (and the encoder rounds rates to 0.01)
 CAMERAS = ("top", "perspective")
 
 
@@ -45,9 +47,9 @@ class VideoOptions:
     | width    | px   | frame width (even, 16-4096)                                                    |
     | height   | px   | frame height (even, 16-4096)                                                   |
     | speed    | -    | playback speed-up over simulated time; frames come every ``every(ctrl_dt)``    |
-    |          |      | ticks at ``fps(ctrl_dt)`` frames per second (at most ``MAX_FPS``)              |
+    |          |      | ticks at ``fps(ctrl_dt)`` frames per second (``MIN_FPS`` to ``MAX_FPS``)       |
     | camera   | -    | ``top`` or ``perspective``                                                     |
-    | overlays | -    | names from ``OVERLAYS`` (``parse_overlays``)                 |
+    | overlays | -    | names from ``OVERLAYS`` (``parse_overlays``)                                   |
     """
 
     width: int = 640
@@ -70,7 +72,18 @@ class VideoOptions:
 
     def every(self, ctrl_dt: float) -> int:
         """Control ticks per frame: the fewest that keep the frame rate at or below ``MAX_FPS``."""
-        return max(1, math.ceil(self.speed / (ctrl_dt * MAX_FPS) - 1e-9))
+        ticks = self.speed / (ctrl_dt * MAX_FPS)
+        return max(1, math.ceil(ticks - 1e-9)) if math.isfinite(ticks) else sys.maxsize
+
+    def check(self, ctrl_dt: float, duration: float | None = None) -> None:
+        """Raise a one-line ``ValueError`` naming ``speed`` unless a video of a run with control period ``ctrl_dt``
+        (s) plays at ``MIN_FPS`` or more and, where the run's ``duration`` (s) is given, gets a frame."""
+        if not self.fps(ctrl_dt) >= MIN_FPS:
+            raise ValueError(f"speed: expected at least {MIN_FPS * ctrl_dt:g} with a control period of {ctrl_dt:g} s "
+                             f"(a frame per second), got {self.speed:g}")
+        if duration is not None and round(duration / ctrl_dt) < self.every(ctrl_dt):
+            raise ValueError(f"speed: {self.speed:g} draws a frame every {self.every(ctrl_dt) * ctrl_dt:g} s of a "
+                             f"{duration:g} s run; expected at most {duration * MAX_FPS:g}")
 
     def fps(self, ctrl_dt: float) -> float:
         """Frames per second of playback."""

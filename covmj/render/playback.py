@@ -57,12 +57,13 @@ class Row:
                    drawn=plain_tick(getattr(record, "drawn", None) or {}))
 
 
-def rows_of(series: Mapping[str, np.ndarray]) -> Iterator[Row]:
-    """The rows of a recorded run (``run.npz`` loaded as a mapping)."""
+def rows_of(series: Mapping[str, np.ndarray], drawn: Sequence[Mapping] | None = None) -> Iterator[Row]:
+    """The rows of a recorded run (``run.npz`` loaded as a mapping; ``drawn``: its drawings read already)."""
     t = np.asarray(series["t"], dtype=float)
     states = series.get("states")
     n = np.asarray(series["poses"]).shape[1]
-    drawn = read(series, len(t)) if "drawn_team" in series else [{}] * len(t)
+    if drawn is None:
+        drawn = read(series, len(t)) if "drawn_team" in series else [{}] * len(t)
     for k in range(len(t)):
         labels = tuple(str(s) for s in states[k]) if states is not None else ("",) * n
         yield Row(tick=k + 1, t=float(t[k]), poses=np.asarray(series["poses"][k], dtype=float),
@@ -87,7 +88,7 @@ def collisions_of_summary(summary: Mapping[str, Any], names: Sequence[str]) -> l
     for e in summary.get("collisions", {}).get("events", []):
         a, b = (index.get(name, WALL) if name == "wall" or name in index else None for name in e["agents"])
         if a is None or b is None:
-            raise ValueError(f"summary.json: collision agents {e['agents']} are not agents of the run")
+            raise ValueError(f"collisions.events: agents {e['agents']} are not agents of the run")
         out.append(Collision(t=float(e["t"]), agents=(a, b), kind=str(e["kind"])))
     return out
 

@@ -17,21 +17,25 @@ working backend ``RenderError`` says so in one line.
 
 from __future__ import annotations
 
-import json
+import sys
 from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
 
-from covmj.render.options import CAMERAS, MAX_FPS, VideoOptions
-from covmj.render.frames import FrameRenderer, RenderError
-from covmj.render.cast import Cast
-from covmj.render.playback import Playback, Row, collision_of_event, collisions_of_summary, rows_of
+from covmj.drawn import video_digest
 from covmj.physics.placement import place_agents
 from covmj.physics.world import World
+from covmj.render.cast import Cast
+from covmj.render.frames import FrameRenderer, RenderError
+from covmj.render.options import CAMERAS, MAX_FPS, VideoOptions
+from covmj.render.playback import Playback, Row, collision_of_event, collisions_of_summary, rows_of
+from covmj.render.recorded import read_run
+from covmj.render.writer import VideoWriter
 
 __all__ = ["MAX_FPS", "CAMERAS", "RenderError", "VideoOptions", "Video", "VideoRecorder", "FrameRenderer",
            "open_run", "render_run", "render_world"]
+
 
 def render_world(scenario: Any, seed: int) -> World:
     """The run's world again: the same scenario and seed compose the same model (starts do not matter)."""
@@ -39,56 +43,6 @@ def render_world(scenario: Any, seed: int) -> World:
     ph = scenario.physics
     return World(scenario.mission_space.polygon, place_agents(scenario, np.random.default_rng(seed)),
                  sim_dt=ph.sim_dt, ctrl_dt=ph.ctrl_dt, walls=ph.walls)
-
-
-class _Writer:
-    """Frames to ``.mp4`` (H.264, streamed) or ``.gif`` (kept until ``close``), written atomically: into
-    a hidden partial file next to ``path``, renamed onto ``path`` by ``close`` (``abort`` deletes it),
-    so an interrupted render never leaves a truncated video or half-replaces an older one."""
-
-    def __init__(self, path: Path, fps: float) -> None:
-        self.path, self.fps = path, fps
-        self.gif = path.suffix.lower() == ".gif"
-        if path.suffix.lower() not in (".mp4", ".gif"):
-            raise ValueError(f"out: expected a .mp4 or .gif file, got {str(path)!r}")
-        # The suffix stays last: imageio picks the format by it.
-        self.partial = path.with_name(f".{path.stem}.partial{path.suffix}")
-        self._frames: list[np.ndarray] = []
-        self._mp4 = None
-
-    def append(self, frame: np.ndarray) -> None:
-        if self.gif:
-            self._frames.append(frame)
-            return
-        if self._mp4 is None:
-            import imageio.v2 as imageio
-
-            self.path.parent.mkdir(parents=True, exist_ok=True)
-            self._mp4 = imageio.get_writer(self.partial, fps=self.fps, codec="libx264", quality=7,
-                                           macro_block_size=2, ffmpeg_log_level="error")
-        self._mp4.append_data(frame)
-
-    def close(self) -> None:
-        """Finish the file and move it onto ``path`` (nothing is written without frames)."""
-        if self._mp4 is not None:
-            self._mp4.close()
-            self._mp4 = None
-            self.partial.replace(self.path)
-        if self.gif and self._frames:
-            import imageio.v3 as iio
-
-            self.path.parent.mkdir(parents=True, exist_ok=True)
-            iio.imwrite(self.partial, np.stack(self._frames), duration=1000.0 / self.fps, loop=0)
-            self._frames = []
-            self.partial.replace(self.path)
-
-    def abort(self) -> None:
-        """Drop the partial file; ``path`` is left as it was."""
-        if self._mp4 is not None:
-            self._mp4.close()
-            self._mp4 = None
-        self._frames = []
-        self.partial.unlink(missing_ok=True)
 
 
 class Video:
@@ -100,11 +54,20 @@ class Video:
         options: ``VideoOptions``.
         events: a live run's growing list of labelled collision events (``sim.events``), read with
             ``take_events``, never changed; a recorded run's come through ``playback.add_collisions``.
+        duration: the run's simulated seconds, where known: a speed that would give it no frame is refused.
+
+    Raises:
+        ValueError: one line, for a speed the video cannot play (``VideoOptions.check``) or a ``path`` that
+            is not a ``.mp4`` or ``.gif`` name, or exists and is not a regular file; before any work.
     """
 
     def __init__(self, scenario: Any, seed: int, path: str | Path | None, options: VideoOptions | None = None,
-                 events: Sequence[Any] = ()) -> None:
+                 events: Sequence[Any] = (), duration: float | None = None) -> None:
         self.options = options if options is not None else VideoOptions()
+        self.options.check(scenario.physics.ctrl_dt, duration)
+        self.path = Path(path) if path is not None else None
+        self._writer = VideoWriter(self.path, self.options.fps(scenario.physics.ctrl_dt)) \
+            if self.path is not None else None
         world = render_world(scenario, seed)
         self.ctrl_dt = world.ctrl_dt
         self.every = self.options.every(self.ctrl_dt)
@@ -112,8 +75,6 @@ class Video:
         self.cast = Cast(scenario, world.names, world.teams, world.categories, world.radii)
         self.renderer = FrameRenderer(world, self.cast, self.options)
         self.playback = Playback(self.cast, self.renderer.layer, self.options.overlays, self.ctrl_dt)
-        self.path = Path(path) if path is not None else None
-        self._writer = _Writer(self.path, self.fps) if self.path is not None else None
         self.frames = 0
         self.last_frame: np.ndarray | None = None
         self.names = list(world.names)
@@ -169,48 +130,59 @@ def open_run(run_dir: str | Path, path: str | Path | None, options: VideoOptions
     and the rows to feed it.
 
     Raises:
-        ValueError: naming the file, when ``run_dir`` lacks what a video needs or its scenario no longer matches.
+        ValueError: one line naming the file, when ``run_dir`` lacks what a video needs, its two files are
+            not of one run, or its scenario no longer draws as it did (``covmj.drawn.video_digest``).
     """
     from covmj.scenario import load_scenario
 
-    run_dir = Path(run_dir)
-    npz, js = run_dir / "run.npz", run_dir / "summary.json"
-    for f in (npz, js):
-        if not f.is_file():
-            raise ValueError(f"{f}: no such file (covmj render needs a folder written by covmj run)")
-    with np.load(npz, allow_pickle=False) as z:
-        series = {k: z[k] for k in z.files}
-    summary = json.loads(js.read_text())
-    missing = [k for k in ("t", "poses", "v_pref", "v_safe", "cost", "bound", "states", "names", "seed")
-               if k not in series]
-    if missing:
-        raise ValueError(f"{npz}: lacks {', '.join(missing)} (written by an older covmj?)")
+    run = read_run(run_dir)
+    series = run.series
+    if not run.ticks:
+        raise ValueError(f"{run.npz}: holds no control ticks; there is nothing to draw")
     path_in = str(series["scenario_path"]) if "scenario_path" in series else ""
     # The recorded path if it still exists, else the bundled scenario of that name.
-    name = path_in if path_in and Path(path_in).is_file() else str(series.get("scenario", summary.get("scenario")))
-    case = str(series["case"]) if "case" in series else summary.get("case")
-    scenario = load_scenario(name, case=case or None)
-    video = Video(scenario, int(series["seed"]), path, options)
+    name = path_in if path_in and Path(path_in).is_file() else str(series["scenario"])
+    scenario = load_scenario(name, case=str(series["case"]) or None)
+    if str(series["video_digest"]) != video_digest(scenario):
+        raise ValueError(f"{run.npz}: its scenario draws differently now ({scenario.path or name}: teams, mission "
+                         "space or views changed since the run?)")
+    video = Video(scenario, int(series["seed"]), path, options, duration=float(series["t"][-1]))
     names = [str(s) for s in series["names"]]
     if names != video.names:
         video.close(keep=False)
-        raise ValueError(f"{npz}: its agents differ from those of scenario {name!r} (was the file changed?)")
-    video.playback.add_collisions(collisions_of_summary(summary, names))
-    return video, list(rows_of(series))
+        raise ValueError(f"{run.npz}: its agents differ from those of scenario {name!r} (was the file changed?)")
+    try:
+        video.playback.add_collisions(collisions_of_summary(run.summary, names))
+    except ValueError as err:
+        video.close(keep=False)
+        raise ValueError(f"{run.json}: {err}") from None
+    return video, list(rows_of(series, run.drawn))
 
 
-def render_run(run_dir: str | Path, out: str | Path | None = None, options: VideoOptions | None = None) -> Path:
+def render_run(run_dir: str | Path, out: str | Path | None = None, options: VideoOptions | None = None, *,
+               progress: bool = False) -> Path:
     """Render the recorded run in ``run_dir`` to ``out`` (``.mp4`` or ``.gif``; default ``run_dir/video.mp4``).
 
-    The frames equal those ``covmj run --video`` drew live with the same options.
+    The frames equal those ``covmj run --video`` drew live with the same options. ``progress``: a progress
+    bar on stderr, when stderr is a terminal (no carriage-return lines in logs).
     """
     video, rows = open_run(run_dir, Path(out) if out is not None else Path(run_dir) / "video.mp4", options)
+    bar = None
     try:
+        if progress and sys.stderr.isatty():
+            from tqdm import tqdm
+
+            bar = tqdm(total=len(rows), unit="tick", desc=f"render {Path(run_dir).name}", leave=False)
         for row in rows:
             video.add(row)
+            if bar is not None:
+                bar.update(1)
+        video.close()
     except BaseException:  # an interrupt or a failure: no truncated video
         video.close(keep=False)
         raise
-    video.close()
+    finally:
+        if bar is not None:
+            bar.close()
     assert video.path is not None
     return video.path

@@ -296,18 +296,18 @@ def test_recharging_cells_are_those_of_the_covering_robots_only() -> None:
 def test_video_files_are_written_atomically(tmp_path: Path, suffix: str) -> None:
     # No EGL needed: the writer alone. An aborted video (interrupt, failure) leaves an older file as it was and
     # no partial file; a finished one replaces it in one rename.
-    from covmj.render.video import _Writer
+    from covmj.render.writer import VideoWriter
 
     out = tmp_path / f"video{suffix}"
     out.write_bytes(b"older video")
     frames = [np.full((16, 16, 3), k * 40, dtype=np.uint8) for k in range(4)]
-    aborted = _Writer(out, 10.0)
+    aborted = VideoWriter(out, 10.0)
     for f in frames:
         aborted.append(f)
     aborted.abort()
     assert out.read_bytes() == b"older video"
     assert sorted(p.name for p in tmp_path.iterdir()) == [out.name]
-    done = _Writer(out, 10.0)
+    done = VideoWriter(out, 10.0)
     for f in frames:
         done.append(f)
     assert out.read_bytes() == b"older video"  # nothing replaced before close
