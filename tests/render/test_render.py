@@ -131,6 +131,53 @@ def test_a_voronoi_edge_is_drawn_where_the_cells_put_it(frames) -> None:
     assert tuple(plain) != palette.CELL_EDGE
 
 
+# Live frames against re-rendered ones where the behaviours draw paths (push_through: the crossing starts at
+# 8.75 s) and fixed cells and footprints (sweeping: the sweep starts at 6.45 s).
+_DRAWN_PROBE = textwrap.dedent(f"""
+    import sys
+    from pathlib import Path
+    import numpy as np
+    from covmj.scenario import load_scenario
+    from covmj.sim import Simulation
+    from covmj.render import VideoOptions, VideoRecorder, open_run
+
+    out = Path(sys.argv[1])
+    options = VideoOptions(width={W}, height={H}, speed=4.0)
+    for name, seconds in (("push_through", 11.0), ("sweeping", 8.0)):
+        scenario = load_scenario(name)
+        sim = Simulation(scenario, seed=0, duration=seconds)
+        live = VideoRecorder(scenario, sim.seed, None, options, events=sim.events)
+        frames = []
+
+        def listen(record):
+            before = live.frames
+            live(record)
+            if live.frames > before:
+                frames.append(live.last_frame.copy())
+
+        sim.listeners.append(listen)
+        sim.run().write(out / name)
+        live.close()
+        video, rows = open_run(out / name, None, options)
+        again = [f.copy() for f in (video.add(r) for r in rows) if f is not None]
+        rings, centroids, owners = video.playback.cell_rings()
+        paths, fixed = len(video.playback.planned_paths()), len(rings) if len(centroids) == 0 else 0
+        video.close()
+        np.savez(out / (name + ".npz"), live=np.stack(frames), again=np.stack(again), paths=paths, fixed=fixed)
+""")
+
+
+def test_paths_fixed_cells_and_footprints_rerender_pixel_for_pixel(egl, tmp_path) -> None:
+    p = subprocess.run([sys.executable, "-c", _DRAWN_PROBE, str(tmp_path)], capture_output=True, text=True,
+                       timeout=900, env=_env(MUJOCO_GL="egl"), cwd=ROOT)
+    assert p.returncode == 0, p.stderr[-2000:]
+    for name, frames, paths, fixed in (("push_through", 55, 2, 0), ("sweeping", 40, 0, 3)):
+        with np.load(tmp_path / f"{name}.npz") as z:
+            assert z["live"].shape == (frames, H, W, 3)
+            assert (int(z["paths"]), int(z["fixed"])) == (paths, fixed)  # both Pioneers' paths; the 3 pairs' cells
+            assert np.array_equal(z["again"], z["live"]), name
+
+
 def test_results_are_the_same_with_and_without_video_and_covmj_render_matches(egl, tmp_path: Path) -> None:
     import imageio.v3 as iio
 
