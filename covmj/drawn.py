@@ -28,13 +28,13 @@ from covmj.control.behaviours.view import View
 Drawn = Mapping[str, Mapping[str, np.ndarray]]  # team -> name -> array
 
 
-def plain(value: Any) -> np.ndarray:
-    """A drawn value as it is stored: a float64 or int64 array (a copy)."""
+def plain(value: Any, copy: bool = True) -> np.ndarray:
+    """A drawn value as it is stored: a float64 or int64 array (a copy, unless ``copy`` is false and it is one)."""
     a = np.asarray(value)
     if a.dtype.kind == "f":
-        return a.astype(np.float64)
+        return a.astype(np.float64, copy=copy)
     if a.dtype.kind in "iub":
-        return a.astype(np.int64)
+        return a.astype(np.int64, copy=copy)
     raise ValueError(f"drawn: expected numbers, got an array of {a.dtype}")
 
 
@@ -54,8 +54,9 @@ class _Series:
             raise ValueError(f"drawn: expected {self.ndim} dimensions as before, got shape {value.shape}")
         value = value.astype(self.dtype, casting="same_kind", copy=False)
         last = self.values[-1] if self.values else None
-        if last is None or last.shape != value.shape or not np.array_equal(last, value, equal_nan=True):
-            self.values.append(value)
+        # Bit for bit (the NaN padding included): cheaper than comparing numbers and their NaNs.
+        if last is None or last.shape != value.shape or last.tobytes() != value.tobytes():
+            self.values.append(value.copy())  # kept: the behaviour may reuse its array
         self.at.extend([-1] * (tick - len(self.at)))
         self.at.append(len(self.values) - 1)
 
@@ -70,7 +71,7 @@ class DrawnLog:
     def add(self, drawn: Drawn) -> None:
         for team, named in drawn.items():
             for name, value in named.items():
-                value = plain(value)
+                value = plain(value, copy=False)
                 series = self._series.get((team, name))
                 if series is None:
                     series = self._series[(team, name)] = _Series(value)
