@@ -8,7 +8,10 @@ rows from ``run.npz`` + ``summary.json``. Both round the records as ``run.npz`` 
 frames are the same, and a run's results do not depend on whether it was filmed.
 
 Overlays (``covmj.render.layers``, ``covmj.render.playback``) are switched by name: ``cells``,
-``velocities``, ``trails``, ``states``, ``collisions``, ``caption``.
+``velocities``, ``trails``, ``states``, ``collisions``, ``caption``. What they show of each team comes from
+its behaviour: its ``View`` (colours, legend, floor patches) and its drawings recorded with every tick
+(``covmj.drawn``); nothing here names a behaviour or plans anything. A recorded run is checked before it
+is drawn (``covmj.render.recorded``).
 
 Rendering needs an OpenGL context: set ``MUJOCO_GL`` (``egl`` headless, ``osmesa`` software, ``glfw`` with
 a display) before the first ``import mujoco`` of the process. covmj never sets it for you; without a
