@@ -41,9 +41,9 @@ def egl() -> None:
         pytest.skip("no EGL on this machine: " + (probe.stderr.strip().splitlines() or ["?"])[-1])
 
 
-# What the frame tests need, computed in one EGL process: the live frames of a 4 s run, the re-rendered
-# ones from its run.npz, the same frames without overlays, and where a Voronoi edge must appear.
-_PROBE = textwrap.dedent(f"""
+# Both probes start with this: film(name, seed, seconds, folder) runs a scenario with a live video, writes
+# its run folder and returns the live frames.
+_FILM = textwrap.dedent(f"""
     import sys
     from pathlib import Path
     import numpy as np
@@ -53,20 +53,29 @@ _PROBE = textwrap.dedent(f"""
 
     out = Path(sys.argv[1])
     options = VideoOptions(width={W}, height={H}, speed=4.0)
-    scenario = load_scenario("recharging")
-    sim = Simulation(scenario, seed=5, duration=4.0)
-    live = VideoRecorder(scenario, sim.seed, None, options, events=sim.events)
-    frames = []
 
-    def listen(record):
-        before = live.frames
-        live(record)
-        if live.frames > before:
-            frames.append(live.last_frame.copy())
+    def film(name, seed, seconds, folder):
+        scenario = load_scenario(name)
+        sim = Simulation(scenario, seed=seed, duration=seconds)
+        live = VideoRecorder(scenario, sim.seed, None, options, events=sim.events)
+        frames = []
 
-    sim.listeners.append(listen)
-    sim.run().write(out / "run")
-    live.close()
+        def listen(record):
+            before = live.frames
+            live(record)
+            if live.frames > before:
+                frames.append(live.last_frame.copy())
+
+        sim.listeners.append(listen)
+        sim.run().write(folder)
+        live.close()
+        return frames, live
+""")
+
+# What the frame tests need, computed in one EGL process: the live frames of a 4 s run, the re-rendered
+# ones from its run.npz, the same frames without overlays, and where a Voronoi edge must appear.
+_PROBE = _FILM + textwrap.dedent(f"""
+    frames, live = film("recharging", 5, 4.0, out / "run")
 
     def render(overlays):
         video, rows = open_run(out / "run", None, VideoOptions(width={W}, height={H}, speed=4.0, overlays=overlays))
@@ -133,31 +142,9 @@ def test_a_voronoi_edge_is_drawn_where_the_cells_put_it(frames) -> None:
 
 # Live frames against re-rendered ones where the behaviours draw paths (push_through: the crossing starts at
 # 8.75 s) and fixed cells and footprints (sweeping: the sweep starts at 6.45 s).
-_DRAWN_PROBE = textwrap.dedent(f"""
-    import sys
-    from pathlib import Path
-    import numpy as np
-    from covmj.scenario import load_scenario
-    from covmj.sim import Simulation
-    from covmj.render import VideoOptions, VideoRecorder, open_run
-
-    out = Path(sys.argv[1])
-    options = VideoOptions(width={W}, height={H}, speed=4.0)
+_DRAWN_PROBE = _FILM + textwrap.dedent("""
     for name, seconds in (("push_through", 11.0), ("sweeping", 8.0)):
-        scenario = load_scenario(name)
-        sim = Simulation(scenario, seed=0, duration=seconds)
-        live = VideoRecorder(scenario, sim.seed, None, options, events=sim.events)
-        frames = []
-
-        def listen(record):
-            before = live.frames
-            live(record)
-            if live.frames > before:
-                frames.append(live.last_frame.copy())
-
-        sim.listeners.append(listen)
-        sim.run().write(out / name)
-        live.close()
+        frames, _ = film(name, 0, seconds, out / name)
         video, rows = open_run(out / name, None, options)
         again = [f.copy() for f in (video.add(r) for r in rows) if f is not None]
         rings, centroids, owners = video.playback.cell_rings()
