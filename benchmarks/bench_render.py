@@ -82,16 +82,17 @@ def measure(run_dir: Path, width: int, height: int, repeats: int) -> dict:
     """
     import mujoco
 
-    from covmj.physics import overlays as ov
+    from covmj.render import caption as captions
 
     timer = _Timer()
     timer.reset()
-    # GL calls and the overlay drawing are timed by wrapping them where frames.py looks them up.
+    # GL calls and the overlay drawing are timed by wrapping them where frames.py looks them up
+    # (``mujoco``, ``covmj.render.caption``).
     saved = {name: getattr(mujoco, name) for name in ("mjr_render", "mjr_readPixels")}
-    saved_caption = ov.draw_caption
+    saved_caption = captions.draw_caption
     for name, fn in saved.items():
         setattr(mujoco, name, timer.wrap("gl", fn))
-    ov.draw_caption = timer.wrap("caption", saved_caption)
+    captions.draw_caption = timer.wrap("caption", saved_caption)
     passes: dict[str, list[dict]] = {"plain": [], "overlays": []}
     try:
         for p in range(repeats + 1):  # pass 0 warms up (numba loads, caches fill) and is not counted
@@ -107,7 +108,7 @@ def measure(run_dir: Path, width: int, height: int, repeats: int) -> dict:
     finally:
         for name, fn in saved.items():
             setattr(mujoco, name, fn)
-        ov.draw_caption = saved_caption
+        captions.draw_caption = saved_caption
     out = {}
     for kind, ps in passes.items():
         n = ps[0]["frames"]
@@ -118,7 +119,7 @@ def measure(run_dir: Path, width: int, height: int, repeats: int) -> dict:
 
 def _open(run_dir: Path, width: int, height: int, timer: _Timer) -> tuple[dict, list]:
     """The plain and the overlay video of the run, their phases wrapped by ``timer``, and the rows."""
-    from covmj.physics.render import VideoOptions, open_run
+    from covmj.render import VideoOptions, open_run
 
     videos = {}
     for kind, overlays in (("plain", "none"), ("overlays", "all")):

@@ -4,30 +4,28 @@ The simulation hands the recorder a ``TickRecord`` after every tick and, at the 
 metadata (``RunInfo``), its labelled collision events and each behaviour's metrics; the recorder
 knows nothing of the simulation. ``Result.summary`` is the stable, documented dictionary written to
 ``summary.json`` (see ``docs/scenarios.md``, "Outputs"); ``Result.series`` holds the time series and
-what a later re-render needs (per-agent state labels per tick, teams, radii, the run's metadata),
-written to ``run.npz`` as plain arrays (it loads with ``allow_pickle=False``). The pair is written as one
-folder swapped in with a rename, so an interrupted run never leaves a half-written or mixed result.
+what a later re-render needs (per-agent state labels and the behaviours' drawings per tick, teams,
+radii, the run's metadata), written to ``run.npz`` as plain arrays (it loads with ``allow_pickle=False``).
+The pair is written as one folder swapped in with a rename, so an interrupted run never leaves a
+half-written or mixed result.
 """
 
 from __future__ import annotations
 
-import ctypes
 import json
 import math
 import os
 import shutil
-import signal
-import sys
-import tempfile
 from collections import Counter
-from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterator, Mapping, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from covmj import atomic
 from covmj.control.causes import CAUSES
+from covmj.drawn import Drawn, DrawnLog
 from covmj.control.taxonomy import CLASSES, LabelledEvent
 
 
@@ -48,7 +46,7 @@ class TickRecord:
     | states  | (n,)      | what each agent is doing ("covering", "charging", "obstacle", ...)|
     | battery | (k,)/None | battery levels of the agents that have one                        |
     | estimates | (n, 2)  | the noisy positions the controllers used this tick                |
-    | drawn   | -         | team -> named arrays a video shows of it now (``Behaviour.drawn``)|
+    | drawn   | -         | team -> what a video shows of it now (``Behaviour.drawn()``)      |
     """
 
     tick: int
@@ -62,7 +60,7 @@ class TickRecord:
     states: tuple[str, ...]
     battery: np.ndarray | None = None
     estimates: np.ndarray | None = None
-    drawn: Mapping[str, Mapping[str, np.ndarray]] = field(default_factory=dict)
+    drawn: Drawn = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -83,6 +81,7 @@ class RunInfo:
     max_border_excursion: float  # m
     converged_at: float | None  # s, when the coverage team first converged
     collisions_by_kind: Mapping[str, int]  # every kind (zeros included), from the plant's collision counter
+    video_digest: str = ""  # what a video of the run takes from its scenario (covmj.drawn.video_digest)
 
 
 RESULT_FILES = ("summary.json", "run.npz", "video.mp4")  # what a result folder may hold (Result.write replaces it)
@@ -105,97 +104,32 @@ class Result:
         The pair is written into a temporary folder beside ``out_dir`` and swapped in with one rename, so
         at every instant ``out_dir`` holds either the complete earlier pair or the complete new one (an
         interrupt leaves the earlier one and no temporaries). An existing ``out_dir`` is replaced as a
-        whole; it must hold nothing but an earlier result (``RESULT_FILES``). ``extra`` maps further file
-        names (e.g. ``"video.mp4"``) to files that are moved into the folder with the pair.
+        whole; it must hold nothing but an earlier result (``RESULT_FILES``). ``extra`` maps further result
+        files (``"video.mp4"``) to files that are moved into the folder with the pair.
         Files and folder follow the umask. ``summary.json`` is strict JSON (non-finite numbers are null).
         """
         out = Path(out_dir)
         check_result_dir(out)
+        for name in extra or {}:
+            if name not in RESULT_FILES[2:]:  # a name is a path: "../x" would land outside the folder
+                raise ValueError(f"extra: expected one of {', '.join(RESULT_FILES[2:])}, got {name!r}")
+        for key, array in self.series.items():
+            if np.asarray(array).dtype.hasobject:  # np.save would pickle it; run.npz loads without pickle
+                raise ValueError(f"series {key}: expected plain numbers or strings, got Python objects")
         text = json.dumps(strict_json(self.summary), indent=2, allow_nan=False)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp"))
-        try:
-            os.chmod(tmp, 0o777 & ~_umask())  # mkdtemp makes 0700; a result folder follows the umask
-            with open(tmp / "run.npz", "wb") as f:  # open() follows the umask (mkstemp would make 0600)
+        with atomic.temp_folder(out.parent, out.name) as tmp:
+            with atomic.replacing(tmp / "run.npz") as f:
                 np.savez_compressed(f, **self.series)
-            (tmp / "summary.json").write_text(text + "\n")
+            atomic.write_text(tmp / "summary.json", text + "\n")
             for name, src in (extra or {}).items():
                 shutil.move(os.fspath(src), tmp / name)  # may come from another file system
-            _swap_in(tmp, out)
-        finally:
-            shutil.rmtree(tmp, ignore_errors=True)  # after the swap it holds the earlier result
+            atomic.swap_folder(tmp, out)
         return out
 
 
-def check_result_dir(out: Path) -> None:
+def check_result_dir(out: str | Path, what: str = "") -> None:
     """Raise ``ValueError`` unless ``out`` is absent, an empty folder, or a folder holding only a result."""
-    if out.is_symlink():  # swapping folders would replace the link, not what it points to
-        raise ValueError(f"{out}: is a symbolic link; expected a folder")
-    if out.exists() and not out.is_dir():
-        raise ValueError(f"{out}: expected a folder, but it is a file")
-    if out.is_dir():
-        others = sorted(p.name for p in out.iterdir() if p.name not in RESULT_FILES)
-        if others:  # replacing the folder as a whole would delete them
-            raise ValueError(f"{out}: holds files that are not a covmj result ({', '.join(others[:3])}"
-                             f"{', ...' if len(others) > 3 else ''}); expected a new folder or an earlier result")
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
-_RENAME_EXCHANGE = 2  # renameat2 flag (Linux >= 3.15): swap two paths atomically
-
-
-@contextmanager
-def deferred_interrupts() -> Iterator[None]:
-    """Hold SIGINT and SIGTERM until the block ends (they are delivered then); a no-op where unsupported."""
-    if not hasattr(signal, "pthread_sigmask"):
-        yield
-        return
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
-    try:
-        yield
-    finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
-
-
-def _swap_in(new: Path, out: Path) -> None:
-    """Make ``new`` be ``out``; an earlier ``out`` ends up at ``new`` (the caller removes it)."""
-    with deferred_interrupts():  # an interrupt waits for the swap to end
-        if not out.exists():
-            os.rename(new, out)
-        elif not _exchange(new, out):
-            # No atomic exchange here: rename the old folder aside, the new one in, then restore on failure.
-            aside = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.", suffix=".old.tmp"))
-            os.rmdir(aside)
-            os.rename(out, aside)
-            try:
-                os.rename(new, out)
-            except BaseException:
-                os.rename(aside, out)
-                raise
-            os.rename(aside, new)
-
-
-def _exchange(a: Path, b: Path) -> bool:
-    """Swap ``a`` and ``b`` with one ``renameat2(RENAME_EXCHANGE)``; False where the system lacks it."""
-    if not sys.platform.startswith("linux"):
-        return False
-    try:
-        libc = ctypes.CDLL(None, use_errno=True)
-        renameat2 = libc.renameat2
-    except (OSError, AttributeError):
-        return False
-    at_fdcwd = -100
-    if renameat2(at_fdcwd, os.fsencode(a), at_fdcwd, os.fsencode(b), _RENAME_EXCHANGE) == 0:
-        return True
-    errno = ctypes.get_errno()
-    if errno in (22, 38, 95):  # EINVAL, ENOSYS, EOPNOTSUPP: the file system cannot exchange
-        return False
-    raise OSError(errno, os.strerror(errno), str(b))
+    atomic.check_replaceable_folder(out, RESULT_FILES, what)
 
 
 def strict_json(value: Any) -> Any:
@@ -236,6 +170,7 @@ class Recorder:
         self.radii = np.asarray(radii, dtype=float)
         self.rows: dict[str, list] = {k: [] for k in _ROWS}
         self.battery: list[np.ndarray] = []
+        self.drawn = DrawnLog()
 
     def record(self, record: TickRecord) -> None:
         self.rows["t"].append(record.t)
@@ -248,6 +183,7 @@ class Recorder:
         self.rows["states"].append(record.states)
         if record.battery is not None:
             self.battery.append(record.battery.copy())
+        self.drawn.add(record.drawn)
 
     def series(self) -> dict[str, np.ndarray]:
         """The time series so far, plus who the agents are."""
@@ -259,6 +195,7 @@ class Recorder:
         out["names"] = np.asarray(self.names)
         out["teams"] = np.asarray(self.teams)
         out["radii"] = self.radii.copy()
+        out.update(self.drawn.arrays())
         return out
 
     def result(self, info: RunInfo, events: Sequence[LabelledEvent], metrics: dict[str, Any], *,
@@ -329,7 +266,8 @@ def _metadata_arrays(info: RunInfo) -> dict[str, np.ndarray]:
     """The run's metadata as 0-d arrays (no pickled objects in run.npz); no case is ""."""
     return {"scenario": np.asarray(info.scenario), "scenario_path": np.asarray(info.scenario_path),
             "case": np.asarray(info.case or ""), "seed": np.asarray(info.seed), "avoidance": np.asarray(info.avoidance),
-            "duration": np.asarray(info.duration), "ctrl_dt": np.asarray(info.ctrl_dt)}
+            "duration": np.asarray(info.duration), "ctrl_dt": np.asarray(info.ctrl_dt),
+            "video_digest": np.asarray(info.video_digest)}
 
 
 def _finite_or_none(x: float | None) -> float | None:

@@ -28,6 +28,7 @@ import numpy as np
 from covmj import assembly
 from covmj.control.behaviours import Behaviour, RunSeries
 from covmj.control.stack import TickPlan
+from covmj.drawn import video_digest
 from covmj.plant import Diverged, PlantState
 from covmj.recorder import Result, RunInfo, TickRecord
 from covmj.scenario import Scenario, check_duration
@@ -168,7 +169,7 @@ class Simulation:
                        wall_time=self.tally.wall_time, min_clearance=self.plant.min_clearance(),
                        boundary_violations=self.border.violations, max_border_excursion=self.border.max_excursion,
                        converged_at=primary.converged_at if primary is not None else None,
-                       collisions_by_kind=self.plant.collision_counts())
+                       collisions_by_kind=self.plant.collision_counts(), video_digest=video_digest(s))
         return self.recorder.result(info, self.events, metrics, status=status, error=error)
 
     # ------------------------------------------------------------------ views of the run (read-only)

@@ -210,13 +210,8 @@ class ControlStack:
         return np.concatenate(levels) if levels else None
 
     def drawn(self) -> dict[str, Mapping[str, np.ndarray]]:
-        """What each team shows in a video at this tick (``Behaviour.drawn``), by team name; empty ones left out."""
-        out = {}
-        for b in self.behaviours:
-            shown = b.drawn()
-            if shown:
-                out[b.name] = shown
-        return out
+        """What each team shows in a video at this tick (``Behaviour.drawn``), by team name."""
+        return {b.name: b.drawn() for b in self.behaviours}
 
     def coverage_cost(self, positions: np.ndarray) -> tuple[float, float]:
         """H of the primary team's generators at ``positions`` (n, 2) and its hexagon lower bound (nan, nan

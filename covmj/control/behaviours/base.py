@@ -3,8 +3,9 @@
 A behaviour class declares what the scenario loader, the simulation and the recorder need from it:
 ``kind`` (the scenario's ``behaviour = "..."`` value), ``section`` and ``config`` (the scenario table it
 reads and its frozen dataclass), ``check`` (the table's validation), ``requires`` and ``build`` (how it is
-made from a scenario) and ``metrics`` (its part of the summary). Defining the class registers it:
-``REGISTRY`` maps each ``kind`` to its class, and nothing else lists them.
+made from a scenario), ``metrics`` (its part of the summary) and ``view`` with ``drawn`` (what a video of
+it shows, ``covmj.control.behaviours.view``). Defining the class registers it: ``REGISTRY`` maps each
+``kind`` to its class, and nothing else lists them.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from typing import Any, ClassVar, Mapping, Protocol, Sequence
 import numpy as np
 from shapely.geometry import Polygon
 
+from covmj.control.behaviours.view import View
 from covmj.geometry import ConvexPolygon
 
 
@@ -190,16 +192,21 @@ class Behaviour:
         """What each member is doing now (recorded per tick, e.g. "covering", "charging")."""
         return [self.state] * len(self.agents)
 
+    @classmethod
+    def view(cls, config: Any, count: int) -> View:
+        """How the team of ``count`` agents looks in a video, from the behaviour's table (``view.View``)."""
+        return View()
+
+    def drawn(self) -> Mapping[str, np.ndarray]:
+        """What a video shows of the team at this tick beyond poses and states (names: ``view.DRAWN``)."""
+        return {}
+
     def batteries(self) -> np.ndarray | None:
         """Battery levels of the members (recorded per tick), or None for a team without batteries."""
         return None
 
     def metrics(self, run: RunSeries) -> dict:
         """Use-case metrics for the summary, from the behaviour's state and the recorded run."""
-        return {}
-
-    def drawn(self) -> Mapping[str, np.ndarray]:
-        """What a video shows of the team at this tick beyond poses and states (recorded every tick)."""
         return {}
 
 

@@ -1,9 +1,7 @@
-"""What a video draws on top of the MuJoCo scene: colours that mean something, and pure drawing functions.
-
-Four surfaces, each suited to what it carries:
+"""The floor and overhead layers a video draws on, and the pure drawing and compositing functions.
 
 - the **floor layer** (``Layer``): shapes given in world coordinates on the floor, projected through the
-  frame's camera (``Camera``) and drawn in screen space; ``covmj.physics.frames`` puts them in only where the
+  frame's camera (``Camera``) and drawn in screen space; ``covmj.render.frames`` puts them in only where the
   floor shows (the bare floor of the empty scene, found once from its depth buffer, where the frame still
   has the empty scene's colour), so they show in every camera and hide behind the bodies. Everything that
   lies on the floor goes there: Voronoi cells and centroids, swept and planned paths, trails, collision
@@ -12,97 +10,20 @@ Four surfaces, each suited to what it carries:
 - the **overhead layer**: velocity arrows at the height of the bodies' tops, projected through the same
   camera and drawn over the frame (they are above the bodies they belong to; a MuJoCo arrow geom costs
   about 0.3 ms on llvmpipe, one drawn here a few microseconds).
-- the **scene**: the charging strip as a thin floor mesh (``covmj.physics.frames``) and the collision
-  markers (``add_marker``), geoms added after ``mjv_updateScene``.
-- the **frame** (``draw_caption``): text drawn into the rendered RGB image from Pillow's font, glyph by
-  glyph (MuJoCo's own overlay text has one fixed font and no colour swatches).
 
-Colours follow the paper's figures where it gives them (Fig. 3-5): blue preferred and red ORCA velocities,
-grey Voronoi cells, a blue charging strip, red recharging robots, blue humans and obstacles, the sweeping
-pairs red/blue, violet/yellow, orange/green.
+The other two surfaces are the scene (``covmj.render.scene``: floor patches, collision markers) and the
+frame itself (``covmj.render.caption``).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
-from typing import Iterable, Sequence
+from typing import Sequence
 
-import mujoco
 import numpy as np
-from PIL import Image, ImageDraw, ImageFont
+from PIL import Image, ImageDraw
 
-RGB = tuple[int, int, int]
-
-OVERLAYS: tuple[str, ...] = ("cells", "velocities", "trails", "states", "collisions", "caption")
-
-CELL_EDGE: RGB = (64, 74, 92)
-CENTROID: RGB = (25, 25, 25)
-CHARGING_STRIP: RGB = (178, 206, 242)
-V_PREF: RGB = (30, 80, 235)
-V_SAFE: RGB = (220, 25, 25)
-
-# What an agent is doing (a behaviour's state label) -> colour; labels not listed take the team's colour.
-STATE_COLOURS: dict[str, RGB] = {
-    "away": (215, 35, 35),  # recharging robots on their way (paper Fig. 3b-c: red)
-    "charging": (245, 180, 0),
-    "crossing": (95, 95, 100),  # the paper's grey Pioneers
-    "waiting": (170, 170, 175),
-    "arrived": (40, 40, 45),
-    "obstacle": (45, 95, 200),  # the paper's blue dynamic obstacles (Fig. 5)
-    "parked": (45, 95, 200),
-    "done": (150, 150, 150),
-}
-# Sweeping pairs (paper Fig. 4 right): the first member spirals, the second goes back and forth.
-SPIRAL_COLOURS: tuple[RGB, ...] = ((215, 40, 40), (140, 60, 190), (245, 130, 20))
-BACK_AND_FORTH_COLOURS: tuple[RGB, ...] = ((40, 90, 220), (225, 200, 20), (40, 160, 60))
-# Team colours by the agents' category, in team order within a category.
-TEAM_COLOURS: dict[str, tuple[RGB, ...]] = {
-    "robot": ((45, 160, 75), (30, 150, 160), (150, 100, 50), (120, 120, 40)),
-    "human": ((70, 120, 210), (110, 90, 200)),
-    "obstacle": ((45, 95, 200), (90, 60, 160)),
-}
-COLLISION_COLOURS: dict[str, RGB] = {
-    "robot-robot": (230, 20, 20),
-    "robot-human": (220, 0, 200),
-    "robot-obstacle": (255, 120, 0),
-    "human-human": (130, 50, 220),
-    "human-obstacle": (150, 90, 30),
-    "obstacle-obstacle": (90, 90, 90),
-    "agent-wall": (10, 10, 10),
-}
-
-
-def parse_overlays(text: str | Iterable[str] | None) -> frozenset[str]:
-    """Return the set of overlays named by ``--overlays``: ``"all"`` (or None), ``"none"`` or a comma list.
-
-    Raises:
-        ValueError: naming ``overlays`` and the known names, for an unknown name.
-    """
-    if text is None:
-        return frozenset(OVERLAYS)
-    names = [n.strip() for n in (text.split(",") if isinstance(text, str) else text)]
-    names = [n for n in names if n]
-    if names in (["all"], []):
-        return frozenset(OVERLAYS)
-    if names == ["none"]:
-        return frozenset()
-    unknown = [n for n in names if n not in OVERLAYS]
-    if unknown:
-        raise ValueError(f"overlays: unknown {', '.join(map(repr, unknown))}; expected 'all', 'none' or a comma "
-                         f"list of {', '.join(OVERLAYS)}")
-    return frozenset(names)
-
-
-def mix(colour: RGB, other: RGB, w: float) -> RGB:
-    """``colour`` moved a fraction ``w`` toward ``other``."""
-    return tuple(int(round(a + (b - a) * w)) for a, b in zip(colour, other))  # type: ignore[return-value]
-
-
-def rgba(colour: RGB, alpha: float = 1.0) -> np.ndarray:
-    """An 8-bit colour as MuJoCo's float32 rgba."""
-    return np.array([*(c / 255.0 for c in colour), alpha], dtype=np.float32)
-
+from covmj.render.palette import RGB
 
 # ------------------------------------------------------------------------------------------ floor layer
 class Camera:
@@ -455,218 +376,6 @@ def blend(frame: np.ndarray, layer: np.ndarray) -> None:
         frame[rows, cols] = mix_pixels(frame[rows, cols], layer[rows, cols, :3], layer[rows, cols, 3])
 
 
-# ------------------------------------------------------------------------------------------ scene geoms
-_EYE = np.eye(3).ravel()
-
-
-def _next_geom(scene: mujoco.MjvScene) -> mujoco.MjvGeom | None:
-    if scene.ngeom >= scene.maxgeom:
-        return None  # a full scene drops the overlay rather than fail the video
-    geom = scene.geoms[scene.ngeom]
-    scene.ngeom += 1
-    return geom
-
-
-def add_marker(scene: mujoco.MjvScene, pos: np.ndarray, radius: float, colour: RGB, alpha: float = 0.85) -> None:
-    """A sphere of ``radius`` m at ``pos`` (the collision marker)."""
-    geom = _next_geom(scene)
-    if geom is None:
-        return
-    mujoco.mjv_initGeom(geom, mujoco.mjtGeom.mjGEOM_SPHERE, np.full(3, radius), np.asarray(pos, dtype=float),
-                        _EYE, rgba(colour, alpha))
-    geom.emission = 0.5
-
-
-# ------------------------------------------------------------------------------------------ caption
-_FONTS: dict[int, ImageFont.FreeTypeFont | ImageFont.ImageFont] = {}
-
-
-def font(size: int) -> ImageFont.FreeTypeFont | ImageFont.ImageFont:
-    """Pillow's bundled font at ``size`` px (cached)."""
-    if size not in _FONTS:
-        _FONTS[size] = ImageFont.load_default(size=size)
-    return _FONTS[size]
-
-
-def _darken(strip: np.ndarray) -> np.ndarray:
-    """A darkened copy of a strip of the frame (still see-through) to write on."""
-    out = strip.astype(np.uint16)
-    out *= 2
-    out //= 7  # in place: a third of the time of the same arithmetic making new arrays
-    return out.astype(np.uint8)
-
-
-_LEGENDS: dict[tuple, np.ndarray] = {}
-_LEGEND_PIXELS: dict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
-
-
-def _legend_pixels(legend: tuple[tuple[str, RGB], ...], width: int, size: int, pad: int) -> tuple[np.ndarray, ...]:
-    """The legend sprite's drawn pixels: flat indices into its strip, colours (k, 3), opacities (k,); cached."""
-    key = (legend, width, size, pad)
-    if key not in _LEGEND_PIXELS:
-        sprite = _legend_sprite(legend, width, size, pad)
-        k = np.flatnonzero(sprite[..., 3])
-        flat = sprite.reshape(-1, 4)
-        _LEGEND_PIXELS[key] = (k, flat[k, :3].copy(), flat[k, 3].copy())
-    return _LEGEND_PIXELS[key]
-
-
-def _legend_sprite(legend: tuple[tuple[str, RGB], ...], width: int, size: int, pad: int) -> np.ndarray:
-    """The legend line as an RGBA strip (drawn once per legend and frame size; cached)."""
-    key = (legend, width, size, pad)
-    if key not in _LEGENDS:
-        sprite = Image.new("RGBA", (width, size + 2 * pad), (0, 0, 0, 0))
-        draw = ImageDraw.Draw(sprite)
-        x = pad
-        for label, colour in legend:
-            step = size + pad + int(draw.textlength(label, font=font(size))) + 2 * pad
-            if x + step > width:
-                break
-            draw.rectangle((x, pad + 1, x + size - 2, pad + size - 1), fill=(*colour, 255))
-            draw.text((x + size + pad, pad), label, fill=(230, 230, 230, 255), font=font(size))
-            x += step
-        _LEGENDS[key] = np.asarray(sprite)
-    return _LEGENDS[key]
-
-
-_GLYPHS: dict[tuple[str, int], tuple[np.ndarray, float]] = {}
-_WORDS: dict[tuple[str, int], tuple[np.ndarray, float]] = {}
-
-
-def _glyph(ch: str, size: int) -> tuple[np.ndarray, float]:
-    """A character's coverage mask (size + size // 2, w) uint8 and its advance (px); cached."""
-    key = (ch, size)
-    if key not in _GLYPHS:
-        f = font(size)
-        advance = float(f.getlength(ch))
-        image = Image.new("L", (int(math.ceil(advance)) + 2, size + size // 2), 0)
-        ImageDraw.Draw(image).text((0, 0), ch, fill=255, font=f)
-        _GLYPHS[key] = (np.asarray(image), advance)
-    return _GLYPHS[key]
-
-
-def _word(word: str, size: int) -> tuple[np.ndarray, float]:
-    """A word's coverage mask, composed from its glyphs, and its advance (px); cached (numbers change, the
-    words around them do not)."""
-    key = (word, size)
-    if key not in _WORDS:
-        if len(_WORDS) > 4096:
-            _WORDS.clear()
-        glyphs = [_glyph(ch, size) for ch in word]
-        advance = sum(g[1] for g in glyphs)
-        mask = np.zeros((size + size // 2, int(math.ceil(advance)) + 2), dtype=np.uint8)
-        x = 0.0
-        for g, a in glyphs:
-            x0 = int(round(x))
-            np.maximum(mask[:, x0:x0 + g.shape[1]], g[:, :mask.shape[1] - x0], out=mask[:, x0:x0 + g.shape[1]])
-            x += a
-        _WORDS[key] = (mask, advance)
-    return _WORDS[key]
-
-
-def _write(strip: np.ndarray, text: str, x: float, y: int, size: int, colour: RGB) -> None:
-    """Write ``text`` into ``strip`` (h, w, 3) in place at (x, y), word by word from the cache.
-
-    Rendering a whole caption line with FreeType every frame costs more than the frame's other overlays;
-    the words' masks are put side by side into one mask (words do not overlap: a space parts them), blended
-    in once.
-    """
-    h, w = strip.shape[:2]
-    gh = min(size + size // 2, h - y)
-    if gh <= 0:
-        return
-    line = np.zeros((gh, w), dtype=np.uint8)
-    space = _glyph(" ", size)[1]
-    start, end = w, 0
-    for k, word in enumerate(text.split(" ")):
-        if k:
-            x += space
-        if not word:
-            continue
-        mask, advance = _word(word, size)
-        x0 = int(round(x))
-        gw = min(mask.shape[1], w - x0)
-        if gw <= 0:
-            break
-        np.maximum(line[:, x0:x0 + gw], mask[:gh, :gw], out=line[:, x0:x0 + gw])
-        start, end = min(start, x0), max(end, x0 + gw)
-        x += advance
-    if end <= start:
-        return
-    a = line[:, start:end, None].astype(np.uint16)
-    box = strip[y:y + gh, start:end]
-    out = box.astype(np.uint16)
-    out *= 255 - a
-    out += np.array(colour, dtype=np.uint16) * a
-    out += 127
-    out //= 255
-    box[...] = out
-
-
-def draw_caption(frame: np.ndarray, text: str, legend: Sequence[tuple[str, RGB]] = ()) -> np.ndarray:
-    """Draw ``text`` in a dark band at the top of ``frame`` (h, w, 3) and ``legend`` swatches at the bottom.
-
-    Changes ``frame`` in place and returns it.
-    """
-    h, w = frame.shape[:2]
-    size = max(9, h // 30)
-    pad = max(2, size // 4)
-    height = size + 2 * pad
-    frame[:height] = _darken(frame[:height])
-    _write(frame[:height], text, pad, pad, size, (255, 255, 255))
-    if legend:
-        strip = _darken(frame[h - height:])
-        k, colour, alpha = _legend_pixels(tuple(legend), w, size, pad)
-        paint(strip.reshape(-1, 3), k, colour, alpha)
-        frame[h - height:] = strip
-    return frame
-
-
 def arrow_scale(diagonal: float, max_speed: float) -> float:
     """Seconds of motion an arrow shows: the fastest agent's arrow is a fifth of the space's diagonal."""
     return 0.2 * diagonal / max_speed if max_speed > 0 and math.isfinite(max_speed) else 1.0
-
-
-MAX_FPS = 25.0  # frames per second at most: the frame interval is the fewest ticks that keep below it
-CAMERAS = ("top", "perspective")
-
-
-@dataclass(frozen=True)
-class VideoOptions:
-    """How a video looks.
-
-    | option   | unit | meaning                                                                        |
-    |----------|------|--------------------------------------------------------------------------------|
-    | width    | px   | frame width (even, 16-4096)                                                    |
-    | height   | px   | frame height (even, 16-4096)                                                   |
-    | speed    | -    | playback speed-up over simulated time; frames come every ``every(ctrl_dt)``    |
-    |          |      | ticks at ``fps(ctrl_dt)`` frames per second (at most ``MAX_FPS``)              |
-    | camera   | -    | ``top`` or ``perspective``                                                     |
-    | overlays | -    | names from ``OVERLAYS`` (``parse_overlays``)                 |
-    """
-
-    width: int = 640
-    height: int = 360
-    speed: float = 4.0
-    camera: str = "top"
-    overlays: frozenset[str] = field(default_factory=lambda: frozenset(OVERLAYS))
-
-    def __post_init__(self) -> None:
-        for name in ("width", "height"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not 16 <= v <= 4096 or v % 2:
-                raise ValueError(f"{name}: expected an even number of pixels in [16, 4096], got {v!r}")
-        if isinstance(self.speed, bool) or not isinstance(self.speed, (int, float)) or not \
-                (math.isfinite(self.speed) and self.speed > 0):
-            raise ValueError(f"speed: expected a playback speed-up > 0, got {self.speed!r}")
-        if self.camera not in CAMERAS:
-            raise ValueError(f"camera: expected one of {', '.join(CAMERAS)}, got {self.camera!r}")
-        object.__setattr__(self, "overlays", parse_overlays(self.overlays))
-
-    def every(self, ctrl_dt: float) -> int:
-        """Control ticks per frame: the fewest that keep the frame rate at or below ``MAX_FPS``."""
-        return max(1, math.ceil(self.speed / (ctrl_dt * MAX_FPS) - 1e-9))
-
-    def fps(self, ctrl_dt: float) -> float:
-        """Frames per second of playback."""
-        return self.speed / (self.every(ctrl_dt) * ctrl_dt)

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from covmj.physics import overlays as ov
+from covmj.render import layers, options, palette
 
 ROOT = Path(__file__).resolve().parents[2]
 W, H = 192, 108
@@ -41,32 +41,41 @@ def egl() -> None:
         pytest.skip("no EGL on this machine: " + (probe.stderr.strip().splitlines() or ["?"])[-1])
 
 
-# What the frame tests need, computed in one EGL process: the live frames of a 4 s run, the re-rendered
-# ones from its run.npz, the same frames without overlays, and where a Voronoi edge must appear.
-_PROBE = textwrap.dedent(f"""
+# Both probes start with this: film(name, seed, seconds, folder) runs a scenario with a live video, writes
+# its run folder and returns the live frames.
+_FILM = textwrap.dedent(f"""
     import sys
     from pathlib import Path
     import numpy as np
     from covmj.scenario import load_scenario
     from covmj.sim import Simulation
-    from covmj.physics.render import VideoOptions, VideoRecorder, open_run
+    from covmj.render import VideoOptions, VideoRecorder, open_run
 
     out = Path(sys.argv[1])
     options = VideoOptions(width={W}, height={H}, speed=4.0)
-    scenario = load_scenario("recharging")
-    sim = Simulation(scenario, seed=5, duration=4.0)
-    live = VideoRecorder(scenario, sim.seed, None, options, events=sim.events)
-    frames = []
 
-    def listen(record):
-        before = live.frames
-        live(record)
-        if live.frames > before:
-            frames.append(live.last_frame.copy())
+    def film(name, seed, seconds, folder):
+        scenario = load_scenario(name)
+        sim = Simulation(scenario, seed=seed, duration=seconds)
+        live = VideoRecorder(scenario, sim.seed, None, options, events=sim.events)
+        frames = []
 
-    sim.listeners.append(listen)
-    sim.run().write(out / "run")
-    live.close()
+        def listen(record):
+            before = live.frames
+            live(record)
+            if live.frames > before:
+                frames.append(live.last_frame.copy())
+
+        sim.listeners.append(listen)
+        sim.run().write(folder)
+        live.close()
+        return frames, live
+""")
+
+# What the frame tests need, computed in one EGL process: the live frames of a 4 s run, the re-rendered
+# ones from its run.npz, the same frames without overlays, and where a Voronoi edge must appear.
+_PROBE = _FILM + textwrap.dedent(f"""
+    frames, live = film("recharging", 5, 4.0, out / "run")
 
     def render(overlays):
         video, rows = open_run(out / "run", None, VideoOptions(width={W}, height={H}, speed=4.0, overlays=overlays))
@@ -127,8 +136,33 @@ def test_overlays_change_the_frame_and_none_draws_none(frames) -> None:
 def test_a_voronoi_edge_is_drawn_where_the_cells_put_it(frames) -> None:
     x, y = (int(v) for v in np.floor(frames["edge"]))
     edge, plain = frames["cells"][y, x], frames["plain"][-1][y, x]
-    assert tuple(edge) == ov.CELL_EDGE
-    assert tuple(plain) != ov.CELL_EDGE
+    assert tuple(edge) == palette.CELL_EDGE
+    assert tuple(plain) != palette.CELL_EDGE
+
+
+# Live frames against re-rendered ones where the behaviours draw paths (push_through: the crossing starts at
+# 8.75 s) and fixed cells and footprints (sweeping: the sweep starts at 6.45 s).
+_DRAWN_PROBE = _FILM + textwrap.dedent("""
+    for name, seconds in (("push_through", 11.0), ("sweeping", 8.0)):
+        frames, _ = film(name, 0, seconds, out / name)
+        video, rows = open_run(out / name, None, options)
+        again = [f.copy() for f in (video.add(r) for r in rows) if f is not None]
+        rings, centroids, owners = video.playback.cell_rings()
+        paths, fixed = len(video.playback.planned_paths()), len(rings) if len(centroids) == 0 else 0
+        video.close()
+        np.savez(out / (name + ".npz"), live=np.stack(frames), again=np.stack(again), paths=paths, fixed=fixed)
+""")
+
+
+def test_paths_fixed_cells_and_footprints_rerender_pixel_for_pixel(egl, tmp_path) -> None:
+    p = subprocess.run([sys.executable, "-c", _DRAWN_PROBE, str(tmp_path)], capture_output=True, text=True,
+                       timeout=900, env=_env(MUJOCO_GL="egl"), cwd=ROOT)
+    assert p.returncode == 0, p.stderr[-2000:]
+    for name, frames, paths, fixed in (("push_through", 55, 2, 0), ("sweeping", 40, 0, 3)):
+        with np.load(tmp_path / f"{name}.npz") as z:
+            assert z["live"].shape == (frames, H, W, 3)
+            assert (int(z["paths"]), int(z["fixed"])) == (paths, fixed)  # both Pioneers' paths; the 3 pairs' cells
+            assert np.array_equal(z["again"], z["live"]), name
 
 
 def test_results_are_the_same_with_and_without_video_and_covmj_render_matches(egl, tmp_path: Path) -> None:
@@ -173,7 +207,7 @@ def test_no_opengl_backend_is_one_line_naming_mujoco_gl(tmp_path: Path, backend:
 
 # ------------------------------------------------------------------------------------------ no GL needed
 def test_speed_sets_the_frame_interval_and_rate() -> None:
-    from covmj.physics.render import MAX_FPS, VideoOptions
+    from covmj.render import MAX_FPS, VideoOptions
 
     for speed, every, fps in ((1.0, 1, 20.0), (4.0, 4, 20.0), (8.0, 7, 8 / 0.35), (0.5, 1, 10.0)):
         o = VideoOptions(speed=speed)
@@ -189,21 +223,40 @@ def test_speed_sets_the_frame_interval_and_rate() -> None:
     (dict(overlays="cells,arrows"), r"^overlays: unknown 'arrows'; expected 'all', 'none' or a comma list of cells,"),
 ])
 def test_video_options_refuse_bad_values_in_one_line(kwargs, message) -> None:
-    from covmj.physics.render import VideoOptions
+    from covmj.render import VideoOptions
 
     with pytest.raises(ValueError, match=message):
         VideoOptions(**kwargs)
 
 
+def test_the_render_package_names_no_behaviour_kind_and_imports_no_behaviour() -> None:
+    # What a video shows of a behaviour comes from its class's view and its recorded drawings (issue 19).
+    import ast
+
+    from covmj.control.behaviours import REGISTRY
+
+    named = {cls.kind for cls in REGISTRY.values()} | {cls.section for cls in REGISTRY.values() if cls.section}
+    own = {cls.__module__ for cls in REGISTRY.values()}
+    found = []
+    for path in sorted((ROOT / "covmj" / "render").glob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Constant) and node.value in named:
+                found.append(f"{path.name}:{node.lineno} {node.value!r}")
+            if isinstance(node, ast.ImportFrom) and (node.module in own or any(
+                    f"{node.module}.{a.name}" in own for a in node.names)):
+                found.append(f"{path.name}:{node.lineno} imports {node.module}")
+    assert not found
+
+
 def test_overlay_names_parse() -> None:
-    assert ov.parse_overlays("all") == frozenset(ov.OVERLAYS) == ov.parse_overlays(None)
-    assert ov.parse_overlays("none") == frozenset()
-    assert ov.parse_overlays(" cells, trails ") == {"cells", "trails"}
+    assert options.parse_overlays("all") == frozenset(options.OVERLAYS) == options.parse_overlays(None)
+    assert options.parse_overlays("none") == frozenset()
+    assert options.parse_overlays(" cells, trails ") == {"cells", "trails"}
 
 
 def test_camera_projects_like_a_pinhole_looking_down() -> None:
     # A camera 2 m above (1, 1) looking straight down (MuJoCo's identity frame looks along -z, +y up).
-    cam = ov.Camera([1.0, 1.0, 2.0], np.eye(3), fovy=90.0, width=200, height=100)
+    cam = layers.Camera([1.0, 1.0, 2.0], np.eye(3), fovy=90.0, width=200, height=100)
     px, depth = cam.project(np.array([[1.0, 1.0], [2.0, 1.0], [1.0, 2.0]]))
     # focal = 50 px (half the height at 45°); 1 m aside at 2 m depth is 25 px; +y is up the image.
     np.testing.assert_allclose(px, [[100, 50], [125, 50], [100, 25]])
@@ -211,7 +264,7 @@ def test_camera_projects_like_a_pinhole_looking_down() -> None:
 
 
 def _rows(n: int, poses: np.ndarray, dt: float = 0.05):
-    from covmj.physics.playback import Row
+    from covmj.render.playback import Row
 
     for k in range(1, n + 1):
         yield Row(tick=k, t=round(k * dt, 6), poses=poses, v_pref=np.zeros((len(poses), 2)),
@@ -219,14 +272,15 @@ def _rows(n: int, poses: np.ndarray, dt: float = 0.05):
 
 
 def test_a_collision_is_marked_between_the_pair_for_a_second_and_counted_by_kind() -> None:
-    from covmj.physics.playback import Cast, Collision, Playback
-    from covmj.physics.frames import caption
+    from covmj.render.cast import Cast
+    from covmj.render.playback import Collision, Playback
+    from covmj.render.caption import caption
     from covmj.scenario import load_scenario
 
     scenario = load_scenario("recharging")
     radii = np.array([0.1, 0.3, 0.1, 0.1])
     cast = Cast(scenario, [f"c{k}" for k in range(4)], ["coverers"] * 4, ["robot"] * 4, radii)
-    pb = Playback(cast, None, frozenset(ov.OVERLAYS), ctrl_dt=0.05)
+    pb = Playback(cast, None, frozenset(options.OVERLAYS), ctrl_dt=0.05)
     pb.add_collisions([Collision(t=0.1, agents=(0, 1), kind="robot-robot"),
                        Collision(t=0.3, agents=(2, -2), kind="agent-wall")])
     poses = np.array([[0.2, 0.6, 0.0], [0.6, 0.6, 0.0], [0.05, 0.9, 0.0], [0.9, 0.9, 0.0]])
@@ -248,15 +302,23 @@ def test_a_collision_is_marked_between_the_pair_for_a_second_and_counted_by_kind
 
 
 def test_recharging_cells_are_those_of_the_covering_robots_only() -> None:
-    from covmj.physics.playback import Cast, Playback, Row
+    # The recharging team draws its covering members as its generators; a video tessellates just those.
+    from covmj.control.behaviours.recharging import CHARGING, COVERING, TO_CHARGER, RechargingBehaviour
+    from covmj.render.cast import Cast
+    from covmj.render.playback import Playback, Row
     from covmj.scenario import load_scenario
 
     scenario = load_scenario("recharging")
+    team = RechargingBehaviour("coverers", np.arange(4), np.full(4, 0.3), np.full(4, 0.07), scenario.coverage,
+                               scenario.recharging)
+    team.mode = [COVERING, TO_CHARGER, CHARGING, COVERING]
+    assert team.states() == ["covering", "away", "charging", "covering"]
+    np.testing.assert_array_equal(team.drawn()["generators"], [[0], [3]])
     cast = Cast(scenario, [f"c{k}" for k in range(4)], ["coverers"] * 4, ["robot"] * 4, np.full(4, 0.07))
     pb = Playback(cast, None, frozenset({"cells"}), ctrl_dt=0.05)
     poses = np.array([[0.3, 0.3, 0], [0.9, 0.3, 0], [0.3, 0.9, 0], [0.9, 0.9, 0]], dtype=float)
     pb.update(Row(tick=1, t=0.05, poses=poses, v_pref=np.zeros((4, 2)), v_safe=np.zeros((4, 2)), cost=1.0,
-                  bound=1.0, states=("covering", "away", "charging", "covering")))
+                  bound=1.0, states=tuple(team.states()), drawn={"coverers": team.drawn()}))
     cells, centroids = pb.cells()
     assert len(cells) == 2  # two robots are away: the others' cells split the whole space
     assert sum(c.area for c in cells) == pytest.approx(1.44)
@@ -268,18 +330,18 @@ def test_recharging_cells_are_those_of_the_covering_robots_only() -> None:
 def test_video_files_are_written_atomically(tmp_path: Path, suffix: str) -> None:
     # No EGL needed: the writer alone. An aborted video (interrupt, failure) leaves an older file as it was and
     # no partial file; a finished one replaces it in one rename.
-    from covmj.physics.render import _Writer
+    from covmj.render.writer import VideoWriter
 
     out = tmp_path / f"video{suffix}"
     out.write_bytes(b"older video")
     frames = [np.full((16, 16, 3), k * 40, dtype=np.uint8) for k in range(4)]
-    aborted = _Writer(out, 10.0)
+    aborted = VideoWriter(out, 10.0)
     for f in frames:
         aborted.append(f)
     aborted.abort()
     assert out.read_bytes() == b"older video"
     assert sorted(p.name for p in tmp_path.iterdir()) == [out.name]
-    done = _Writer(out, 10.0)
+    done = VideoWriter(out, 10.0)
     for f in frames:
         done.append(f)
     assert out.read_bytes() == b"older video"  # nothing replaced before close
