@@ -1,4 +1,4 @@
-"""What the envs share: argument checks, the mission-space frame, the top-camera renderer."""
+"""What the envs share: argument checks, the mission-space frame, the episode seeds and rendering."""
 
 from __future__ import annotations
 
@@ -67,32 +67,6 @@ class Frame:
         return np.asarray(d) / self.half
 
 
-class TopCamera:
-    """Render the world's top-down camera ``top`` into an (height, width, 3) uint8 frame."""
-
-    def __init__(self, width: int = 640, height: int = 360) -> None:
-        self.width, self.height = width, height
-        self._renderer = None
-
-    def render(self, world) -> np.ndarray:
-        import mujoco
-
-        if self._renderer is None or self._renderer_model is not world.model:
-            self.close()
-            self._renderer = mujoco.Renderer(world.model, self.height, self.width)
-            self._renderer_model = world.model
-        # Positions only: mj_forward would also overwrite the solver warm start and change the run.
-        mujoco.mj_kinematics(world.model, world.data)
-        mujoco.mj_camlight(world.model, world.data)
-        self._renderer.update_scene(world.data, camera="top")
-        return self._renderer.render()
-
-    def close(self) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
-
-
 def check_render_mode(render_mode: Any, allowed: tuple[str, ...] = ("rgb_array",)) -> str | None:
     if render_mode is not None and render_mode not in allowed:
         raise ValueError(f"render_mode: expected None or one of {allowed}, got {render_mode!r}")
@@ -104,7 +78,7 @@ class TaskEnv:
 
     task: Any
     render_mode: str | None
-    _camera: TopCamera
+    _camera: Any  # covmj.render.camera.TopCamera
 
     def _episode_seed(self, seed: int | None) -> int:
         """The Simulation's seed: the env seed itself, or one drawn from the env's generator."""

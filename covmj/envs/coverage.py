@@ -18,6 +18,7 @@ from covmj.control import coverage
 from covmj.control.behaviours import REGISTRY
 from covmj.control.behaviours.base import saturate
 from covmj.envs import _common
+from covmj.render.camera import TopCamera
 
 
 
@@ -154,7 +155,7 @@ class CoverageEnv(_common.TaskEnv, gymnasium.Env):
         low, high = self.task.observation_bounds()
         self.observation_space = spaces.Box(low, high, dtype=np.float64)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(self.task.count, 2), dtype=np.float64)
-        self._camera = _common.TopCamera(width, height)
+        self._camera = TopCamera(width, height)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)

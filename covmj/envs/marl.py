@@ -16,6 +16,7 @@ from pettingzoo import ParallelEnv
 
 from covmj.envs import _common
 from covmj.envs.coverage import CoverageTask
+from covmj.render.camera import TopCamera
 
 _REL_LIMIT, _SPEED_RATIO_LIMIT = 2.5, 5.0  # neighbours: up to a diagonal away, faster than the agent
 
@@ -51,7 +52,7 @@ class CoverageParallelEnv(_common.TaskEnv, ParallelEnv):
         self._obs_space = spaces.Box(low, high, dtype=np.float64)
         self._act_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float64)
         self._rng = np.random.default_rng()
-        self._camera = _common.TopCamera(width, height)
+        self._camera = TopCamera(width, height)
 
     def observation_space(self, agent: str) -> spaces.Box:
         return self._obs_space

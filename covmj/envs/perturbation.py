@@ -23,6 +23,7 @@ from gymnasium import spaces
 
 from covmj.control.behaviours import REGISTRY
 from covmj.envs import _common
+from covmj.render.camera import TopCamera
 from covmj.scenario import Scenario, Team, agent_radius
 
 ROBOT_MODELS = ("epuck_holonomic", "epuck")  # holonomic or differential-drive e-pucks
@@ -280,7 +281,7 @@ class PerturbationEnv(_common.TaskEnv, gymnasium.Env):
         low, high = self.task.observation_bounds()
         self.observation_space = spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(self.task.action_size,), dtype=np.float32)
-        self._camera = _common.TopCamera(width, height)
+        self._camera = TopCamera(width, height)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
