@@ -6,10 +6,15 @@ every combination is validated by loading the scenario once here, before any run
 
 from __future__ import annotations
 
+import hashlib
 import itertools
+import json
+import math
 import re
 import sys
-from dataclasses import asdict, dataclass, field
+from collections import Counter
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
 from typing import Any, Sequence
 
 from covmj.experiments import presets
@@ -35,31 +40,75 @@ class Task:
     seed: int
     duration: float | None
     overrides: dict[str, Any] = field(default_factory=dict)  # preset, then params, as nested tables
+    fingerprint: str = ""  # the scenario file's and the preset's content (``fingerprint``); "" in older folders
 
     def as_dict(self) -> dict[str, Any]:
         return asdict(self)
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> "Task":
-        return cls(**d)
+        return cls(**{k: v for k, v in d.items() if k in _FIELDS})
+
+
+_FIELDS = {f.name for f in fields(Task)}
 
 
 def parse_set(text: str) -> tuple[str, list[Any]]:
-    """Parse ``section.key=v1,v2`` into the key and its values (TOML scalars; bare words are strings)."""
+    """Parse ``section.key=v1,v2`` into the key and its values (TOML values; bare words are strings).
+
+    Commas split values only outside quotes, brackets and braces, so ``"a,b",c`` is two strings and
+    ``[1, 2]`` one array.
+    """
     key, sep, rhs = text.partition("=")
     key = key.strip()
     if not sep or not key or not rhs.strip() or not re.fullmatch(r"[A-Za-z_][\w-]*(\.[\w-]+)+", key):
         raise ValueError(f"--set: expected SECTION.KEY=V1[,V2...], got {text!r}")
-    try:  # as one TOML array, so quoted strings and arrays may hold commas
-        values = tomllib.loads(f"v = [{rhs}]")["v"]
-    except tomllib.TOMLDecodeError:
-        values = []
-        for part in rhs.split(","):
-            try:
-                values.append(tomllib.loads(f"v = {part.strip()}")["v"])
-            except tomllib.TOMLDecodeError:
-                values.append(part.strip())
-    return key, values
+    return key, [_value(key, part.strip()) for part in _split(key, rhs)]
+
+
+def _split(key: str, rhs: str) -> list[str]:
+    """Split ``rhs`` at the commas outside TOML strings, arrays and inline tables."""
+    parts, depth, quote, start, i = [], 0, "", 0, 0
+    while i < len(rhs):
+        c = rhs[i]
+        if quote:
+            if c == "\\" and quote == '"':  # a basic string's escape; literal strings have none
+                i += 1
+            elif c == quote:
+                quote = ""
+        elif c in "\"'":
+            quote = c
+        elif c in "[{":
+            depth += 1
+        elif c in "]}":
+            depth -= 1
+        elif c == "," and depth == 0:
+            parts.append(rhs[start:i])
+            start = i + 1
+        i += 1
+    parts.append(rhs[start:])
+    if quote or depth:
+        raise ValueError(f"--set {key}: unbalanced quotes or brackets in {rhs!r}")
+    return parts
+
+
+def _value(key: str, text: str) -> Any:
+    """One value: TOML, or the text itself for a bare word (TOML dates and times are words here)."""
+    if not text:
+        raise ValueError(f"--set {key}: an empty value")
+    if not text.isprintable():  # a newline would let one value hide further TOML keys
+        raise ValueError(f"--set {key}: a value with control characters ({text!r})")
+    try:
+        value = tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError as err:
+        if re.search(r"[\"'\[\]{}]", text):  # meant as TOML, not a bare word: say what is wrong
+            raise ValueError(f"--set {key}: cannot read {text!r} ({err})") from None
+        return text
+    try:
+        json.dumps(value, allow_nan=True)
+    except TypeError:  # a TOML date or time
+        return text
+    return value
 
 
 def nested(key: str, value: Any) -> dict[str, Any]:
@@ -78,12 +127,20 @@ def merge(base: dict[str, Any], extra: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+MAX_TASKS = 100_000  # one sweep's tasks (each is a dict in memory and a folder on disk)
+MAX_SEED = 2**63 - 1  # seeds are stored as int64 in run.npz
+
+
 def expand(scenario: str, *, cases: Sequence[str | None] = (None,), preset_names: Sequence[str] = ("covmj",),
            avoidance: str = "on", sets: Sequence[str] = (), runs: int = 1, seed0: int = 0,
            duration: float | None = None) -> list[Task]:
     """Return every task of a sweep, each combination validated (a ``ScenarioError`` before any run)."""
-    if runs < 1:
+    if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
         raise ValueError(f"--runs: expected an integer >= 1, got {runs}")
+    if isinstance(seed0, bool) or not isinstance(seed0, int) or seed0 < 0:
+        raise ValueError(f"--seed0: expected an integer >= 0, got {seed0}")
+    if seed0 + runs - 1 > MAX_SEED:
+        raise ValueError(f"--seed0: the last seed {seed0 + runs - 1} is above {MAX_SEED} (2**63 - 1)")
     if duration is not None and not duration > 0:
         raise ValueError(f"--duration: expected a number > 0, got {duration:g}")
     modes = {"on": [True], "off": [False], "both": [True, False]}
@@ -97,11 +154,15 @@ def expand(scenario: str, *, cases: Sequence[str | None] = (None,), preset_names
     keys = [k for k, _ in swept]
     if len(set(keys)) != len(keys):
         raise ValueError(f"--set: a key is given twice ({', '.join(keys)})")
+    count = len(cases) * len(preset_names) * len(modes[avoidance]) * runs * math.prod(len(v) for _, v in swept)
+    if count > MAX_TASKS:
+        raise ValueError(f"--runs: this sweep has {count} runs; at most {MAX_TASKS} in one call")
     tasks: list[Task] = []
     for case in cases:
         loaded = load_scenario(path, case=case)
         for preset in preset_names:
             preset_overrides = presets.for_scenario(preset, loaded)
+            stamp = fingerprint(path, preset)
             for values in itertools.product(*(v for _, v in swept)):
                 params = dict(zip(keys, values))
                 overrides = preset_overrides
@@ -113,26 +174,55 @@ def expand(scenario: str, *, cases: Sequence[str | None] = (None,), preset_names
                         tasks.append(Task(id=task_id(base.name, case, preset, on, params, seed, duration),
                                           scenario=str(path), name=base.name, case=case, preset=preset,
                                           avoidance=on, params=params, seed=seed, duration=duration,
-                                          overrides=overrides))
+                                          overrides=overrides, fingerprint=stamp))
+    ids = Counter(t.id for t in tasks)
+    if len(ids) != len(tasks):  # same setting twice (e.g. --case i --case i), or a hash collision
+        twice = next(k for k, n in ids.items() if n > 1)
+        raise ValueError(f"the sweep names one run twice ({twice}); is a case, preset or value repeated?")
     return tasks
+
+
+def fingerprint(scenario: str | Path, preset: str) -> str:
+    """Return a hash of what a task's result depends on besides its parameters: the scenario file's bytes
+    and the preset's content (an edit of either between sweep calls must not mix two versions)."""
+    h = hashlib.sha256()
+    for part in (Path(scenario).read_bytes(), json.dumps(presets.load(preset), sort_keys=True).encode()):
+        h.update(len(part).to_bytes(8, "little") + part)
+    return h.hexdigest()[:16]
+
+
+def setting_hash(name: str, case: str | None, preset: str, avoidance: bool, params: dict[str, Any],
+                 duration: float | None) -> str:
+    """Return 12 hex digits naming a setting exactly (every value as JSON: 0.01000001 and 0.01000002 differ)."""
+    content = json.dumps([name, case, preset, avoidance, sorted(params.items()), duration], allow_nan=True)
+    return hashlib.sha256(content.encode()).hexdigest()[:12]
+
+
+_SLUG = 100  # characters of the readable part of an id at most (a folder name may have 255 bytes)
 
 
 def task_id(name: str, case: str | None, preset: str, avoidance: bool, params: dict[str, Any], seed: int,
             duration: float | None) -> str:
-    """Return a run's folder name: readable, unique within a sweep, stable across invocations."""
+    """Return a run's folder name: a readable slug, the setting's hash and the seed.
+
+    Unique by construction (the hash covers every value exactly; the slug only reads well), stable
+    across invocations and orders of ``--set``, and never a hidden name.
+    """
     parts = [name, case or "base", preset, "avoid" if avoidance else "noavoid"]
-    parts += [f"{k}={_slug(v)}" for k, v in params.items()]
+    parts += [f"{k}={_slug(v)}" for k, v in sorted(params.items())]
     if duration is not None:
         parts.append(f"d{duration:g}")
-    parts.append(f"s{seed:04d}")
-    return "_".join(re.sub(r"[^A-Za-z0-9.=+-]", "-", p) for p in parts)
+    slug = "_".join(re.sub(r"[^A-Za-z0-9.=+-]", "-", p) for p in parts)
+    slug = slug[:_SLUG].lstrip(".") or "run"
+    return f"{slug}_{setting_hash(name, case, preset, avoidance, params, duration)}_s{seed:04d}"
 
 
 def _slug(value: Any) -> str:
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, float):
-        return f"{value:g}"
+        short = f"{value:g}"
+        return short if float(short) == value or value != value else repr(value)  # 0.01000001 stays so
     if isinstance(value, (list, tuple)):
         return "+".join(_slug(v) for v in value)
     return str(value)

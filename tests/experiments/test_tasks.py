@@ -61,3 +61,59 @@ def test_unknown_key_is_the_scenario_error_before_any_run(tmp_path, capsys) -> N
     err = capsys.readouterr().err.strip()
     assert rc == 2 and len(err.splitlines()) == 1 and "sensing.noise" in err
     assert not (tmp_path / "s").exists()
+
+
+@pytest.mark.parametrize("values", ["sensing.noise=0.01000001,0.01000002", 'teams.epucks.name="a b","a-b"'])
+def test_distinct_values_are_distinct_runs(values: str) -> None:
+    tasks = expand("smoke_mixed", sets=[values], runs=2, duration=1.0)
+    assert len({t.id for t in tasks}) == len(tasks) == 4
+    assert all(not t.id.startswith(".") and "/" not in t.id and len(t.id) < 200 for t in tasks)
+
+
+def test_ids_are_stable_whatever_the_order_of_the_keys_and_readable() -> None:
+    a = expand("perturbation", cases=["i"], sets=["sensing.noise=0.01000001", "coverage.gain=2"], runs=1)
+    b = expand("perturbation", cases=["i"], sets=["coverage.gain=2", "sensing.noise=0.01000001"], runs=1)
+    assert a[0].id == b[0].id and a[0].id.startswith("perturbation_i_covmj_avoid_coverage.gain=2_"
+                                                     "sensing.noise=0.01000001_")
+    assert a[0].id.endswith("_s0000")
+    long = expand("smoke_mixed", sets=[f"teams.epucks.name={'x' * 300}"], runs=1)
+    assert len(long[0].id) < 200
+
+
+def test_quoted_values_keep_their_commas() -> None:
+    assert parse_set('teams.epucks.name="a,b",c') == ("teams.epucks.name", ["a,b", "c"])
+    assert parse_set("teams.epucks.name='a,\"b',[1, 2],{x = 1}") == ("teams.epucks.name", ['a,"b', [1, 2], {"x": 1}])
+    assert parse_set('a.b="x\\",y",z') == ("a.b", ['x",y', "z"])
+    assert parse_set("a.b=2024-01-01,bare words") == ("a.b", ["2024-01-01", "bare words"])
+    for bad, message in (('a.b="x', "unbalanced"), ("a.b=[1, 2", "unbalanced"), ("a.b=1,,2", "an empty value"),
+                         ('a.b="x" y', "cannot read"), ("a.b=1\nc = 2", "a value with control characters")):
+        with pytest.raises(ValueError, match=f"--set a.b: {message}"):
+            parse_set(bad)
+
+
+def test_tasks_carry_the_fingerprint_of_the_scenario_and_preset_content(tmp_path) -> None:
+    from pathlib import Path
+
+    text = Path(load_scenario("smoke_mixed").path).read_text()
+    mine = tmp_path / "mine.toml"
+    mine.write_text(text)
+    stamp = {t.preset: t.fingerprint for t in expand(str(mine), preset_names=["covmj", "paper"], runs=1)}
+    assert stamp["covmj"] != stamp["paper"]
+    mine.write_text(text + "\n# an edit\n")
+    assert expand(str(mine), runs=1)[0].fingerprint != stamp["covmj"]
+    assert expand(str(mine), runs=1)[0].id == expand(str(mine), runs=1)[0].id
+
+
+def test_a_sweep_has_a_bounded_number_of_runs() -> None:
+    with pytest.raises(ValueError, match="--runs: this sweep has 200000 runs; at most 100000 in one call"):
+        expand("perturbation", cases=["i"], runs=200_000)
+
+
+@pytest.mark.parametrize("args, message", [(["--seed0", "-3"], "--seed0: expected an integer >= 0, got -3"),
+                                           (["--seed0", str(2**63)], "--seed0: the last seed")])
+def test_bad_seeds_are_one_line_before_anything(tmp_path, capsys, args, message) -> None:
+    argv = ["sweep", "perturbation", "--case", "i", "--runs", "1", *args, "--out", str(tmp_path / "s"), "--quiet"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"covmj: error: {message}") and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "s").exists()
