@@ -92,7 +92,8 @@ def _experiment_parsers(sub) -> None:
     sweep.add_argument("--set", action="append", default=[], metavar="KEY=V1,V2",
                        help="sweep a scenario key over values (TOML scalars), e.g. sensing.noise=0.01,0.05")
     sweep.add_argument("--duration", type=float, default=None, help="simulated seconds (default: the file's)")
-    sweep.add_argument("--workers", type=int, default=None, help="parallel runs (default: CPU count)")
+    sweep.add_argument("--workers", type=int, default=None,
+                       help="parallel runs (default: the CPUs, no more than the runs; at most 4 per CPU)")
     sweep.add_argument("--ray", nargs="?", const="", default=None, metavar="ADDRESS",
                        help="run on Ray: a local instance, or a cluster at ADDRESS (auto or HOST:PORT)")
     sweep.add_argument("--out", type=Path, required=True, help="the sweep folder")
@@ -216,7 +217,7 @@ def _dispatch(args: argparse.Namespace, state: _State) -> int:
     if args.command == "list":
         return _list()
     if args.command in ("sweep", "report"):  # a sweep folder is resumed in place: its own checks
-        return _experiment(args)
+        return _experiment(args, state)
     if args.command == "render":
         if args.out is not None:
             check_output_file(args.out, "--out")
@@ -256,7 +257,7 @@ def check_output_file(path: str | Path, what: str = "-o") -> None:
     atomic.check_writable(path, what, beside=True)
 
 
-def _experiment(args) -> int:
+def _experiment(args, state: _State) -> int:
     check_output_folder(args.output if args.command == "report" else args.out, "-o" if args.command == "report" else "--out")
     if args.command == "report":
         from covmj.experiments.report import make_report
@@ -270,13 +271,12 @@ def _experiment(args) -> int:
     todo = tasks.expand(args.scenario, cases=args.case or [None], preset_names=args.preset or ["covmj"],
                         avoidance=args.avoidance, sets=args.set, runs=args.runs, seed0=args.seed0,
                         duration=args.duration)
-    workers = args.workers if args.workers is not None else (os.cpu_count() or 1)
-    where = backends.backend(workers, ray=args.ray is not None, address=args.ray or None)
+    where = backends.backend(args.workers, ray=args.ray is not None, address=args.ray or None)
     try:
         done = run_sweep(todo, args.out, where, quiet=args.quiet, command=_sweep_command(args))
     except SweepInterrupted as err:
         print(f"covmj: {err}", file=sys.stderr)
-        return 130
+        return 143 if state.signal == signal.SIGTERM else 130
     print(f"{done.total} runs in {args.out}: {done.skipped} already done, {done.ran} ran "
           f"({done.failed} failed) in {done.wall_s:.1f} s; table {args.out / 'runs.csv'}")
     return 1 if done.failed else 0

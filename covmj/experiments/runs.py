@@ -68,12 +68,17 @@ def _number(v: Any) -> bool:
 
 
 def load(sweep: Path) -> tuple[list[Group], list[dict[str, Any]]]:
-    """Return the groups of complete runs (in a stable order) and the failed records."""
+    """Return the groups of complete runs (in a stable order) and the others: failed, or stopped early
+    (a summary whose status is not "ok", e.g. "diverged": its figures cover part of the run only)."""
     groups: dict[tuple, Group] = {}
     failed = []
     for rec in store.records(sweep):
         if "error" in rec:
             failed.append(rec)
+            continue
+        status = rec["summary"].get("status", "ok")
+        if status != "ok":
+            failed.append({**rec, "error": f"{status}: {rec['summary'].get('error', '')}".rstrip(": ")})
             continue
         task = rec["task"]
         setting = {"scenario": task["name"], "case": task["case"], "preset": task["preset"],

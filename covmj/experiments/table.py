@@ -1,23 +1,40 @@
 """The tidy table: one CSV row per run, its parameters and the summary's scalar figures.
 
-Columns: ``id, status, error, scenario, case, preset, avoidance, seed, duration``, one column per swept
-key (e.g. ``sensing.noise``), ``task_wall_s``, ``task_cpu_s``, then the summary flattened with dotted names
-(``collisions.total``, ``collisions.by_kind.robot-robot``, ``coverage_ratio_final``,
-``metrics.swept_fraction.spiral``, ``metrics.recharges.0``, ...). Lists of numbers get their index;
-collision counts absent from a run are 0; the event list stays in summary.json.
+Columns: ``id, status, error``, the task's fields (``TASK_COLUMNS``: scenario, case, preset, avoidance,
+seed, duration), one column per swept key (e.g. ``sensing.noise``), ``task_wall_s``, ``task_cpu_s``, then
+the summary flattened with dotted names (``collisions.total``, ``coverage_ratio_final``,
+``metrics.swept_fraction.spiral``, ``metrics.recharges.0``, ...), with every collision kind, cause and
+taxonomy class after ``collisions.total`` (``collisions.by_kind.robot-robot``, ...: always all of them, 0
+where a run had none, so that tables of different sweeps concatenate). Lists of numbers get their index; the
+event list stays in summary.json. ``status`` is ``done`` (the run completed), ``diverged`` or ``failed``
+(the task raised, or the run stopped early), with ``error`` saying why.
 """
 
 from __future__ import annotations
 
 import csv
-import os
-import tempfile
+import functools
 from pathlib import Path
 from typing import Any, Iterable
 
+from covmj import atomic
+
 TABLE = "runs.csv"
-_TASK_COLUMNS = ("id", "status", "error", "scenario", "case", "preset", "avoidance", "seed", "duration")
-_SKIP = {"collisions.events", "scenario", "case", "seed", "avoidance"}  # events: not scalar; rest: in task columns
+# Table column -> the task's field; a new task field (e.g. the plant) is one entry here.
+TASK_COLUMNS = {"scenario": "name", "case": "case", "preset": "preset", "avoidance": "avoidance", "seed": "seed",
+                "duration": "duration"}
+_SKIP = {"collisions.events", "scenario", "case", "seed", "avoidance", "status", "error"}  # in the task's columns
+
+
+@functools.lru_cache(maxsize=None)
+def count_columns() -> tuple[str, ...]:
+    """Every collision count column, whatever happened: each kind, cause and taxonomy class."""
+    from covmj.control.causes import CAUSES
+    from covmj.control.taxonomy import CLASSES
+    from covmj.physics.collisions import KINDS
+
+    return tuple([f"collisions.by_kind.{k}" for k in KINDS] + [f"collisions.by_cause.{c}" for c in CAUSES]
+                 + [f"collisions.by_class.{c}" for c in CLASSES])
 
 
 def flatten(value: Any, prefix: str = "") -> dict[str, Any]:
@@ -39,45 +56,47 @@ def flatten(value: Any, prefix: str = "") -> dict[str, Any]:
 def row(rec: dict[str, Any]) -> dict[str, Any]:
     """Return the table row of one stored run (see ``covmj.experiments.store.records``)."""
     task = rec["task"]
-    out: dict[str, Any] = {"id": task["id"], "status": "failed" if "error" in rec else "done",
-                           "error": rec.get("error", ""), "scenario": task["name"], "case": task["case"] or "",
-                           "preset": task["preset"], "avoidance": task["avoidance"], "seed": task["seed"],
-                           "duration": task["duration"] if task["duration"] is not None else ""}
+    summary = rec.get("summary")
+    if summary is None:
+        status, error = "failed", rec.get("error", "")
+    else:
+        run_status = summary.get("status", "ok")
+        status, error = ("done", "") if run_status == "ok" else (run_status, summary.get("error", ""))
+    out: dict[str, Any] = {"id": task["id"], "status": status, "error": error}
+    for column, name in TASK_COLUMNS.items():
+        out[column] = task.get(name)
+    out["case"] = out["case"] or ""
     out.update(task["params"])
     out["task_wall_s"] = rec.get("task_wall_s", "")
     out["task_cpu_s"] = rec.get("task_cpu_s", "")
-    if "summary" in rec:
-        for key, value in flatten(rec["summary"]).items():
-            if key in ("status", "error"):  # the run's own status ("ok"), beside the task's ("done")
-                out[f"run_{key}"] = value
-            elif key not in out:  # the task's columns already say scenario, case, seed, avoidance
-                out[key] = value
+    if summary is not None:
+        for key, value in flatten(summary).items():
+            if key.startswith("collisions.by_"):
+                continue
+            out.setdefault(key, value)
+            if key == "collisions.total":  # the counts follow the total, every one of them
+                out.update(dict.fromkeys(count_columns(), 0))
+        out.update({k: v for k, v in flatten(summary).items() if k.startswith("collisions.by_")})
+        out.update({k: 0 for k in count_columns() if k not in out})
     return out
 
 
 def write(out: Path, recs: Iterable[dict[str, Any]]) -> Path:
     """Write ``out/runs.csv`` atomically from the stored runs; return its path."""
+    recs = list(recs)
     rows = [row(r) for r in recs]
-    columns: dict[str, None] = dict.fromkeys(_TASK_COLUMNS)
+    columns: dict[str, None] = dict.fromkeys(["id", "status", "error", *TASK_COLUMNS])
+    for r in recs:
+        columns.update(dict.fromkeys(r["task"]["params"]))
+    columns.update(dict.fromkeys(["task_wall_s", "task_cpu_s"]))
     for r in rows:
         columns.update(dict.fromkeys(r))
-    for r in rows:
-        if r["status"] == "done":
-            for c in columns:
-                if c.startswith(("collisions.by_kind.", "collisions.by_class.")):
-                    r.setdefault(c, 0)
+    columns.update(dict.fromkeys(count_columns()))  # a table of failed runs only has them too
     path = out / TABLE
-    fd, tmp = tempfile.mkstemp(dir=out, prefix=f".{TABLE}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=list(columns), restval="")
-            writer.writeheader()
-            writer.writerows({k: _cell(v) for k, v in r.items()} for r in rows)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    with atomic.replacing(path, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(columns), restval="")
+        writer.writeheader()
+        writer.writerows({k: _cell(v) for k, v in r.items()} for r in rows)
     return path
 
 

@@ -44,3 +44,44 @@ def test_interrupted_sweep_resumes_to_completion_and_records_the_failed_run(tmp_
     assert all("StartPlacementError" in r["error"] for r in rows if r["status"] == "failed")
     statuses = [t["status"] for t in json.loads((out / "manifest.json").read_text())["tasks"]]
     assert sorted(statuses) == ["done"] * 4 + ["failed"] * 4
+
+
+def _wait_for_summary(out: Path, p: subprocess.Popen, timeout: float = 120) -> None:
+    deadline = time.time() + timeout
+    while time.time() < deadline and p.poll() is None and not list(out.glob("runs/*/summary.json")):
+        time.sleep(0.02)
+
+
+def test_sigterm_says_what_is_there(tmp_path: Path, cli, cli_env) -> None:
+    out = tmp_path / "sweep"
+    p = subprocess.Popen(cli("sweep", "recharging", "--runs", "4", "--duration", "60", "--workers", "1", "--quiet",
+                             "--out", str(out)), env=cli_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    _wait_for_summary(out, p)
+    p.send_signal(signal.SIGTERM)
+    _, err = p.communicate(timeout=60)
+    kept = len(list(out.glob("runs/*/summary.json")))
+    assert p.returncode == 143, err
+    assert err.strip().splitlines()[-1].startswith(f"covmj: interrupted: {kept} of 4 runs complete in {out}")
+    assert 1 <= kept < 4
+
+
+def test_a_driver_killed_at_any_moment_leaves_no_worker_and_resumes_to_the_same_runs(
+        tmp_path: Path, cli, cli_env, summaries, pool_sweep: Path, processes) -> None:
+    out = tmp_path / "sweep"
+    args = cli("sweep", "perturbation", "--case", "i", "--runs", "3", "--duration", "1.5", "--workers", "2",
+               "--quiet", "--out", str(out))
+    for when in ("starting", "after a run", "after a run"):
+        p = subprocess.Popen(args, env=cli_env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        if when == "starting":
+            time.sleep(1.0)
+        else:
+            _wait_for_summary(out, p)
+        children = processes.children(p.pid)
+        p.kill()
+        p.wait()
+        left = processes.outlived(children)
+        assert not left, f"{len(left)} worker(s) outlived a driver killed {when} by 10 s"
+    r = subprocess.run(args, env=cli_env, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert summaries(out) == summaries(pool_sweep)
+    assert not [f for f in out.rglob("*") if f.name.startswith(".")]
