@@ -169,7 +169,8 @@ def repair(out: Path) -> list[str]:
 def write_outcome(out: Path, outcome: Outcome) -> None:
     """Store a finished task: its run folder (renamed into place when complete), or its failed marker.
 
-    Interrupts wait for the store to end (a few tenths of a second), so Ctrl-C never leaves half of it.
+    An interrupt meanwhile leaves only covmj's temporaries (``repair`` removes them); the sweep holds
+    interrupts until the store ends (a few tenths of a second).
     """
     from covmj.recorder import Result
 
@@ -179,15 +180,14 @@ def write_outcome(out: Path, outcome: Outcome) -> None:
     marker = runs / f"{task_id}{_FAILED}"
     info = {"task": outcome.task, "task_wall_s": round(outcome.task_wall_s, 4),
             "task_cpu_s": round(outcome.task_cpu_s, 4), "worker_pid": outcome.pid}
-    with atomic.deferred_interrupts():
-        if outcome.error is not None:
-            write_json(marker, {**info, "error": outcome.error, "traceback": outcome.trace})
-            return
-        with atomic.temp_folder(runs, task_id) as tmp:
-            Result(summary=outcome.summary or {}, series=outcome.series).write(tmp)  # the pair, as covmj run
-            write_json(tmp / "task.json", info)
-            atomic.swap_folder(tmp, run_dir(out, task_id))
-        marker.unlink(missing_ok=True)
+    if outcome.error is not None:
+        write_json(marker, {**info, "error": outcome.error, "traceback": outcome.trace})
+        return
+    with atomic.temp_folder(runs, task_id) as tmp:
+        Result(summary=outcome.summary or {}, series=outcome.series).write(tmp)  # the pair, as covmj run
+        write_json(tmp / "task.json", info)
+        atomic.swap_folder(tmp, run_dir(out, task_id))
+    marker.unlink(missing_ok=True)
 
 
 def records(out: Path, summaries: bool = True) -> Iterator[dict[str, Any]]:

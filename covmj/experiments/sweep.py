@@ -75,10 +75,11 @@ def _run(tasks: Sequence[Task], out: Path, backend: PoolBackend | RayBackend, qu
         if pending:
             with backend:
                 for outcome in backend.map([t.as_dict() for t in pending]):
-                    store.write_outcome(out, outcome)
-                    ran += 1
-                    failed += outcome.error is not None
-                    busy += outcome.task_wall_s
+                    with atomic.deferred_interrupts():  # a run being stored is stored (and counted) first
+                        store.write_outcome(out, outcome)
+                        ran += 1
+                        failed += outcome.error is not None
+                        busy += outcome.task_wall_s
                     if bar is not None:
                         bar.set_postfix(failed=failed, refresh=False)
                         bar.update(1)
