@@ -28,7 +28,7 @@ def cpus() -> int:
 
 def max_workers() -> int:
     """The most parallel runs this machine is asked for: 4 per CPU (each worker holds MuJoCo and numba,
-    about 0.3 GB; more than a few per core only costs memory)."""
+    about 0.22 GB after a run; more than a few per core only costs memory)."""
     return 4 * cpus()
 
 
