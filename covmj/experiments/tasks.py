@@ -13,7 +13,7 @@ import math
 import re
 import sys
 from collections import Counter
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -44,13 +44,6 @@ class Task:
 
     def as_dict(self) -> dict[str, Any]:
         return asdict(self)
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> "Task":
-        return cls(**{k: v for k, v in d.items() if k in _FIELDS})
-
-
-_FIELDS = {f.name for f in fields(Task)}
 
 
 def parse_set(text: str) -> tuple[str, list[Any]]:
