@@ -14,7 +14,9 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Iterator, Sequence
 
-from covmj.recorder import check_result_dir, deferred_interrupts, on_grid
+from covmj import atomic
+from covmj.atomic import deferred_interrupts
+from covmj.recorder import check_result_dir, on_grid
 from covmj.scenario import ScenarioError, bundled_scenarios, check_duration, load_scenario
 
 
@@ -234,14 +236,10 @@ def check_output_dir(path: str | Path, what: str = "--out") -> None:
     """Raise ``ValueError`` (one line naming ``what``) unless a result folder can be written at ``path``.
 
     It must be absent, an empty folder or an earlier result (it is replaced as a whole), not below a file,
-    and its parent (or nearest existing ancestor) writable. Cheap: call it before any work.
+    and its parent (or nearest existing ancestor) must take real bytes. Cheap: call it before any work.
     """
-    path = Path(path)
-    try:
-        check_result_dir(path)
-    except ValueError as err:
-        raise ValueError(f"{what} {err}") from None
-    _check_writable_place(path, what)
+    check_result_dir(path, what)
+    atomic.check_writable(path, what, beside=True)
 
 
 def check_output_folder(path: str | Path, what: str) -> None:
@@ -249,27 +247,13 @@ def check_output_folder(path: str | Path, what: str) -> None:
     path = Path(path)
     if path.exists() and not path.is_dir():
         raise ValueError(f"{what} {path}: is a file, not a folder")
-    _check_writable_place(path, what, include_self=True)
+    atomic.check_writable(path, what)
 
 
 def check_output_file(path: str | Path, what: str = "-o") -> None:
-    """Raise ``ValueError`` (one line naming ``what``) unless a file can be written at ``path``."""
-    path = Path(path)
-    if path.is_dir():
-        raise ValueError(f"{what} {path}: is a folder; expected a file name")
-    _check_writable_place(path, what)
-
-
-def _check_writable_place(path: Path, what: str, include_self: bool = False) -> None:
-    ancestor = path.absolute() if include_self else path.absolute().parent
-    while not ancestor.exists():
-        ancestor = ancestor.parent
-    if not ancestor.is_dir():
-        raise ValueError(f"{what} {path}: {ancestor} is a file, not a folder")
-    try:  # a real probe: permission bits say nothing to root, read-only mounts or full quotas
-        os.rmdir(tempfile.mkdtemp(dir=ancestor, prefix=".covmj-probe-"))
-    except OSError as err:
-        raise ValueError(f"{what} {path}: cannot write in {ancestor}: {err.strerror or err}") from None
+    """Raise ``ValueError`` (one line naming ``what``) unless a regular file can be written at ``path``."""
+    atomic.check_regular(path, what)
+    atomic.check_writable(path, what, beside=True)
 
 
 def _experiment(args) -> int:
@@ -336,25 +320,9 @@ def _simulation(scenario, **options: Any):
 
 def _mjcf(scenario, args) -> int:
     sim = _simulation(scenario, seed=args.seed)
-    write_file_atomically(args.output, sim.world.to_xml().encode())
+    atomic.write_text(args.output, sim.world.to_xml())
     print(f"wrote {args.output} ({sim.world.n} agents); view it with: python -m mujoco.viewer --mjcf={args.output}")
     return 0
-
-
-def write_file_atomically(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` through a temporary file beside it and a rename; the file follows the umask."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        mask = os.umask(0)
-        os.umask(mask)
-        os.chmod(tmp, 0o666 & ~mask)  # mkstemp makes 0600
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
 
 
 def _run(scenario, args, state: _State) -> int:

@@ -11,22 +11,18 @@ folder swapped in with a rename, so an interrupted run never leaves a half-writt
 
 from __future__ import annotations
 
-import ctypes
 import json
 import math
 import os
 import shutil
-import signal
-import sys
-import tempfile
 from collections import Counter
-from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterator, Mapping, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from covmj import atomic
 from covmj.control.causes import CAUSES
 from covmj.control.taxonomy import CLASSES, LabelledEvent
 
@@ -100,97 +96,32 @@ class Result:
         The pair is written into a temporary folder beside ``out_dir`` and swapped in with one rename, so
         at every instant ``out_dir`` holds either the complete earlier pair or the complete new one (an
         interrupt leaves the earlier one and no temporaries). An existing ``out_dir`` is replaced as a
-        whole; it must hold nothing but an earlier result (``RESULT_FILES``). ``extra`` maps further file
-        names (e.g. ``"video.mp4"``) to files that are moved into the folder with the pair.
+        whole; it must hold nothing but an earlier result (``RESULT_FILES``). ``extra`` maps further result
+        files (``"video.mp4"``) to files that are moved into the folder with the pair.
         Files and folder follow the umask. ``summary.json`` is strict JSON (non-finite numbers are null).
         """
         out = Path(out_dir)
         check_result_dir(out)
+        for name in extra or {}:
+            if name not in RESULT_FILES[2:]:  # a name is a path: "../x" would land outside the folder
+                raise ValueError(f"extra: expected one of {', '.join(RESULT_FILES[2:])}, got {name!r}")
+        for key, array in self.series.items():
+            if np.asarray(array).dtype.hasobject:  # np.save would pickle it; run.npz loads without pickle
+                raise ValueError(f"series {key}: expected plain numbers or strings, got Python objects")
         text = json.dumps(strict_json(self.summary), indent=2, allow_nan=False)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp"))
-        try:
-            os.chmod(tmp, 0o777 & ~_umask())  # mkdtemp makes 0700; a result folder follows the umask
-            with open(tmp / "run.npz", "wb") as f:  # open() follows the umask (mkstemp would make 0600)
+        with atomic.temp_folder(out.parent, out.name) as tmp:
+            with atomic.replacing(tmp / "run.npz") as f:
                 np.savez_compressed(f, **self.series)
-            (tmp / "summary.json").write_text(text + "\n")
+            atomic.write_text(tmp / "summary.json", text + "\n")
             for name, src in (extra or {}).items():
                 shutil.move(os.fspath(src), tmp / name)  # may come from another file system
-            _swap_in(tmp, out)
-        finally:
-            shutil.rmtree(tmp, ignore_errors=True)  # after the swap it holds the earlier result
+            atomic.swap_folder(tmp, out)
         return out
 
 
-def check_result_dir(out: Path) -> None:
+def check_result_dir(out: str | Path, what: str = "") -> None:
     """Raise ``ValueError`` unless ``out`` is absent, an empty folder, or a folder holding only a result."""
-    if out.is_symlink():  # swapping folders would replace the link, not what it points to
-        raise ValueError(f"{out}: is a symbolic link; expected a folder")
-    if out.exists() and not out.is_dir():
-        raise ValueError(f"{out}: expected a folder, but it is a file")
-    if out.is_dir():
-        others = sorted(p.name for p in out.iterdir() if p.name not in RESULT_FILES)
-        if others:  # replacing the folder as a whole would delete them
-            raise ValueError(f"{out}: holds files that are not a covmj result ({', '.join(others[:3])}"
-                             f"{', ...' if len(others) > 3 else ''}); expected a new folder or an earlier result")
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
-_RENAME_EXCHANGE = 2  # renameat2 flag (Linux >= 3.15): swap two paths atomically
-
-
-@contextmanager
-def deferred_interrupts() -> Iterator[None]:
-    """Hold SIGINT and SIGTERM until the block ends (they are delivered then); a no-op where unsupported."""
-    if not hasattr(signal, "pthread_sigmask"):
-        yield
-        return
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
-    try:
-        yield
-    finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
-
-
-def _swap_in(new: Path, out: Path) -> None:
-    """Make ``new`` be ``out``; an earlier ``out`` ends up at ``new`` (the caller removes it)."""
-    with deferred_interrupts():  # an interrupt waits for the swap to end
-        if not out.exists():
-            os.rename(new, out)
-        elif not _exchange(new, out):
-            # No atomic exchange here: rename the old folder aside, the new one in, then restore on failure.
-            aside = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.", suffix=".old.tmp"))
-            os.rmdir(aside)
-            os.rename(out, aside)
-            try:
-                os.rename(new, out)
-            except BaseException:
-                os.rename(aside, out)
-                raise
-            os.rename(aside, new)
-
-
-def _exchange(a: Path, b: Path) -> bool:
-    """Swap ``a`` and ``b`` with one ``renameat2(RENAME_EXCHANGE)``; False where the system lacks it."""
-    if not sys.platform.startswith("linux"):
-        return False
-    try:
-        libc = ctypes.CDLL(None, use_errno=True)
-        renameat2 = libc.renameat2
-    except (OSError, AttributeError):
-        return False
-    at_fdcwd = -100
-    if renameat2(at_fdcwd, os.fsencode(a), at_fdcwd, os.fsencode(b), _RENAME_EXCHANGE) == 0:
-        return True
-    errno = ctypes.get_errno()
-    if errno in (22, 38, 95):  # EINVAL, ENOSYS, EOPNOTSUPP: the file system cannot exchange
-        return False
-    raise OSError(errno, os.strerror(errno), str(b))
+    atomic.check_replaceable_folder(out, RESULT_FILES, what)
 
 
 def strict_json(value: Any) -> Any:
