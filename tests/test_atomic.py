@@ -7,6 +7,8 @@ import signal
 import stat
 import subprocess
 import sys
+import threading
+import time
 from pathlib import Path
 
 import pytest
@@ -133,14 +135,36 @@ def test_leftovers_are_recognised_by_name_and_nothing_else_is_touched(tmp_path: 
 
 def test_deferred_interrupts_hold_a_signal_until_the_block_ends() -> None:
     got = []
+    stop = threading.Event()
+    other = threading.Thread(target=stop.wait)  # a process signal may be taken by any thread (tqdm's monitor)
+    other.start()
     old = signal.signal(signal.SIGTERM, lambda *a: got.append("term"))
     try:
         with atomic.deferred_interrupts():
             os.kill(os.getpid(), signal.SIGTERM)
+            for _ in range(1000):  # give the handler every chance to run
+                time.sleep(0)
             assert got == []
         assert got == ["term"]
+        assert signal.getsignal(signal.SIGTERM) is not None and got == ["term"]
     finally:
         signal.signal(signal.SIGTERM, old)
+        stop.set()
+        other.join()
+
+
+def test_deferred_interrupts_in_a_thread_mask_the_signals() -> None:
+    seen = []
+
+    def work() -> None:
+        with atomic.deferred_interrupts():
+            seen.append(signal.SIGINT in signal.pthread_sigmask(signal.SIG_BLOCK, set()))
+        seen.append(signal.SIGINT in signal.pthread_sigmask(signal.SIG_BLOCK, set()))
+
+    t = threading.Thread(target=work)
+    t.start()
+    t.join()
+    assert seen == [True, False]
 
 
 def test_check_writable_names_what_is_wrong(tmp_path: Path) -> None:
