@@ -102,7 +102,7 @@ BAD = [
     ("too few vertices", ("[[0, 0], [1, 0], [1, 1], [0, 1]]", "[[0, 0], [1, 0]]"),
      r"mission_space\.polygon: expected at least 3 vertices"),
     ("ctrl_dt not a multiple", ("[scenario]", "[physics]\nsim_dt = 0.002\nctrl_dt = 0.051\n[scenario]"),
-     r"physics\.ctrl_dt: expected an integer multiple"),
+     r"physics\.ctrl_dt: expected a whole number of physics steps \(physics\.sim_dt = 0\.002 s\), e\.g\. 0\.05 or 0\.052"),
     ("negative noise", ("[scenario]", "[sensing]\nnoise = -0.01\n[scenario]"), r"sensing\.noise: expected a number >= 0"),
     ("alpha out of range", ("[scenario]", "[avoidance]\nalpha_cooperative = 1.5\n[scenario]"),
      r"avoidance\.alpha_cooperative: expected a number in \[0, 1\]"),
@@ -215,3 +215,44 @@ def test_bundled_files_nest_far_below_the_limit() -> None:
 
     for path in bundled_scenarios():
         assert nesting_depth(path.read_text())[0] <= 4 < MAX_NESTING
+
+
+def test_behaviour_tables_come_from_the_registry(monkeypatch) -> None:
+    """A new behaviour is one class: its table is read, typed and checked with no edit in covmj/scenario/."""
+    import dataclasses
+
+    from covmj.control.behaviours import Behaviour, Recharging
+    from covmj.scenario import scenario_from_dict
+
+    @dataclasses.dataclass(frozen=True)
+    class Dance:
+        tempo: float = 1.0
+
+    class Dancing(Behaviour):
+        kind, section, config = "dancing", "dance", Dance
+
+        @classmethod
+        def check(cls, config, teams, region, checks) -> None:
+            checks.positive(config.tempo, "dance.tempo")
+
+    monkeypatch.setitem(REGISTRY, "dancing", Dancing)
+    raw = tomllib.loads(BASE.replace('model = "khepera3"', 'model = "khepera3"\nbehaviour = "dancing"') +
+                        "\n[dance]\ntempo = 2.0\n")
+    s = scenario_from_dict(raw, where="d.toml")
+    assert s.dance == Dance(2.0) and s.section(Dance) == Dance(2.0) and s.section("dance") == Dance(2.0)
+    assert s.recharging is None and s.section(Recharging) is None
+    with pytest.raises(ScenarioError, match=r"^d\.toml: dance\.tempo: expected a number > 0, got -1$"):
+        scenario_from_dict({**raw, "dance": {"tempo": -1.0}}, where="d.toml")
+    with pytest.raises(ScenarioError, match=r"^d\.toml: dance\.tmpo: unknown key"):
+        scenario_from_dict({**raw, "dance": {"tmpo": 1.0}}, where="d.toml")
+    assert s.replace(dance=None).dance is None and s.replace(dance=Dance(3.0)).section(Dance).tempo == 3.0
+
+
+def test_the_recharging_table_is_typed_and_read_by_name() -> None:
+    from covmj.control.behaviours import Recharging
+
+    s = load_scenario("recharging")
+    assert isinstance(s.section(Recharging), Recharging) and s.recharging is s.section(Recharging)
+    assert load_scenario("sweeping").recharging is None
+    with pytest.raises(AttributeError):
+        s.no_such_table  # noqa: B018
