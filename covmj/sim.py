@@ -20,7 +20,7 @@ from typing import Callable, Iterable, Mapping, Protocol
 import numpy as np
 from shapely.geometry import Point
 
-from covmj.control import causes, coverage, nonholonomic, orca, sensing, squeeze, taxonomy
+from covmj.control import causes, coverage, nonholonomic, orca, sensing, taxonomy
 from covmj.geometry import ConvexPolygon, convex_polygon
 from covmj.control.behaviours import REGISTRY, Behaviour, RunSeries, Setup, Tick
 from covmj.physics.actuation import Tracker
@@ -368,42 +368,26 @@ class Simulation:
                views: np.ndarray | None) -> np.ndarray:
         av, n, setup = self.scenario.avoidance, self.world.n, self.avoiders
         alpha = taxonomy.responsibility(self.cooperates, av.alpha_cooperative, av.alpha_noncooperative)
-        squeeze_switches = av.share_evasion or av.yield_in_lp3
         editors = [b for b in self.behaviours if b.edits_responsibility()]  # e.g. recharging's away_share
-        if self.parked.any() or squeeze_switches or editors:
+        if self.parked.any() or editors:
             if np.ndim(alpha) == 0:
                 alpha = taxonomy.responsibility(self.cooperates.matrix(), av.alpha_cooperative, av.alpha_noncooperative)
             for b in editors:
                 b.responsibility(alpha)
             alpha[:, self.parked] = 0.0  # parked obstacles are out of the game
-        target = self._unsqueeze(alpha, v_pref) if squeeze_switches else v_pref  # what ORCA aims for
         polygons = setup.rotated(poses[:, 2])  # S_AHV turns with the robot's heading
         p = setup.parameters
         if views is None:
-            v, outcome = orca.new_velocities_with_outcomes(p, self.estimates, velocities, target, alpha, polygons)
+            v, outcome = orca.new_velocities_with_outcomes(p, self.estimates, velocities, v_pref, alpha, polygons)
         else:
             v, outcome = np.empty_like(v_pref), np.zeros(n, dtype=np.int8)
             for i in range(n):  # every observer solves with its own view (footnote 2 of the paper)
-                vi, oi = orca.new_velocities_with_outcomes(p, views[i], velocities, target, alpha, polygons)
+                vi, oi = orca.new_velocities_with_outcomes(p, views[i], velocities, v_pref, alpha, polygons)
                 v[i], outcome[i] = vi[i], oi[i]
         self._lp_outcome = outcome
         non_reactive = self.cooperates.non_reactive()  # obstacles: they follow their own velocity
         v[non_reactive] = v_pref[non_reactive]
         return v
-
-    def _unsqueeze(self, alpha: np.ndarray, v_pref: np.ndarray) -> np.ndarray:
-        """The anti-squeeze switches of ``[avoidance]`` (``covmj.control.squeeze``): α edited in place; the
-        preferred velocities ORCA aims for returned (the recorded ones stay the behaviours')."""
-        av = self.scenario.avoidance
-        cooperates = self.cooperates.matrix()  # these switches work on the (n, n) matrix: off by default
-        if av.share_evasion:
-            evaders = squeeze.evading(cooperates, self.parked, self.estimates, av.neighbor_dist)
-            squeeze.share_evasion(alpha, cooperates, evaders, av.evasion_share)
-        if av.yield_in_lp3 and self._lp_outcome is not None and self._lp_outcome.any():
-            reach = 4.0 * float(self.avoiders.parameters.radii.max())
-            still = squeeze.yielders(self._lp_outcome > 0, cooperates, self.estimates, reach)
-            v_pref = np.where(still[:, None], 0.0, v_pref)
-        return v_pref
 
     def _check_border(self, positions: np.ndarray) -> None:
         """Count onsets of an agent's centre leaving the mission space; track the footprint's excursion.

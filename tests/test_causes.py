@@ -192,12 +192,12 @@ def test_yielders_are_the_close_cooperative_neighbours_of_an_lp3_robot() -> None
     assert still.tolist() == [False, True, False]
 
 
-def test_evasion_share_out_of_range_is_a_one_line_error() -> None:
+@pytest.mark.parametrize("key", ["share_evasion", "evasion_share", "yield_in_lp3"])
+def test_the_removed_anti_squeeze_switches_are_unknown_keys(key: str) -> None:
     from covmj.scenario import ScenarioError
 
-    raw = scene([team("a", (0.6, 1.0, 0.0))], avoidance={"evasion_share": 1.0})
-    message = r"^<scenario>: avoidance.evasion_share: expected a number in \[0.5, 1\), got 1$"
-    with pytest.raises(ScenarioError, match=message):
+    raw = scene([team("a", (0.6, 1.0, 0.0))], avoidance={key: 1.0})
+    with pytest.raises(ScenarioError, match=rf"^<scenario>: avoidance\.{key}: unknown key"):
         scenario_from_dict(raw)
 
 

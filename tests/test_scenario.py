@@ -86,6 +86,7 @@ def test_cases_and_overrides_merge(tmp_path: Path) -> None:
 BAD = [
     # (what, replacement applied to BASE, key expected in the message)
     ("unknown key", ("duration = 2.0", "duration = 2.0\ndurration = 3"), r"scenario\.durration: unknown key"),
+    ("a removed key", ("count = 2", "count = 2\ncooperative = false"), r"teams\[0\]\.cooperative: unknown key"),
     ("unknown table", ("[scenario]", "[physic]\nsim_dt = 0.1\n[scenario]"), r"physic: unknown table"),
     ("wrong type", ("duration = 2.0", 'duration = "long"'), r"scenario\.duration: expected a finite number"),
     ("bool for int", ("count = 2", "count = true"), r"teams\[0\]\.count: expected an integer"),

@@ -109,7 +109,6 @@ def _check_basics(s: Scenario) -> Polygon:
                    f"{avoidance.max_neighbors}")
     for name in ("alpha_cooperative", "alpha_noncooperative"):
         checks.in_range(getattr(avoidance, name), f"avoidance.{name}", 0, 1)
-    checks.in_range(avoidance.evasion_share, "avoidance.evasion_share", 0.5, 1, high_open=True)
     checks.positive(coverage.gain, "coverage.gain")
     _check_gain(s, region)
     checks.positive(coverage.converged_distance, "coverage.converged_distance")

@@ -79,10 +79,6 @@ class Avoidance:
     evasion_horizon: float = 12.0  # s, how far ahead the evasion planner looks (long: dead ends show late)
     evasion_counts_cooperative: bool = True  # the planner's plans also must not drive into cooperative neighbours
     evasion_cooperative_horizon: float = 4.0  # s, how far ahead those neighbours count (they react: not long)
-    # Anti-squeeze trials (covmj.control.squeeze), off: measured no better (docs/reproduction.md, "Collision study")
-    share_evasion: bool = False  # cooperative neighbours of an evading robot take the larger share of avoidance
-    evasion_share: float = 0.8  # that share, α of the neighbour toward the evader, in [0.5, 1)
-    yield_in_lp3: bool = False  # no coverage pull for the close cooperative neighbours of a robot in LP3
 
 
 @dataclass(frozen=True)
@@ -91,7 +87,6 @@ class Team:
     model: str
     count: int = 1
     behaviour: str = "coverage"
-    cooperative: bool = True
     max_speed: float | None = None  # m/s, defaults to the model's spec
     radius: float | None = None  # m, obstacles only
     start_region: tuple[Vec2, ...] | None = None  # polygon to sample start positions in

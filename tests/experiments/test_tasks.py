@@ -29,8 +29,8 @@ def test_one_task_per_case_preset_avoidance_values_and_seed() -> None:
     assert {t.seed for t in tasks} == {5, 6}
     t = next(t for t in tasks if t.preset == "paper" and t.params["sensing.noise"] == 0.02)
     assert t.overrides["sensing"] == {"noise": 0.02}
-    assert t.overrides["avoidance"] == {"evade_noncooperative": False, "share_evasion": False, "yield_in_lp3": False,
-                                        "evasion_counts_cooperative": False, "soft_border": False}
+    assert t.overrides["avoidance"] == {"evade_noncooperative": False, "evasion_counts_cooperative": False,
+                                        "soft_border": False}
     assert "recharging" not in t.overrides  # the perturbation scenario has no recharging section
     assert len(expand("perturbation", cases=["all"], runs=1)) == len(load_scenario("perturbation").cases)
 
