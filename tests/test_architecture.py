@@ -165,8 +165,9 @@ def test_the_loop_keeps_its_attribute_budget() -> None:
     assert len(attributes) <= 12, sorted(attributes)
 
 
-#: The only private attributes read across objects: the bindings' raw pointers (no public spelling).
-ALLOWED_PRIVATE = {("covmj.physics.native", "_address")}
+#: The only underscore names used across objects: the bindings' raw pointers (no public spelling), and
+#: ``os._exit``, the documented way for a worker to end without running its parent's clean-up.
+ALLOWED_PRIVATE = {("covmj.physics.native", "_address"), ("covmj.experiments.worker", "_exit")}
 
 
 def test_no_private_state_is_read_across_objects() -> None:

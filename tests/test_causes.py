@@ -167,12 +167,12 @@ def test_bad_diagnostics_arguments_are_one_line_errors(kwargs, message) -> None:
         Diagnostics(**{**args, **kwargs})
 
 
-def test_evasion_share_out_of_range_is_a_one_line_error() -> None:
+@pytest.mark.parametrize("key", ["share_evasion", "evasion_share", "yield_in_lp3"])
+def test_the_removed_anti_squeeze_switches_are_unknown_keys(key: str) -> None:
     from covmj.scenario import ScenarioError
 
-    raw = scene([team("a", (0.6, 1.0, 0.0))], avoidance={"evasion_share": 1.0})
-    message = r"^<scenario>: avoidance.evasion_share: expected a number in \[0.5, 1\), got 1$"
-    with pytest.raises(ScenarioError, match=message):
+    raw = scene([team("a", (0.6, 1.0, 0.0))], avoidance={key: 1.0})
+    with pytest.raises(ScenarioError, match=rf"^<scenario>: avoidance\.{key}: unknown key"):
         scenario_from_dict(raw)
 
 
