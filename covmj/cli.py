@@ -16,6 +16,7 @@ from typing import Any, Iterator, Sequence
 
 from covmj import atomic
 from covmj.atomic import deferred_interrupts
+from covmj.plant import PLANTS
 from covmj.recorder import check_result_dir, on_grid
 from covmj.scenario import ScenarioError, bundled_scenarios, check_duration, load_scenario
 
@@ -33,6 +34,9 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--seed", type=int, default=None, help="random seed (default: the file's scenario.seed)")
     run.add_argument("--duration", type=float, default=None, help="simulated seconds (default: the file's)")
     run.add_argument("--no-avoidance", action="store_true", help="send preferred velocities straight to tracking")
+    run.add_argument("--physics", choices=PLANTS, default=None,
+                     help="the plant: mujoco (bodies, torques, contacts) or kinematic (the paper's: agents move as "
+                          "commanded, overlaps count); default: the file's physics.plant")
     run.add_argument("--out", type=Path, default=None, help="output folder (default: runs/<scenario>[-case]-s<seed>)")
     run.add_argument("--video", action="store_true", help="also render DIR/video.mp4 (video options below)")
     _video_options(run)
@@ -91,6 +95,8 @@ def _experiment_parsers(sub) -> None:
     sweep.add_argument("--runs", type=int, required=True, help="seeds per setting")
     sweep.add_argument("--seed0", type=int, default=0, help="first seed (default 0)")
     sweep.add_argument("--avoidance", choices=("on", "off", "both"), default="on")
+    sweep.add_argument("--physics", action="append", default=None, choices=PLANTS,
+                       help="the plant (repeatable: each is a setting; default: the file's physics.plant)")
     sweep.add_argument("--set", action="append", default=[], metavar="KEY=V1,V2",
                        help="sweep a scenario key over values (TOML scalars), e.g. sensing.noise=0.01,0.05")
     sweep.add_argument("--duration", type=float, default=None, help="simulated seconds (default: the file's)")
@@ -229,7 +235,8 @@ def _dispatch(args: argparse.Namespace, state: _State) -> int:
         check_output_file(args.output, "-o")
     elif args.out is not None:
         check_output_dir(args.out)
-    scenario = load_scenario(args.scenario, case=args.case)
+    physics = {"physics": {"plant": args.physics}} if getattr(args, "physics", None) else {}
+    scenario = load_scenario(args.scenario, case=args.case, **physics)
     if args.command == "mjcf":
         return _mjcf(scenario, args)
     return _run(scenario, args, state)
@@ -272,7 +279,7 @@ def _experiment(args, state: _State) -> int:
 
     todo = tasks.expand(args.scenario, cases=args.case or [None], preset_names=args.preset or ["covmj"],
                         avoidance=args.avoidance, sets=args.set, runs=args.runs, seed0=args.seed0,
-                        duration=args.duration)
+                        duration=args.duration, physics=args.physics or ())
     where = backends.backend(args.workers, ray=args.ray is not None, address=args.ray or None)
     try:
         done = run_sweep(todo, args.out, where, quiet=args.quiet, command=_sweep_command(args))
@@ -287,7 +294,8 @@ def _experiment(args, state: _State) -> int:
 def _sweep_command(args) -> list[str]:
     """The sweep as one canonical command line (what to run again to resume), for the manifest."""
     cmd = ["covmj", "sweep", args.scenario]
-    for flag, values in (("--case", args.case or []), ("--preset", args.preset or []), ("--set", args.set)):
+    for flag, values in (("--case", args.case or []), ("--preset", args.preset or []), ("--set", args.set),
+                         ("--physics", args.physics or [])):
         for v in values:
             cmd += [flag, v]
     cmd += ["--runs", str(args.runs), "--seed0", str(args.seed0), "--avoidance", args.avoidance]

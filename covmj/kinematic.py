@@ -137,6 +137,8 @@ class KinematicPlant:
             (footprint-border overlaps are agent-wall collisions); time_to_heading: T of the tracking law (s).
     """
 
+    kind = "kinematic"
+
     def __init__(self, mission_space: object, agents: Sequence[AgentConfig], *, sim_dt: float = 0.002,
                  ctrl_dt: float = 0.05, walls: bool = False, time_to_heading: float = 0.4,
                  debounce: float = 0.1) -> None:

@@ -116,6 +116,7 @@ class Period:
 class Plant(Protocol):
     """What a ``Simulation`` needs of the physics below the control stack (module docstring)."""
 
+    kind: str  # one of PLANTS
     agents: Agents
     mission_space: ConvexPolygon
     ctrl_dt: float

@@ -81,6 +81,7 @@ class RunInfo:
     max_border_excursion: float  # m
     converged_at: float | None  # s, when the coverage team first converged
     collisions_by_kind: Mapping[str, int]  # every kind (zeros included), from the plant's collision counter
+    physics: str = "mujoco"  # the plant that ran (covmj.plant.PLANTS)
     video_digest: str = ""  # what a video of the run takes from its scenario (covmj.drawn.video_digest)
 
 
@@ -218,6 +219,7 @@ class Recorder:
             "case": info.case,
             "seed": info.seed,
             "avoidance": info.avoidance,
+            "physics": info.physics,
             "agents": len(self.names),
             "sim_time_s": round(info.sim_time, 6),
             "wall_time_s": round(info.wall_time, 3),
@@ -267,7 +269,7 @@ def _metadata_arrays(info: RunInfo) -> dict[str, np.ndarray]:
     return {"scenario": np.asarray(info.scenario), "scenario_path": np.asarray(info.scenario_path),
             "case": np.asarray(info.case or ""), "seed": np.asarray(info.seed), "avoidance": np.asarray(info.avoidance),
             "duration": np.asarray(info.duration), "ctrl_dt": np.asarray(info.ctrl_dt),
-            "video_digest": np.asarray(info.video_digest)}
+            "physics": np.asarray(info.physics), "video_digest": np.asarray(info.video_digest)}
 
 
 def _finite_or_none(x: float | None) -> float | None:

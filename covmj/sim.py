@@ -82,9 +82,8 @@ class Simulation:
         self.seed = scenario.scenario.seed if seed is None else int(seed)
         self.duration = scenario.duration if duration is None else check_duration(
             duration, scenario.physics.ctrl_dt, "duration")
-        plant_kind = physics if physics is not None else getattr(scenario.physics, "plant", "mujoco")
-        parts = assembly.build(scenario, self.seed,
-                               scenario.avoidance.enabled if avoidance is None else bool(avoidance), plant_kind)
+        parts = assembly.build(scenario, self.seed, scenario.avoidance.enabled if avoidance is None else bool(avoidance),
+                               scenario.physics.plant if physics is None else physics)
         self.plant, self.control, self.labeller = parts.plant, parts.control, parts.labeller
         self.border, self.recorder = parts.border, parts.recorder
         self.hooks: list[Hook] = [*parts.hooks, *hooks]
@@ -169,7 +168,8 @@ class Simulation:
                        wall_time=self.tally.wall_time, min_clearance=self.plant.min_clearance(),
                        boundary_violations=self.border.violations, max_border_excursion=self.border.max_excursion,
                        converged_at=primary.converged_at if primary is not None else None,
-                       collisions_by_kind=self.plant.collision_counts(), video_digest=video_digest(s))
+                       collisions_by_kind=self.plant.collision_counts(), physics=self.plant.kind,
+                       video_digest=video_digest(s))
         return self.recorder.result(info, self.events, metrics, status=status, error=error)
 
     # ------------------------------------------------------------------ views of the run (read-only)

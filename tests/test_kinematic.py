@@ -155,3 +155,48 @@ def test_a_kinematic_run_is_deterministic_and_its_clearance_exact() -> None:
 def test_an_unknown_plant_is_a_one_line_error() -> None:
     with pytest.raises(ValueError, match="^physics: expected one of mujoco, kinematic, got 'bullet'$"):
         Simulation(covmj.load_scenario("smoke_mixed"), physics="bullet")
+
+
+def test_the_scenario_names_its_plant_and_a_bad_one_is_a_one_line_error() -> None:
+    from typing import get_args, get_type_hints
+
+    from covmj.plant import PLANTS
+    from covmj.scenario import ScenarioError
+    from covmj.scenario.schema import Physics
+
+    assert get_args(get_type_hints(Physics)["plant"]) == PLANTS  # the schema and the seam name the same plants
+    sc = covmj.load_scenario("smoke_mixed", physics={"plant": "kinematic"}, duration=0.5)
+    result = covmj.run(sc, seed=0)
+    assert result.summary["physics"] == "kinematic" and str(result.series["physics"]) == "kinematic"
+    assert covmj.run(covmj.load_scenario("smoke_mixed", duration=0.5), seed=0).summary["physics"] == "mujoco"
+    with pytest.raises(ScenarioError, match=r"^smoke_mixed.toml: physics.plant: expected one of 'mujoco', 'kinematic', "
+                                            r"got 'bullet'$"):
+        covmj.load_scenario("smoke_mixed", physics={"plant": "bullet"})
+
+
+def test_covmj_run_and_sweep_take_the_plant(tmp_path) -> None:
+    import csv
+    import json
+    import subprocess
+    import sys
+
+    run = subprocess.run([sys.executable, "-m", "covmj", "run", "recharging", "--physics", "kinematic", "--no-avoidance",
+                          "--duration", "30", "--quiet", "--out", str(tmp_path / "k")], capture_output=True, text=True,
+                         timeout=600)
+    assert run.returncode == 0, run.stderr[-500:]
+    summary = json.loads((tmp_path / "k" / "summary.json").read_text())
+    assert summary["physics"] == "kinematic" and summary["collisions"]["total"] > 0
+    bad = subprocess.run([sys.executable, "-m", "covmj", "run", "recharging", "--physics", "bullet"],
+                         capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and "--physics" in bad.stderr and "Traceback" not in bad.stderr
+    from covmj.experiments import tasks
+
+    todo = tasks.expand("smoke_mixed", physics=["kinematic", "mujoco"], runs=2, duration=1.0)
+    assert sorted({t.params["physics.plant"] for t in todo}) == ["kinematic", "mujoco"] and len(todo) == 4
+    assert all(t.overrides["physics"]["plant"] == t.params["physics.plant"] for t in todo)
+    sweep = subprocess.run([sys.executable, "-m", "covmj", "sweep", "smoke_mixed", "--runs", "1", "--duration", "1",
+                            "--physics", "kinematic", "--physics", "mujoco", "--workers", "1", "--quiet", "--out",
+                            str(tmp_path / "sw")], capture_output=True, text=True, timeout=600)
+    assert sweep.returncode == 0, sweep.stderr[-500:]
+    rows = list(csv.DictReader(open(tmp_path / "sw" / "runs.csv")))
+    assert sorted(r["physics"] for r in rows) == ["kinematic", "mujoco"]

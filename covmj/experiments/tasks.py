@@ -126,8 +126,11 @@ MAX_SEED = 2**63 - 1  # seeds are stored as int64 in run.npz
 
 def expand(scenario: str, *, cases: Sequence[str | None] = (None,), preset_names: Sequence[str] = ("covmj",),
            avoidance: str = "on", sets: Sequence[str] = (), runs: int = 1, seed0: int = 0,
-           duration: float | None = None) -> list[Task]:
-    """Return every task of a sweep, each combination validated (a ``ScenarioError`` before any run)."""
+           duration: float | None = None, physics: Sequence[str] = ()) -> list[Task]:
+    """Return every task of a sweep, each combination validated (a ``ScenarioError`` before any run).
+
+    ``physics`` (``--physics``) names plants to run each setting under: the swept key ``physics.plant``.
+    """
     if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
         raise ValueError(f"--runs: expected an integer >= 1, got {runs}")
     if isinstance(seed0, bool) or not isinstance(seed0, int) or seed0 < 0:
@@ -144,9 +147,11 @@ def expand(scenario: str, *, cases: Sequence[str | None] = (None,), preset_names
     if "all" in cases:
         cases = list(dict.fromkeys([c for c in cases if c != "all"] + list(base.cases))) or [None]
     swept = [parse_set(s) for s in sets]
+    if physics:
+        swept.append(("physics.plant", list(dict.fromkeys(physics))))
     keys = [k for k, _ in swept]
     if len(set(keys)) != len(keys):
-        raise ValueError(f"--set: a key is given twice ({', '.join(keys)})")
+        raise ValueError(f"--set: a key is given twice ({', '.join(keys)}; --physics sweeps physics.plant)")
     count = len(cases) * len(preset_names) * len(modes[avoidance]) * runs * math.prod(len(v) for _, v in swept)
     if count > MAX_TASKS:
         raise ValueError(f"--runs: this sweep has {count} runs; at most {MAX_TASKS} in one call")

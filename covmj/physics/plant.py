@@ -37,6 +37,8 @@ class MujocoPlant:
     ``ctrl_dt``, ``parked`` (n,) bool.
     """
 
+    kind = "mujoco"
+
     def __init__(self, world: World, tracker: Tracker, counter: CollisionCounter) -> None:
         self.world, self.tracker, self.counter = world, tracker, counter
         self.agents = Agents(names=tuple(world.names), models=tuple(world.models), teams=tuple(world.teams),

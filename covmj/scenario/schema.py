@@ -12,7 +12,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping, TypeVar, overload
+from typing import Any, Literal, Mapping, TypeVar, overload
 
 from shapely.geometry import Polygon
 
@@ -43,9 +43,11 @@ class ScenarioInfo:
 
 @dataclass(frozen=True)
 class Physics:
-    sim_dt: float = 0.002  # s, MuJoCo timestep
+    sim_dt: float = 0.002  # s, physics step (MuJoCo's timestep; the kinematic plant's integration step)
     ctrl_dt: float = 0.05  # s, control period; an integer multiple of sim_dt
     walls: bool = False  # physical walls along the mission-space border
+    # the plant (covmj.plant.PLANTS): MuJoCo bodies, or the paper's kinematics (no bodies; overlaps count)
+    plant: Literal["mujoco", "kinematic"] = "mujoco"
 
 
 @dataclass(frozen=True)
