@@ -18,10 +18,11 @@ import numpy as np
 from scipy.spatial import cKDTree
 from shapely.geometry import Point, Polygon
 
+from covmj import checks
 from covmj.specs import SPECS
 
 __all__ = ["FIDELITIES", "PARK_DISTANCE", "AgentConfig", "StartPlacementError", "TeamStart", "check_agents",
-           "check_placement", "parked_mask", "place_agents", "positive_finite"]
+           "check_placement", "parked_mask", "place_agents"]
 
 PARK_DISTANCE = 50.0  # m outside the mission space where obstacle pools wait (beyond any neighbor_dist)
 
@@ -76,17 +77,6 @@ class TeamStart:
 FIDELITIES = ("full", "planar")  # the model file, or a diff drive's planar variant (no wheel-floor contact)
 
 
-def positive_finite(value: object, field: str) -> float:
-    """``value`` as a float > 0, or a one-line ValueError naming ``field``."""
-    try:
-        v = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise ValueError(f"{field}: expected a number, got {value!r}") from None
-    if not math.isfinite(v) or v <= 0.0:
-        raise ValueError(f"{field}: expected a finite value > 0, got {value!r}")
-    return v
-
-
 def check_agents(agents: Sequence[AgentConfig]) -> tuple[list[str], np.ndarray]:
     """Validate the agents' fields; return the resolved names and avoidance radii."""
     names: list[str] = []
@@ -105,7 +95,7 @@ def check_agents(agents: Sequence[AgentConfig]) -> tuple[list[str], np.ndarray]:
         if a.radius is not None:
             if a.model != "obstacle":
                 raise ValueError(f"agents[{k}].radius: only obstacles take a radius (model is {a.model!r})")
-            radii[k] = positive_finite(a.radius, f"agents[{k}].radius")
+            radii[k] = checks.positive(a.radius, f"agents[{k}].radius", unit=" m")
         else:
             radii[k] = SPECS[a.model].radius
         if not isinstance(a.team, str) or not a.team:

@@ -19,9 +19,9 @@ from typing import Any, Protocol, Sequence
 
 import numpy as np
 
+from covmj import checks
 from covmj.contacts import Onset
 from covmj.geometry import ConvexPolygon
-from covmj.placement import positive_finite
 from covmj.specs import ModelSpec
 
 __all__ = ["Agents", "Diverged", "Period", "Plant", "PlantState", "PLANTS", "n_substeps"]
@@ -30,18 +30,10 @@ __all__ = ["Agents", "Diverged", "Period", "Plant", "PlantState", "PLANTS", "n_s
 PLANTS = ("mujoco", "kinematic")
 
 
-_DT_RTOL = 1e-6  # tolerance of "ctrl_dt is an integer multiple of sim_dt"
-
-
 def n_substeps(sim_dt: float, ctrl_dt: float) -> int:
-    """Return ``ctrl_dt / sim_dt`` as an int, or raise ``ValueError`` if it is not an integer >= 1."""
-    sim_dt = positive_finite(sim_dt, "sim_dt")
-    ctrl_dt = positive_finite(ctrl_dt, "ctrl_dt")
-    k = round(ctrl_dt / sim_dt)
-    if k < 1 or abs(k * sim_dt - ctrl_dt) > _DT_RTOL * ctrl_dt:
-        raise ValueError(f"ctrl_dt: {ctrl_dt} s is not an integer multiple of sim_dt = {sim_dt} s")
-    return int(k)
-
+    """Physics steps per control period, ``ctrl_dt / sim_dt``; a one-line error unless it is a whole number >= 1."""
+    return checks.whole_multiple(ctrl_dt, checks.positive(sim_dt, "sim_dt", unit=" s"), "ctrl_dt", step_key="sim_dt",
+                                 steps="physics step")
 
 
 @dataclass(frozen=True)

@@ -40,11 +40,12 @@ from typing import Callable, Iterator, Sequence
 import mujoco
 import numpy as np
 
+from covmj import checks
 from covmj.contacts import WALL  # agent_of_geom value of wall geoms (a collision's wall index)
 from covmj.geometry import ConvexPolygon, convex_polygon, yaw_from_quat, yaw_quat
 from covmj.paths import model_xml
 from covmj.physics.arena import add_arena
-from covmj.placement import FIDELITIES, AgentConfig, check_agents, check_placement, positive_finite  # noqa: F401
+from covmj.placement import AgentConfig, check_agents, check_placement  # AgentConfig re-exported here too
 from covmj.plant import n_substeps  # noqa: F401 (re-exported: covmj.physics.world.n_substeps)
 from covmj.specs import SPECS, ModelSpec
 
@@ -187,7 +188,7 @@ class World:
         self.sim_dt = float(sim_dt)
         self.ctrl_dt = float(ctrl_dt)
         if clearance_margin != 0.0:
-            clearance_margin = positive_finite(clearance_margin, "clearance_margin")
+            clearance_margin = checks.positive(clearance_margin, "clearance_margin", unit=" m")
         self.clearance_margin = float(clearance_margin)
         if not isinstance(walls, bool):
             raise ValueError(f"walls: expected a bool, got {walls!r}")
@@ -327,7 +328,7 @@ class World:
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
         mujoco.mj_kinematics(m, d)
-        ho, sl = self.holonomic_index, self._slide_index
+        sl = self._slide_index
         # Pose of a planar base = base position at zero slides + slide values; yaw = yaw0 + hinge.
         slide_offset = d.xpos[self.base_bodies[sl], :2].copy()
         slide_yaw_offset = yaw_from_quat(d.xquat[self.base_bodies[sl]])

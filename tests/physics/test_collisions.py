@@ -13,7 +13,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from covmj.physics.collisions import KINDS, WALL, CollisionCounter, CollisionEvent
+from covmj.physics.collisions import KINDS, WALL, CollisionCounter
 from covmj.specs import SPECS
 from covmj.physics.world import AgentConfig, World
 
