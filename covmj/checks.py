@@ -16,15 +16,18 @@ others (constructors, the command line, the envs) raise the message as is.
 | points          | an (n, dim) array of finite numbers (``count``: exactly n rows)      |
 | polygon         | a convex polygon of at most ``MAX_VERTICES`` vertices                |
 | seed            | an integer in [0, 2**63): what numpy and run.npz hold as int64       |
+| array           | an array of a given shape (or as many numbers), finite               |
+| plain_name      | a name that may name a folder: no ``/``, ``\\`` or leading ``.``     |
 """
 
 from __future__ import annotations
 
 import math
 import numbers
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import numpy as np
+if TYPE_CHECKING:  # numpy loads in ``points`` only: the command line imports this before its signal handlers
+    import numpy as np
 
 MAX_VERTICES = 1000  # vertices of a polygon given by a user (a mission space has a handful)
 SEED_LIMIT = 2**63  # seeds are stored as int64 (run.npz); numpy takes any integer >= 0 below it
@@ -55,7 +58,7 @@ def describe(value: Any) -> str:
 
 
 def _is_number(value: Any) -> bool:
-    return isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
+    return isinstance(value, numbers.Real) and not isinstance(value, bool)  # numpy's bool is no Real
 
 
 def finite(value: Any, key: str) -> float:
@@ -90,18 +93,21 @@ def non_negative(value: Any, key: str, *, most: float | None = None, unit: str =
 
 
 def in_range(value: Any, key: str, low: float, high: float, *, low_open: bool = False, high_open: bool = False,
-             what: str = "a number") -> float:
-    """``value`` as a float in [low, high] (``(`` / ``)`` where open); ``what`` names it in the message."""
+             what: str = "a number", unit: str = "", why: str = "") -> float:
+    """``value`` as a float in [low, high] (``(`` / ``)`` where open).
+
+    The message reads "expected {what} in [low, high]{unit} ({why}), got ...".
+    """
     v = finite(value, key)
     ok = (v > low if low_open else v >= low) and (v < high if high_open else v <= high)
-    require(ok, key, f"expected {what} in {'(' if low_open else '['}{low:g}, {high:g}{')' if high_open else ']'}, "
-                     f"got {v:g}")
+    require(ok, key, f"expected {what} in {'(' if low_open else '['}{low:g}, {high:g}{')' if high_open else ']'}"
+                     f"{unit}{f' ({why})' if why else ''}, got {v:g}")
     return v
 
 
 def integer(value: Any, key: str, *, low: int | None = None, high: int | None = None) -> int:
     """``value`` as an int (a bool or a float is not one) in [low, high] where given."""
-    require(isinstance(value, numbers.Integral) and not isinstance(value, (bool, np.bool_)), key,
+    require(isinstance(value, numbers.Integral) and not isinstance(value, bool), key,
             f"expected an integer, got {describe(value)}")
     v = int(value)
     if low is not None and high is not None:
@@ -116,6 +122,20 @@ def integer(value: Any, key: str, *, low: int | None = None, high: int | None = 
 def seed(value: Any, key: str = "seed") -> int:
     """A seed: an integer in [0, 2**63) (what numpy's generators take and run.npz stores as int64)."""
     return integer(value, key, low=0, high=SEED_LIMIT - 1)
+
+
+def plain_name(value: Any, key: str, *, most: int = 100) -> str:
+    """A name that may become a file or folder name: non-empty, printable, no ``/`` or ``\\``, no leading ``.``.
+
+    Names become paths (``runs/<scenario>-<case>-s<seed>``): ``../../x`` or ``/elsewhere/x`` must never
+    get that far.
+    """
+    require(isinstance(value, str), key, f"expected a string, got {describe(value)}")
+    ok = 0 < len(value) <= most and value.isprintable() and not value.startswith(".") and \
+        not any(c in value for c in "/\\")
+    require(ok, key, f"expected a plain name (it names a folder: no '/' or '\\', no leading '.', printable, 1 to "
+                     f"{most} characters), got {describe(value)}")
+    return value
 
 
 def whole_multiple(value: Any, step: float, key: str, *, step_key: str, steps: str,
@@ -140,8 +160,12 @@ def whole_multiple(value: Any, step: float, key: str, *, step_key: str, steps: s
     return int(k)
 
 
-def points(value: Any, key: str, *, dim: int = 2, count: int | None = None, most: int | None = None) -> np.ndarray:
-    """``value`` as an (n, dim) float array of finite numbers (exactly ``count`` rows, at most ``most``)."""
+def points(value: Any, key: str, *, dim: int = 2, count: int | None = None, most: int | None = None,
+           bound: float | None = None) -> np.ndarray:
+    """``value`` as an (n, dim) float array of finite numbers: exactly ``count`` rows, at most ``most``,
+    every coordinate within ±``bound`` (m) where given."""
+    import numpy as np
+
     if most is not None and isinstance(value, (list, tuple)):  # before converting: a huge array costs memory
         require(len(value) <= most, key, f"expected at most {most} points, got {len(value)}")
     try:
@@ -157,20 +181,36 @@ def points(value: Any, key: str, *, dim: int = 2, count: int | None = None, most
         require(len(arr) == count, key, f"expected {count} points, got {len(arr)}")
     if most is not None:
         require(len(arr) <= most, key, f"expected at most {most} points, got {len(arr)}")
+    if bound is not None and arr.size:
+        far = float(np.abs(arr).max())
+        require(far <= bound, key, f"expected coordinates within ±{bound:g} m, got {far:g}")
     return arr
 
 
-def polygon(value: Any, key: str, *, bound: float | None = None) -> Any:
-    """A validated ``geometry.ConvexPolygon`` of at most ``MAX_VERTICES`` vertices.
+def array(value: Any, key: str, shape: tuple[int, ...]) -> np.ndarray:
+    """``value`` as a float array of ``shape`` (any array of as many numbers is reshaped); finite numbers only.
 
-    ``bound``: every coordinate within ±bound (m); far coordinates lose the precision robot-scale geometry
-    needs (and 1e308 overflows the area).
+    For actions and other arrays a caller hands in each step: a (5,) action for a (4,) space, a scalar
+    or a NaN is one line naming ``key``, not an IndexError deep inside.
+    """
+    import numpy as np
+
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        raise ValueError(f"{key}: expected an array of shape {shape} of numbers, got {describe(value)}") from None
+    require(arr.size == math.prod(shape), key, f"expected an array of shape {shape}, got one of shape {arr.shape}")
+    require(bool(np.all(np.isfinite(arr))), key, "expected finite numbers (no NaN or inf)")
+    return arr.reshape(shape)
+
+
+def polygon(value: Any, key: str, *, bound: float = 1e9) -> Any:
+    """A validated ``geometry.ConvexPolygon`` of at most ``MAX_VERTICES`` vertices, each coordinate within ±``bound`` m.
+
+    Far coordinates lose the precision robot-scale geometry needs (and 1e308 overflows the area).
     """
     from covmj import geometry
 
     if isinstance(value, (list, tuple)):
-        arr = points(value, key, most=MAX_VERTICES)
-        if bound is not None:
-            far = float(np.abs(arr).max()) if arr.size else 0.0
-            require(far <= bound, key, f"expected coordinates within ±{bound:g} m, got {far:g}")
+        points(value, key, most=MAX_VERTICES, bound=bound)
     return geometry.convex_polygon(value, key)

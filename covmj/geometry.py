@@ -36,6 +36,7 @@ __all__ = [
 
 # Relative tolerance (times the polygon's extent) for repeated and collinear vertices.
 _TOL = 1e-9
+_FAR = 1e100  # largest coordinate magnitude: its square, times the vertex count, stays finite
 
 
 @dataclass(frozen=True, eq=False)
@@ -133,6 +134,8 @@ def convex_polygon(value: Any, name: str = "polygon") -> ConvexPolygon:
             raise ValueError(f"{name}: expected a list of [x, y] vertices, got an array of shape {verts.shape}")
     if not np.all(np.isfinite(verts)):
         raise ValueError(f"{name}: vertices must be finite (no NaN or inf)")
+    if verts.size and np.abs(verts).max() > _FAR:  # areas and lengths square the coordinates
+        raise ValueError(f"{name}: expected coordinates within ±{_FAR:g}, got {np.abs(verts).max():g}")
     if len(verts) >= 2 and np.allclose(verts[0], verts[-1]):
         verts = verts[:-1]  # a closed ring given as an array
     if len(verts) < 3:
@@ -165,9 +168,33 @@ def convex_polygon(value: Any, name: str = "polygon") -> ConvexPolygon:
     edges = np.roll(verts, -1, axis=0) - verts
     normals = np.column_stack([-edges[:, 1], edges[:, 0]]) / np.linalg.norm(edges, axis=1)[:, None]
     area, centroid, _ = polygon_moments(verts)
-    diameter = float(np.max(np.linalg.norm(verts[:, None, :] - verts[None, :, :], axis=2)))
+    diameter = _diameter(verts)
     return ConvexPolygon(vertices=np.ascontiguousarray(verts), normals=normals,
                          offsets=np.sum(normals * verts, axis=1), area=area, diameter=diameter, centroid=centroid)
+
+
+def _diameter(verts: np.ndarray) -> float:
+    """Largest vertex-to-vertex distance of a convex CCW polygon.
+
+    All pairs for small polygons (m^2 memory); rotating calipers beyond (Shamos): the farthest pair is
+    antipodal, and every antipodal pair is an edge's endpoint with the vertex farthest beyond that edge,
+    found for all edges at once by a sorted search of the edge directions. O(m log m) time, O(m) memory.
+    """
+    m = len(verts)
+    if m <= 64:
+        return float(np.max(np.linalg.norm(verts[:, None, :] - verts[None, :, :], axis=2)))
+    edges = np.roll(verts, -1, axis=0) - verts
+    angle = np.unwrap(np.arctan2(edges[:, 1], edges[:, 0]))  # increasing: the polygon turns left
+    # The vertex farthest beyond edge k, in its inward direction, starts the first edge turned by pi or more.
+    opposite = np.searchsorted(angle, np.where(angle + np.pi < angle[0] + 2 * np.pi, angle + np.pi,
+                                               angle + np.pi - 2 * np.pi)) % m
+    ends = np.concatenate([np.arange(m), (np.arange(m) + 1) % m])
+    far = np.concatenate([opposite, opposite])
+    best = 0.0
+    for shift in (-1, 0, 1):  # neighbours too: ties between parallel edges and rounding of the angles
+        j = (far + shift) % m
+        best = max(best, float(np.max(np.linalg.norm(verts[ends] - verts[j], axis=1))))
+    return best
 
 
 def signed_area2(verts: np.ndarray) -> float:

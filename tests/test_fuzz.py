@@ -4,14 +4,21 @@ A mutant is a bundled file with one to three changes: a key dropped, a value swa
 extreme number, a polygon's vertices shuffled, a team duplicated. Through ``covmj.cli.main`` in-process
 (for speed; a few through a real subprocess), each must either run 0.5 s and write a strict-JSON summary
 with status "ok", or exit 2 with exactly one ``covmj: error:`` line that names the file, and no traceback.
-200 derandomized examples by default; ``-m slow`` runs 2000 random ones.
+
+The extremes are tried exhaustively, not by chance: every ``EXTREMES`` value on every key of every bundled
+file and case (the first element of each array standing for the rest) is loaded, and must load or be one
+line naming the file; each accepted one that is extreme in its own way (zero, tiny, huge, or one of the
+ordinary values) then runs. 200 random draws missed ``physics.ctrl_dt = 1e308`` and its kind. The random
+mutants (combinations, drops, types, shuffles) stay: 50 derandomized examples by default; ``-m slow`` runs 2000.
 """
 
 from __future__ import annotations
 
+import functools
 import io
 import json
 import math
+import warnings
 import os
 import shutil
 import subprocess
@@ -26,7 +33,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from covmj.cli import main
-from covmj.scenario import bundled_scenarios
+from covmj.scenario import ScenarioError, bundled_scenarios, scenario_from_dict
 
 try:
     import tomllib
@@ -128,14 +135,15 @@ def _strict(text: str) -> Any:
     return json.loads(text, parse_constant=refuse)
 
 
-def check_mutant(name: str, doc: dict, done: list[str]) -> None:
+def check_mutant(name: str, doc: dict, done: list[str], case: str | None = None) -> None:
     work = Path(tempfile.mkdtemp(prefix="covmj-fuzz-"))
     try:
         path = work / "mutant.toml"
         path.write_text(to_toml(doc))
         out, err = io.StringIO(), io.StringIO()
         with redirect_stdout(out), redirect_stderr(err):
-            code = main(["run", str(path), "--duration", "0.5", "--quiet", "--out", str(work / "out")])
+            code = main(["run", str(path), "--duration", "0.5", "--quiet", "--out", str(work / "out")] +
+                        (["--case", case] if case else []))
         lines = err.getvalue().strip().splitlines()
         errors = [line for line in lines if not line.startswith("covmj: warning: ")]
         context = f"{name} mutated by {done}: exit {code}, stderr {err.getvalue()[-400:]!r}"
@@ -152,7 +160,7 @@ def check_mutant(name: str, doc: dict, done: list[str]) -> None:
         shutil.rmtree(work, ignore_errors=True)
 
 
-@settings(max_examples=200, deadline=None, derandomize=True, database=None,
+@settings(max_examples=50, deadline=None, derandomize=True, database=None,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 @given(mutants())
 def test_mutants_run_or_fail_in_one_line(mutant) -> None:
@@ -165,6 +173,71 @@ def test_mutants_run_or_fail_in_one_line(mutant) -> None:
 @given(mutants())
 def test_many_mutants_run_or_fail_in_one_line(mutant) -> None:
     check_mutant(*mutant)
+
+
+# ---------------------------------------------------------------------------------------------- every extreme
+
+
+def _leaves(doc: dict) -> list[tuple]:
+    """Every key path to a scalar, the first element of each array standing for the others."""
+    return [path for path in _paths(doc) if not isinstance(_parent(doc, path)[path[-1]], (dict, list))
+            and not any(isinstance(k, int) and k > 0 for k in path)]
+
+
+def _mutant(doc: dict, path: tuple, value: Any) -> dict:
+    out = json.loads(json.dumps(doc))
+    _parent(out, path)[path[-1]] = value
+    return out
+
+
+def _kind(value: Any) -> str:
+    """Which way a value is extreme: accepted mutants run once per file, key and kind."""
+    if value == 0:
+        return "zero"
+    return "tiny" if abs(value) < 1e-5 else "huge" if abs(value) > 1e4 else repr(value)
+
+
+@functools.lru_cache(maxsize=1)
+def _grid() -> tuple[list[str], dict[tuple, Any]]:
+    """Load every extreme on every key; return the failures and the accepted mutants to run (one per kind)."""
+    failures: list[str] = []
+    accepted: dict[tuple, list] = {}
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)  # an overflow on the way is a check missing
+        for name, doc in sorted(FILES.items()):
+            for path in _leaves(doc):
+                case = path[1] if path[0] == "cases" else None  # a case's table is checked when it is chosen
+                for value in EXTREMES:
+                    what = f"{name}: {'.'.join(map(str, path))} = {value!r}"
+                    try:
+                        scenario_from_dict(_mutant(doc, path, value), where="mutant.toml", case=case)
+                    except ScenarioError as err:
+                        message = str(err)
+                        if "\n" in message or not message.startswith("mutant.toml: "):
+                            failures.append(f"{what}: {message!r}")
+                        continue
+                    except Exception as err:  # noqa: BLE001 - every other exception is the finding
+                        failures.append(f"{what}: {type(err).__name__}: {err}")
+                        continue
+                    if not isinstance(value, bool):
+                        accepted.setdefault((name, path, case, _kind(value)), []).append(value)
+    # One run per kind: the largest of the huge values, the smallest of the tiny ones.
+    return failures, {key: max(values, key=abs) if key[3] == "huge" else min(values, key=abs)
+                      for key, values in accepted.items()}
+
+
+def test_every_extreme_on_every_key_loads_or_is_one_line() -> None:
+    failures, accepted = _grid()
+    assert not failures, f"{len(failures)} extremes slipped through:\n" + "\n".join(failures[:20])
+    assert len(accepted) > 100  # most keys take some extreme: the grid ran
+
+
+def test_every_accepted_extreme_runs_cleanly() -> None:
+    _, accepted = _grid()
+    for (name, path, case, _), value in sorted(accepted.items(), key=str):
+        if name == "large_coverage":  # 1000 to 5000 agents: seconds per run; the same keys run in the others
+            continue
+        check_mutant(name, _mutant(FILES[name], path, value), [f"{'.'.join(map(str, path))} = {value!r}"], case)
 
 
 def test_the_toml_writer_round_trips_every_bundled_file() -> None:

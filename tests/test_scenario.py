@@ -119,11 +119,11 @@ BAD = [
     ("radius on a robot", ("count = 2", "count = 2\nradius = 0.1"), r"teams\[0\]\.radius: only obstacle teams"),
     ("not TOML", ("[scenario]", "[scenario"), r"not valid TOML"),
     ("evasion horizon", ("[scenario]", "[avoidance]\nevasion_horizon = 0\n[scenario]"),
-     r"avoidance\.evasion_horizon: expected a number > 0"),
+     r"avoidance\.evasion_horizon: expected a time in \[0\.05, 3600\] s \(at least one control period"),
     ("evasion switch", ("[scenario]", "[avoidance]\nevade_noncooperative = 1\n[scenario]"),
      r"avoidance\.evade_noncooperative: expected true or false"),
     ("cooperative evasion horizon", ("[scenario]", "[avoidance]\nevasion_cooperative_horizon = -1\n[scenario]"),
-     r"avoidance\.evasion_cooperative_horizon: expected a number > 0"),
+     r"avoidance\.evasion_cooperative_horizon: expected a time in \[0\.05, 3600\] s"),
     ("cooperative evasion switch", ("[scenario]", "[avoidance]\nevasion_counts_cooperative = \"yes\"\n[scenario]"),
      r"avoidance\.evasion_counts_cooperative: expected true or false"),
 ]

@@ -101,6 +101,22 @@ def _positive_finite(value: object, field: str) -> float:
     return v
 
 
+_ARENA_FROM = 2000  # agents: from here on the arena is sized by _size_arena, below it by MuJoCo
+_ARENA_PER_AGENT = 128 << 10  # bytes: contacts and constraint rows (10 000 touching discs used 20 KB each)
+
+
+def _size_arena(spec: mujoco.MjSpec, n: int) -> None:
+    """Size MuJoCo's arena for a large world: the broad phase's body pairs plus a share per agent.
+
+    MuJoCo's own estimate grows as nv^2 (9.8 GB at 5000 holonomic agents, 39 GB at 10 000, where compiling
+    failed with "Could not allocate memory"); what a step needs is the broad phase's nbody (nbody - 1) / 2
+    int pairs (reserved, not touched unless used) and a few constraint rows per contact.
+    """
+    if n >= _ARENA_FROM:
+        nbody = len(spec.bodies)
+        spec.memory = 2 * nbody * nbody + _ARENA_PER_AGENT * n + (64 << 20)
+
+
 def n_substeps(sim_dt: float, ctrl_dt: float) -> int:
     """Return ``ctrl_dt / sim_dt`` as an int, or raise ``ValueError`` if it is not an integer >= 1."""
     sim_dt = _positive_finite(sim_dt, "sim_dt")
@@ -320,6 +336,7 @@ class World:
         self.walls = walls
 
         self.spec = self._compose(agents)
+        _size_arena(self.spec, self.n)
         # The start keyframe is compiled now (qpos0) and filled in once the start state is known, in the
         # model and in the spec alike: one compile instead of two (half a second at 1000 robots).
         self._key = self.spec.add_key(name="start")

@@ -28,6 +28,10 @@ SIM_DT_MIN = 1e-4  # s: below it, one simulated minute takes more than 600 000 p
 MAX_DURATION = 86_400.0  # s of simulated time: one day
 OBSTACLE_RADIUS_MIN = 0.005  # m: smaller discs are below MuJoCo's contact margins
 MAX_EXTENT = 1000.0  # m across the mission space: at 1e6 m, qhull's Voronoi cells fail at robot scale
+MAX_SPEED = 10.0  # m/s: speeds a behaviour's table sets (the fastest model, the human, walks at 1.4 m/s)
+MAX_CTRL_DT = 1.0  # s: a control period; agents then move blind for a second (the speed bound is tighter)
+MAX_HORIZON = 3600.0  # s: ORCA's and the planner's horizons, the tracking time constant (an hour)
+_EPS_MIN = 1e-4  # m: the smallest ε a differential drive tracks with (0 leaves S_AHV a segment)
 DISC_PACKING = math.pi / (2 * math.sqrt(3))  # 0.9069: the densest packing of equal discs in the plane
 
 
@@ -76,43 +80,50 @@ def check_scenario(s: Scenario, where: str) -> None:
         checks.require(s.avoidance.border_margin > -smallest, "avoidance.border_margin",
                        f"expected a number > -{smallest:g} (minus the smallest footprint radius), got "
                        f"{s.avoidance.border_margin:g}")
+        _check_use_cases(s, region)  # before the cross-checks that read the behaviours' tables
         _check_space(s, region)
         _check_starts(s, region)
-        _check_use_cases(s, region)
 
 
 def _check_basics(s: Scenario) -> Polygon:
     """The scenario's own tables: seed, rates, duration, the mission space, sensing, avoidance, coverage."""
     info, physics, avoidance, coverage = s.scenario, s.physics, s.avoidance, s.coverage
     checks.seed(info.seed, "scenario.seed")
+    if info.name:  # it names the default output folder
+        checks.plain_name(info.name, "scenario.name")
     checks.require(SIM_DT_MIN <= checks.finite(physics.sim_dt, "physics.sim_dt") <= SIM_DT_MAX, "physics.sim_dt",
                    f"expected a physics step in [{SIM_DT_MIN:g}, {SIM_DT_MAX:g}] s (above {SIM_DT_MAX:g} s contacts "
                    f"between our models penetrate and bounce; below {SIM_DT_MIN:g} s a run takes hours), got "
                    f"{physics.sim_dt:g}")
-    checks.whole_multiple(physics.ctrl_dt, physics.sim_dt, "physics.ctrl_dt", step_key="physics.sim_dt",
-                          steps="physics step")
-    check_duration(info.duration, physics.ctrl_dt, "scenario.duration")
-    region = checks.polygon(list(s.mission_space.polygon), "mission_space.polygon").polygon
+    dt = physics.ctrl_dt
+    checks.whole_multiple(dt, physics.sim_dt, "physics.ctrl_dt", step_key="physics.sim_dt", steps="physics step",
+                          most=MAX_CTRL_DT)
+    check_duration(info.duration, dt, "scenario.duration")
+    region = checks.polygon(list(s.mission_space.polygon), "mission_space.polygon", bound=10 * MAX_EXTENT).polygon
     minx, miny, maxx, maxy = region.bounds
     checks.require(max(maxx - minx, maxy - miny) <= MAX_EXTENT and max(map(abs, region.bounds)) <= 10 * MAX_EXTENT,
                    "mission_space.polygon", f"expected a space at most {MAX_EXTENT:g} m across and within "
                    f"{10 * MAX_EXTENT:g} m of the origin (coordinates beyond lose the precision robot-scale Voronoi "
                    f"cells and contacts need), got bounds {tuple(round(b, 3) for b in region.bounds)}")
-    checks.non_negative(s.sensing.noise, "sensing.noise")
-    for name in ("time_horizon", "time_horizon_obst", "evasion_horizon", "evasion_cooperative_horizon",
-                 "neighbor_dist", "time_to_heading"):
-        checks.positive(getattr(avoidance, name), f"avoidance.{name}")
+    checks.non_negative(s.sensing.noise, "sensing.noise", most=MAX_EXTENT, unit=" m")
+    # A horizon or time constant shorter than the control period acts on nothing ORCA sees (RVO2: τ >= Δt).
+    for name in ("time_horizon", "time_horizon_obst", "evasion_horizon", "evasion_cooperative_horizon"):
+        checks.in_range(getattr(avoidance, name), f"avoidance.{name}", dt, MAX_HORIZON, what="a time", unit=" s",
+                        why=f"at least one control period, physics.ctrl_dt = {dt:g} s")
+    checks.in_range(avoidance.time_to_heading, "avoidance.time_to_heading", physics.sim_dt, MAX_HORIZON,
+                    what="a time", unit=" s", why=f"at least one physics step, physics.sim_dt = {physics.sim_dt:g} s")
+    checks.positive(avoidance.neighbor_dist, "avoidance.neighbor_dist", most=MAX_EXTENT, unit=" m")
     for name in ("tracking_error", "safety_margin"):
-        checks.non_negative(getattr(avoidance, name), f"avoidance.{name}")
-    checks.require(0 <= avoidance.max_neighbors <= MAX_AGENTS, "avoidance.max_neighbors",
-                   f"expected an integer in [0, {MAX_AGENTS}] (the most agents a scenario holds), got "
-                   f"{avoidance.max_neighbors}")
+        checks.non_negative(getattr(avoidance, name), f"avoidance.{name}", most=MAX_EXTENT, unit=" m")
+    checks.in_range(avoidance.border_margin, "avoidance.border_margin", -MAX_EXTENT, MAX_EXTENT, what="a length",
+                    unit=" m")
+    checks.integer(avoidance.max_neighbors, "avoidance.max_neighbors", low=0, high=MAX_AGENTS)
     for name in ("alpha_cooperative", "alpha_noncooperative"):
         checks.in_range(getattr(avoidance, name), f"avoidance.{name}", 0, 1)
     checks.positive(coverage.gain, "coverage.gain")
     _check_gain(s, region)
-    checks.positive(coverage.converged_distance, "coverage.converged_distance")
-    checks.non_negative(coverage.converged_hold, "coverage.converged_hold")
+    checks.positive(coverage.converged_distance, "coverage.converged_distance", most=MAX_EXTENT, unit=" m")
+    checks.non_negative(coverage.converged_hold, "coverage.converged_hold", most=MAX_DURATION, unit=" s")
     return region
 
 
@@ -157,11 +168,15 @@ def _check_space(s: Scenario, region: Polygon) -> None:
                                            f"(its inscribed circle has radius {inradius:.4g} m)")
         speed = obstacles.speed if team.behaviour == "obstacles" and obstacles is not None else _team_speed(team)
         checks.require(speed * s.physics.ctrl_dt <= r, "physics.ctrl_dt",
-                       f"expected at most {r / speed:.4g} s: team {team.name!r} would move more than its radius "
+                       f"expected at most {r / max(speed, 1e-300):.4g} s: team {team.name!r} would move more than its radius "
                        f"{r:g} m per control period at {speed:g} m/s and pass through others between ticks, got "
                        f"{s.physics.ctrl_dt:g}")
     diff_drives = [agent_radius(t) for _, t in inside if not SPECS[t.model].holonomic]
     if diff_drives and av.nonholonomic:
+        checks.require(av.tracking_error >= _EPS_MIN, "avoidance.tracking_error",
+                       f"expected at least {_EPS_MIN:g} m with differential drives and avoidance.nonholonomic (ε is "
+                       f"the tracking error they are allowed: with less they may not move off their heading), got "
+                       f"{av.tracking_error:g}")
         checks.require(av.tracking_error <= min(diff_drives), "avoidance.tracking_error",
                        f"expected at most {min(diff_drives):g} m, the smallest differential drive's radius (ε is added "
                        f"to its radius and bounds its tracking error), got {av.tracking_error:g}")
@@ -203,11 +218,10 @@ def _check_team(team: Team, k: int, s: Scenario, region: Polygon) -> None:
                        f"expected at most the {team.model}'s top speed {top:.4g} m/s, got {team.max_speed:g}")
     if team.radius is not None:
         checks.require(team.model == "obstacle", f"{key}.radius", "only obstacle teams take a radius")
-        top = _obstacle_radius_max(s, region)
+        top = _obstacle_radius_max(region)
         checks.require(OBSTACLE_RADIUS_MIN <= team.radius <= top, f"{key}.radius",
                        f"expected a radius in [{OBSTACLE_RADIUS_MIN:g}, {top:.4g}] m (smaller discs slip through "
-                       f"MuJoCo's contacts; larger ones do not fit across the mission space inside "
-                       f"obstacles.edge_margin), got {team.radius:g}")
+                       f"MuJoCo's contacts; larger ones do not fit across the mission space), got {team.radius:g}")
     checks.require(team.fidelity in ("full", "planar"), f"{key}.fidelity",
                    f"expected 'full' or 'planar', got {team.fidelity!r}")
     if team.fidelity == "planar":
@@ -225,15 +239,16 @@ def _check_team(team: Team, k: int, s: Scenario, region: Polygon) -> None:
     if team.start_poses is not None:
         checks.require(len(team.start_poses) == team.count, f"{key}.start_poses",
                        f"expected {team.count} poses (one per agent), got {len(team.start_poses)}")
+        checks.points([p[:2] for p in team.start_poses], f"{key}.start_poses", most=MAX_AGENTS, bound=10 * MAX_EXTENT)
         for m, (_, _, yaw) in enumerate(team.start_poses):
             # A holonomic base's yaw is a hinge angle: huge values lose all precision in MuJoCo's state.
-            checks.in_range(yaw, f"{key}.start_poses[{m}]", -2 * math.pi, 2 * math.pi, what="a yaw (rad)")
+            checks.in_range(yaw, f"{key}.start_poses[{m}]", -2 * math.pi, 2 * math.pi, what="a yaw", unit=" rad")
     if team.start_yaw is not None:
-        checks.in_range(team.start_yaw, f"{key}.start_yaw", -2 * math.pi, 2 * math.pi, what="a yaw (rad)")
+        checks.in_range(team.start_yaw, f"{key}.start_yaw", -2 * math.pi, 2 * math.pi, what="a yaw", unit=" rad")
 
 
 def _check_start_region(team: Team, key: str, region: Polygon) -> None:
-    start = checks.polygon(list(team.start_region), f"{key}.start_region").polygon
+    start = checks.polygon(list(team.start_region), f"{key}.start_region", bound=10 * MAX_EXTENT).polygon
     checks.require(region.buffer(1e-9).contains(start), f"{key}.start_region", "expected a region inside the mission space")
     r = agent_radius(team)
     centres = start.buffer(-r)  # where a centre keeps the footprint inside the region
@@ -246,12 +261,10 @@ def _check_start_region(team: Team, key: str, region: Polygon) -> None:
                    f"{DISC_PACKING:.1%} of its {room:.3g} m^2 can hold them)")
 
 
-def _obstacle_radius_max(s: Scenario, region: Polygon) -> float:
-    """Largest obstacle radius: obstacles enter across the space's width, inside ``obstacles.edge_margin``."""
+def _obstacle_radius_max(region: Polygon) -> float:
+    """Largest obstacle radius: obstacles enter across the space's width (the obstacles table checks its margin)."""
     minx, _, maxx, _ = region.bounds
-    obstacles = s.section("obstacles")
-    edge = obstacles.edge_margin if obstacles is not None else 0.0
-    return max((maxx - minx - 2 * max(edge, 0.0)) / 2 * 0.999, 0.0)
+    return max((maxx - minx) / 2 * 0.999, 0.0)
 
 
 def _check_starts(s: Scenario, region: Polygon) -> None:
@@ -284,7 +297,8 @@ def _check_starts(s: Scenario, region: Polygon) -> None:
 
 
 class _Checks:
-    """The ``Checks`` a behaviour's ``check`` raises through (``covmj.checks``; the file is named around it)."""
+    """The ``Checks`` a behaviour's ``check`` raises through (``covmj.checks``; the file is named around it),
+    with the scenario's limits on lengths, times and speeds."""
 
     require = staticmethod(checks.require)
     positive = staticmethod(checks.positive)
@@ -294,7 +308,24 @@ class _Checks:
 
     @staticmethod
     def polygon(vertices: Sequence[tuple[float, float]], key: str) -> Polygon:
-        return checks.polygon(list(vertices), key).polygon
+        return checks.polygon(list(vertices), key, bound=10 * MAX_EXTENT).polygon
+
+    @staticmethod
+    def length(value: float, key: str, *, zero: bool = False) -> float:
+        """A length in m: > 0 (>= 0 with ``zero``), at most ``MAX_EXTENT``."""
+        test = checks.non_negative if zero else checks.positive
+        return test(value, key, most=MAX_EXTENT, unit=" m")
+
+    @staticmethod
+    def duration(value: float, key: str, *, zero: bool = True) -> float:
+        """A time in s: >= 0 (> 0 without ``zero``), at most ``MAX_DURATION``."""
+        test = checks.non_negative if zero else checks.positive
+        return test(value, key, most=MAX_DURATION, unit=" s")
+
+    @staticmethod
+    def speed(value: float, key: str) -> float:
+        """A speed in m/s: > 0, at most ``MAX_SPEED``."""
+        return checks.positive(value, key, most=MAX_SPEED, unit=" m/s")
 
 
 def _check_use_cases(s: Scenario, region: Polygon) -> None:

@@ -12,6 +12,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import math
+import os
 import sys
 import types
 import typing
@@ -19,8 +20,9 @@ import warnings
 from pathlib import Path
 from typing import Any, Literal, Mapping, Union, get_args, get_origin
 
+from covmj import checks
 from covmj.paths import scenarios_dir
-from covmj.scenario.checks import check_counts, check_scenario
+from covmj.scenario.checks import check_counts, check_scenario, naming
 from covmj.scenario.schema import Scenario, ScenarioError, ScenarioInfo, Team, all_sections, behaviour_sections
 
 if sys.version_info >= (3, 11):
@@ -54,6 +56,11 @@ def load_scenario(path: str | Path, case: str | None = None, **overrides: Any) -
         overrides: top-level tables (or ``duration`` / ``seed``) merged last, e.g.
             ``load_scenario("perturbation", case="ii", sensing={"noise": 0.02}, duration=10)``.
     """
+    if not isinstance(path, (str, os.PathLike)):
+        raise ScenarioError(f"scenario: expected a scenario file or the name of a bundled one, got "
+                            f"{checks.describe(path)}")
+    if case is not None and not isinstance(case, str):
+        raise ScenarioError(f"case: expected the name of a case, got {checks.describe(case)}")
     file = resolve_path(path)
     where = file.name
     text = read_text(file, where)
@@ -101,14 +108,7 @@ def nesting_depth(text: str) -> tuple[int, int]:
         c = text[i]
         base = levels[-1][1] if levels else 0
         if c in "\"'":
-            quote = text[i:i + 3] if text[i:i + 3] in ('"""', "'''") else c
-            i += len(quote)
-            while i < n and text[i:i + len(quote)] != quote and (len(quote) == 3 or text[i] != "\n"):
-                if c == '"' and text[i] == "\\":
-                    i += 1  # skip the escaped character
-                line += text[i] == "\n" if i < n else 0
-                i += 1
-            i += len(quote)
+            i, line = _skip_string(text, i, line)
             continue
         if c == "#":
             while i < n and text[i] != "\n":
@@ -137,13 +137,51 @@ def nesting_depth(text: str) -> tuple[int, int]:
     return deepest, deepest_line
 
 
+def _skip_string(text: str, i: int, line: int) -> tuple[int, int]:
+    """Return the index just past the TOML string starting at ``text[i]`` (a quote), and the line there.
+
+    Basic strings (``"``) take backslash escapes, literal ones (``'``) none; a multi-line string (three
+    quotes) may end in up to five, the first one or two of them its content (TOML 1.0), so ``\"\"\"x\"\"\"\"``
+    ends after the fourth quote. A one-line string stops at the end of its line (unterminated: tomllib refuses it).
+    """
+    c, n = text[i], len(text)
+    triple = text.startswith(c * 3, i)
+    quote = c * 3 if triple else c
+    i += len(quote)
+    while i < n:
+        if c == '"' and text[i] == "\\":
+            line += text[i + 1:i + 2] == "\n"  # a line-ending backslash
+            i += 2
+            continue
+        if text.startswith(quote, i):
+            i += len(quote)
+            for _ in range(2 if triple else 0):  # up to two more quotes close it: they were content
+                if i < n and text[i] == c:
+                    i += 1
+            return i, line
+        if text[i] == "\n":
+            if not triple:
+                return i, line  # the newline is the caller's to count
+            line += 1
+        i += 1
+    return i, line
+
+
 def scenario_from_dict(raw: Mapping[str, Any], *, where: str = "<scenario>", case: str | None = None,
                        path: str = "", **overrides: Any) -> Scenario:
     """Validate a scenario given as nested dicts (what ``tomllib`` returns)."""
+    for what, value in (("", raw), ("override", overrides)):  # before anything recurses into them
+        depth = data_depth(value)
+        if depth > MAX_NESTING:
+            raise ScenarioError(f"{where}: {what + ': ' if what else ''}nested {depth} deep; expected at most "
+                                f"{MAX_NESTING} levels of tables and arrays")
     data = copy.deepcopy(dict(raw))
     cases = data.pop("cases", {})
     if not isinstance(cases, dict):
         raise ScenarioError(f"{where}: cases: expected a table of named cases")
+    with naming(where):
+        for name in cases:  # a case's name names its output folder
+            checks.plain_name(name, f"cases[{name!r}]")
     if case is not None:
         if case not in cases:
             raise ScenarioError(f"{where}: case {case!r} not found (cases: {', '.join(cases) or 'none'})")
@@ -182,6 +220,24 @@ def scenario_from_dict(raw: Mapping[str, Any], *, where: str = "<scenario>", cas
     scenario = Scenario(**built, sections=sections, cases=tuple(cases), path=path, case=case)
     check_scenario(scenario, where)
     return scenario
+
+
+def data_depth(value: Any) -> int:
+    """How deep ``value`` nests dicts, lists and tuples (iteratively: no recursion on hostile input)."""
+    deepest, todo = 0, [(value, 0)]
+    while todo:
+        node, depth = todo.pop()
+        if isinstance(node, Mapping):
+            children = node.values()
+        elif isinstance(node, (list, tuple)):
+            children = node
+        else:
+            continue
+        deepest = max(deepest, depth + 1)
+        if deepest > MAX_NESTING:
+            return deepest
+        todo.extend((child, depth + 1) for child in children)
+    return deepest
 
 
 def _deep_merge(base: dict, extra: Mapping[str, Any], where: str, label: str) -> dict:

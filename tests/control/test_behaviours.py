@@ -145,8 +145,10 @@ def test_every_registered_kind_declares_its_table() -> None:
     for kind, cls in REGISTRY.items():
         assert cls.kind == kind
         assert (cls.section is None) == (cls.config is None), kind
-        if cls.section is not None:
-            assert cls.section in {f for f in covmj.Scenario.__dataclass_fields__}, kind
+        if cls.section is not None:  # the scenario reads the table the class declares, typed by its config
+            from covmj.scenario.schema import all_sections
+
+            assert all_sections()[cls.section] is cls.config, kind
 
 
 def test_a_hook_runs_before_sensing_and_place_agent_parks_far_agents() -> None:

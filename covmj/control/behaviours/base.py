@@ -52,6 +52,17 @@ class Checks(Protocol):
 
     def polygon(self, vertices: Sequence[tuple[float, float]], key: str) -> Polygon: ...
 
+    def in_range(self, value: float, key: str, low: float, high: float, **options: Any) -> float: ...
+
+    def length(self, value: float, key: str, *, zero: bool = False) -> float:
+        """A length in m, > 0 (>= 0 with ``zero``), within the scenario's limit."""
+
+    def duration(self, value: float, key: str, *, zero: bool = True) -> float:
+        """A time in s, >= 0 (> 0 without ``zero``), within the scenario's limit."""
+
+    def speed(self, value: float, key: str) -> float:
+        """A speed in m/s, > 0, within the scenario's limit."""
+
 
 @dataclass(frozen=True)
 class TeamSpec:

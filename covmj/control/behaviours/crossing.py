@@ -55,11 +55,13 @@ class CrossingBehaviour(Behaviour):
         for m, (x, y) in enumerate(config.goals):
             checks.require(region.contains(Point(x, y)), f"crossing.goals[{m}]",
                            f"goal ({x:g}, {y:g}) is not inside the mission space")
-        for name in ("speed", "goal_tolerance", "waypoint_tolerance", "replan_period"):
-            checks.positive(getattr(config, name), f"crossing.{name}")
+        checks.speed(config.speed, "crossing.speed")
+        for name in ("goal_tolerance", "waypoint_tolerance"):
+            checks.length(getattr(config, name), f"crossing.{name}")
+        checks.duration(config.replan_period, "crossing.replan_period", zero=False)
         for name in ("start_time", "latest_start"):
             if getattr(config, name) is not None:
-                checks.non_negative(getattr(config, name), f"crossing.{name}")
+                checks.duration(getattr(config, name), f"crossing.{name}")
 
     @classmethod
     def build(cls, setup: Setup) -> "CrossingBehaviour":

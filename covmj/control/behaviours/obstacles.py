@@ -35,6 +35,9 @@ class Obstacles:
     edge_margin: float = 0.1  # m kept from the side borders at entry
 
 
+_RATE_MAX = 1000.0  # obstacles per s: far beyond any pool of at most 10 000 (the pool check below)
+
+
 class Placer(Protocol):
     """What ``before_tick`` needs of the simulation (``covmj.sim.Simulation`` is one)."""
 
@@ -50,14 +53,19 @@ class ObstacleStream(Behaviour):
 
     @classmethod
     def check(cls, config: Obstacles, teams: Sequence[TeamSpec], region: Polygon, checks: Checks) -> None:
-        checks.non_negative(config.rate, "obstacles.rate")
-        checks.positive(config.speed, "obstacles.speed")
-        checks.non_negative(config.start_time, "obstacles.start_time")
-        checks.non_negative(config.edge_margin, "obstacles.edge_margin")
+        checks.non_negative(config.rate, "obstacles.rate", most=_RATE_MAX, unit="/s")
+        checks.speed(config.speed, "obstacles.speed")
+        checks.duration(config.start_time, "obstacles.start_time")
+        checks.duration(config.stop_time, "obstacles.stop_time")
+        checks.length(config.edge_margin, "obstacles.edge_margin", zero=True)
         checks.require(config.stop_time >= config.start_time, "obstacles.stop_time",
                        f"expected >= obstacles.start_time = {config.start_time:g}, got {config.stop_time:g}")
         minx, miny, maxx, maxy = region.bounds
-        for team in cls.own(teams):
+        for team in cls.own(teams):  # they enter between the side margins: room for one at least
+            room = (maxx - minx) / 2 - team.radius
+            checks.require(config.edge_margin < room, "obstacles.edge_margin",
+                           f"expected less than {room:.4g} m (obstacles of radius {team.radius:g} m enter between "
+                           f"the margins, across the space's {maxx - minx:g} m), got {config.edge_margin:g}")
             crossing_time = (maxy - miny + 4 * team.radius) / config.speed
             # at most this many are on their way at once (injection ends at stop_time)
             needed = math.ceil(config.rate * min(crossing_time + 1.0, config.stop_time - config.start_time)) + 1

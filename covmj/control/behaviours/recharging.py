@@ -21,6 +21,7 @@ from covmj.control.behaviours.base import Checks, RunSeries, Setup, TeamSpec, Ti
 from covmj.control.behaviours.coverage import Coverage, CoverageBehaviour
 
 COVERING, TO_CHARGER, CHARGING, RETURNING = "covering", "to_charger", "charging", "returning"
+_UNITS_MAX = 1e6  # battery units (and units per m or s): far beyond the 1.0 a battery holds by default
 _STATES = {COVERING: "covering", TO_CHARGER: "away", CHARGING: "charging", RETURNING: "away"}
 
 
@@ -49,10 +50,11 @@ class RechargingBehaviour(CoverageBehaviour):
         area = checks.polygon(config.charging_area, "recharging.charging_area")
         checks.require(region.buffer(1e-9).contains(area), "recharging.charging_area",
                        "expected a polygon inside the mission space")
-        for name in ("capacity", "charge_rate"):
-            checks.positive(getattr(config, name), f"recharging.{name}")
-        for name in ("drain_per_meter", "drain_per_second", "return_tolerance"):
-            checks.non_negative(getattr(config, name), f"recharging.{name}")
+        for name in ("capacity", "charge_rate"):  # battery units (per s): bounded so that sums stay finite
+            checks.positive(getattr(config, name), f"recharging.{name}", most=_UNITS_MAX)
+        for name in ("drain_per_meter", "drain_per_second"):
+            checks.non_negative(getattr(config, name), f"recharging.{name}", most=_UNITS_MAX)
+        checks.length(config.return_tolerance, "recharging.return_tolerance", zero=True)
         checks.require(0 <= config.away_share <= 0.5, "recharging.away_share",
                        f"expected a share in [0, 0.5], got {config.away_share:g}")
         checks.require(0 < config.travel_fraction <= 1, "recharging.travel_fraction",

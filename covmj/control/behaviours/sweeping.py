@@ -39,9 +39,21 @@ class PairSweepingBehaviour(CoverageBehaviour):
 
     @classmethod
     def check(cls, config: Sweeping, teams: Sequence[TeamSpec], region: Polygon, checks: Checks) -> None:
-        for name in ("pass_spacing", "speed", "waypoint_tolerance", "pair_offset"):
-            checks.positive(getattr(config, name), f"sweeping.{name}")
-        checks.non_negative(config.overhang, "sweeping.overhang")
+        for name in ("pass_spacing", "waypoint_tolerance", "pair_offset"):
+            checks.length(getattr(config, name), f"sweeping.{name}")
+        checks.speed(config.speed, "sweeping.speed")
+        checks.length(config.overhang, "sweeping.overhang", zero=True)
+        checks.require(len(config.patterns) >= 1, "sweeping.patterns",
+                       "expected one pattern per pair member (at least one), got an empty array")
+        minx, miny, maxx, maxy = region.bounds
+        span = (len(config.patterns) - 1) * config.pair_offset  # a pair deploys side by side across it
+        checks.require(span < min(maxx - minx, maxy - miny), "sweeping.pair_offset",
+                       f"expected the pair's span ({len(config.patterns)} - 1) x pair_offset = {span:g} m to fit "
+                       f"across the mission space ({min(maxx - minx, maxy - miny):g} m)")
+        for team in cls.own(teams):  # closer passes only repeat the footprint (and cost memory as 1/spacing^2)
+            checks.require(config.pass_spacing >= team.radius / 10, "sweeping.pass_spacing",
+                           f"expected at least a tenth of the footprint radius ({team.radius / 10:g} m), got "
+                           f"{config.pass_spacing:g}")
         for m, pattern in enumerate(config.patterns):
             checks.require(pattern in _PATTERNS, f"sweeping.patterns[{m}]",
                            f"expected 'spiral' or 'boustrophedon', got {pattern!r}")
