@@ -242,21 +242,26 @@ def check_replaceable_folder(out: str | Path, allowed: Collection[str], what: st
     lead = f"{what}{' ' if what else ''}{os.fspath(out) or repr('')}"
     if os.path.basename(os.path.normpath(out)) in ("", ".", "..") or _is_cwd(out):
         raise ValueError(f"{lead}: is the current folder (or above it); expected a folder name such as runs/x")
-    if out.is_symlink():
+    try:
+        mode = os.lstat(out).st_mode
+    except (FileNotFoundError, NotADirectoryError):
+        return  # absent (or below a file: check_writable names that)
+    except OSError as err:  # e.g. a name longer than the file system allows
+        raise ValueError(f"{lead}: {err.strerror or err}") from None
+    if stat.S_ISLNK(mode):
         raise ValueError(f"{lead}: is a symbolic link; expected a folder")
-    if out.exists() and not out.is_dir():
+    if not stat.S_ISDIR(mode):
         raise ValueError(f"{lead}: expected a folder, but it is a file")
-    if out.is_dir():
-        others = sorted(p.name for p in out.iterdir() if p.name not in allowed)
-        if others:
-            raise ValueError(f"{lead}: holds files that are not a covmj result ({', '.join(others[:3])}"
-                             f"{', ...' if len(others) > 3 else ''}); expected a new folder or an earlier result")
+    others = sorted(p.name for p in out.iterdir() if p.name not in allowed)
+    if others:
+        raise ValueError(f"{lead}: holds files that are not a covmj result ({', '.join(others[:3])}"
+                         f"{', ...' if len(others) > 3 else ''}); expected a new folder or an earlier result")
 
 
 def _is_cwd(path: Path) -> bool:
     try:
-        return path.exists() and os.path.samefile(path, os.getcwd())
-    except OSError:
+        return os.path.samefile(path, os.getcwd())
+    except OSError:  # absent, or a name the file system refuses
         return False
 
 

@@ -1,8 +1,14 @@
-"""The ``covmj`` command line: run scenarios headless, render recorded runs, write composed worlds, list what is bundled."""
+"""The ``covmj`` command line: run scenarios headless, render recorded runs, write composed worlds, list what is bundled.
+
+``main`` turns SIGINT and SIGTERM into one-line interrupts before anything heavy is imported: this module
+imports only the standard library and ``covmj.atomic`` / ``covmj.checks`` at the top; the scenario reader,
+the simulation and MuJoCo load inside the commands.
+"""
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import shutil
 import signal
@@ -14,15 +20,14 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Iterator, Sequence
 
-from covmj import atomic
+from covmj import __version__, atomic, checks
 from covmj.atomic import deferred_interrupts
-from covmj.recorder import check_result_dir, on_grid
-from covmj.scenario import ScenarioError, bundled_scenarios, check_duration, load_scenario
 
 
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="covmj", description="Multi-robot coverage with reciprocal collision "
                                      "avoidance on MuJoCo physics.")
+    parser.add_argument("--version", action="version", version=f"covmj {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
 
     run = sub.add_parser("run", help="run a scenario headless and write summary.json + run.npz",
@@ -36,7 +41,9 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--out", type=Path, default=None, help="output folder (default: runs/<scenario>[-case]-s<seed>)")
     run.add_argument("--video", action="store_true", help="also render DIR/video.mp4 (video options below)")
     _video_options(run)
-    run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.add_argument("--quiet", action="store_true", help="no progress bar (there is none when stderr is not a "
+                     "terminal) and no notices")
+    run.add_argument("--json", action="store_true", help="print the summary as JSON on stdout instead of the table")
 
     render = sub.add_parser("render", help="render a recorded run (DIR/run.npz + summary.json) to a video",
                             description="Re-render a run written by `covmj run` from its run.npz and summary.json: "
@@ -51,7 +58,8 @@ def _parser() -> argparse.ArgumentParser:
     mjcf.add_argument("--seed", type=int, default=None)
     mjcf.add_argument("-o", "--output", type=Path, required=True, help="the .xml file to write")
 
-    sub.add_parser("list", help="list the bundled scenarios and their cases")
+    listing = sub.add_parser("list", help="list the bundled scenarios and their cases")
+    listing.add_argument("--json", action="store_true", help="print the list as JSON on stdout")
     _experiment_parsers(sub)
     return parser
 
@@ -201,6 +209,8 @@ def _last_t(sim: Any) -> float:
     """Time of the last completed tick, on the control grid (0 before the first)."""
     if sim is None or sim.last_record is None:
         return 0.0
+    from covmj.recorder import on_grid
+
     return on_grid(sim.last_record.t, sim.world.ctrl_dt)
 
 
@@ -212,9 +222,31 @@ def _one_line(text: str) -> str:
     return " / ".join(part.strip() for part in text.strip().splitlines() if part.strip())
 
 
+_HEAVY = {"run": ("covmj.sim",), "mjcf": ("covmj.sim",), "list": ("covmj.scenario",),
+          "render": ("covmj.physics.render",), "report": ("covmj.experiments.report",),
+          "sweep": ("covmj.experiments.sweep", "covmj.experiments.backends", "covmj.experiments.tasks")}
+
+
+def _import_heavy(command: str) -> None:
+    """Import what ``command`` needs (numpy, shapely, numba, MuJoCo: about a second) with interrupts held.
+
+    A signal then waits for the imports to end and is raised at once after: an interrupt inside an import
+    would leave a module half made, and one inside a pybind11 ``exec`` makes ``python -m covmj`` end by
+    SIGINT after it printed its message (CPython keeps an "unhandled KeyboardInterrupt" flag from it).
+    """
+    import importlib
+
+    with deferred_interrupts():
+        for module in _HEAVY.get(command, ()):
+            importlib.import_module(module)
+
+
 def _dispatch(args: argparse.Namespace, state: _State) -> int:
+    _import_heavy(args.command)
     if args.command == "list":
-        return _list()
+        return _list(args.json)
+    if getattr(args, "seed", None) is not None:  # run, mjcf: stored as int64 in run.npz
+        checks.seed(args.seed, "--seed")
     if args.command in ("sweep", "report"):  # a sweep folder is resumed in place: its own checks
         return _experiment(args)
     if args.command == "render":
@@ -226,6 +258,8 @@ def _dispatch(args: argparse.Namespace, state: _State) -> int:
         check_output_file(args.output, "-o")
     elif args.out is not None:
         check_output_dir(args.out)
+    from covmj.scenario import load_scenario
+
     scenario = load_scenario(args.scenario, case=args.case)
     if args.command == "mjcf":
         return _mjcf(scenario, args)
@@ -236,8 +270,11 @@ def check_output_dir(path: str | Path, what: str = "--out") -> None:
     """Raise ``ValueError`` (one line naming ``what``) unless a result folder can be written at ``path``.
 
     It must be absent, an empty folder or an earlier result (it is replaced as a whole), not below a file,
-    and its parent (or nearest existing ancestor) must take real bytes. Cheap: call it before any work.
+    not the current folder, and its parent (or nearest existing ancestor) must take real bytes; its name
+    must fit the file system. Cheap: call it before any work.
     """
+    from covmj.recorder import check_result_dir
+
     check_result_dir(path, what)
     atomic.check_writable(path, what, beside=True)
 
@@ -258,6 +295,13 @@ def check_output_file(path: str | Path, what: str = "-o") -> None:
 
 def _experiment(args) -> int:
     check_output_folder(args.output if args.command == "report" else args.out, "-o" if args.command == "report" else "--out")
+    if args.command == "sweep":  # before any task is made: the seeds of every run are known now
+        runs = checks.integer(args.runs, "--runs", low=1)
+        checks.seed(args.seed0, "--seed0")
+        checks.require(args.seed0 + runs - 1 < checks.SEED_LIMIT, "--runs",
+                       f"expected seeds below 2^63: --seed0 {args.seed0} + --runs {runs} goes past it")
+        if args.workers is not None:
+            checks.integer(args.workers, "--workers", low=1)
     if args.command == "report":
         from covmj.experiments.report import make_report
 
@@ -273,7 +317,7 @@ def _experiment(args) -> int:
     workers = args.workers if args.workers is not None else (os.cpu_count() or 1)
     where = backends.backend(workers, ray=args.ray is not None, address=args.ray or None)
     try:
-        done = run_sweep(todo, args.out, where, quiet=args.quiet, command=_sweep_command(args))
+        done = run_sweep(todo, args.out, where, quiet=args.quiet or not _terminal(), command=_sweep_command(args))
     except SweepInterrupted as err:
         print(f"covmj: {err}", file=sys.stderr)
         return 130
@@ -298,17 +342,32 @@ def _sweep_command(args) -> list[str]:
     return cmd + ["--out", str(args.out)]
 
 
-def _list() -> int:
-    for path in bundled_scenarios():
-        scenario = load_scenario(path)
+def _list(as_json: bool = False) -> int:
+    from covmj.scenario import bundled_scenarios, load_scenario
+
+    found = [(path, load_scenario(path)) for path in bundled_scenarios()]
+    if as_json:
+        print(json.dumps([{"name": path.stem, "description": s.scenario.description, "cases": list(s.cases),
+                           "path": str(path)} for path, s in found], indent=2))
+        return 0
+    for path, scenario in found:
         cases = f"  cases: {', '.join(scenario.cases)}" if scenario.cases else ""
         print(f"{path.stem:<20} {scenario.scenario.description}{cases}")
     return 0
 
 
+def _terminal() -> bool:
+    """Whether stderr is a terminal: progress bars redraw with ``\\r``, which a log file should not get."""
+    try:
+        return sys.stderr.isatty()
+    except (AttributeError, ValueError):
+        return False
+
+
 def _simulation(scenario, **options: Any):
     """A ``Simulation`` of ``scenario``; its errors name the scenario file (composing the world checks what
     only the compiled model knows)."""
+    from covmj.scenario import ScenarioError
     from covmj.sim import Simulation
 
     where = Path(scenario.path).name or scenario.name
@@ -326,6 +385,8 @@ def _mjcf(scenario, args) -> int:
 
 
 def _run(scenario, args, state: _State) -> int:
+    from covmj.scenario import ScenarioError, check_duration
+
     where = Path(scenario.path).name or scenario.name
     if args.duration is None:
         duration = None
@@ -336,22 +397,46 @@ def _run(scenario, args, state: _State) -> int:
             raise ScenarioError(f"{where}: {err}") from None
     video = _video(args) if args.video else None  # bad video options are refused before the run
     seed = scenario.scenario.seed if args.seed is None else args.seed
-    label = scenario.name + (f"-{scenario.case}" if scenario.case else "") + f"-s{seed}"
-    out = args.out if args.out is not None else Path("runs") / label
+    out = args.out if args.out is not None else default_out(scenario, seed)
     check_output_dir(out)
+    if not args.quiet and _cold_kernels():
+        print("covmj: compiling the numerical kernels on first use (20-35 s, once; cached afterwards)", file=sys.stderr)
     sim = _simulation(scenario, seed=args.seed, avoidance=False if args.no_avoidance else None, duration=duration)
-    return run_to_folder(sim, out, progress=not args.quiet, video=video, state=state)
+    return run_to_folder(sim, out, progress=not args.quiet and _terminal(), video=video, state=state,
+                         as_json=args.json)
+
+
+def default_out(scenario: Any, seed: int) -> Path:
+    """``runs/<scenario>[-<case>]-s<seed>``: one folder below ``runs``, whatever the names hold.
+
+    The scenario's and case's names are checked when the file is read (no ``/``, no leading ``.``); this
+    refuses, in one line, any label that would still not be a single plain folder name.
+    """
+    label = scenario.name + (f"-{scenario.case}" if scenario.case else "") + f"-s{seed}"
+    checks.require(label == Path(label).name and not label.startswith(".") and "\\" not in label,
+                   f"{Path(scenario.path).name or 'scenario'}: scenario.name",
+                   f"expected a name that makes one folder below runs/ (no '/', no leading '.'), got {label!r}")
+    return Path("runs") / label
+
+
+def _cold_kernels() -> bool:
+    """Whether numba has no on-disk cache yet for the per-tick kernels (the first run then compiles them)."""
+    package = Path(__file__).resolve().parent
+    for folder, module in (("control/orca", "kernels"), ("physics", "period"), ("control", "clipped_cells")):
+        if not any((package / folder / "__pycache__").glob(f"{module}.*.nbi")):
+            return True
+    return False
 
 
 def run_to_folder(sim: Any, out: str | Path, *, progress: bool = False, video: Any = None,
-                  state: _State | None = None) -> int:
+                  state: _State | None = None, as_json: bool = False) -> int:
     """Run ``sim`` to its end and write its result folder ``out``; print the table; return the exit status.
 
     A run that diverges or fails still writes what it has (``summary.json`` with ``status`` "diverged" or
     "failed", the series up to the last good tick) and prints one ``covmj: error:`` line (status 1).
     Interrupts propagate (``KeyboardInterrupt``); nothing is written then. ``video``: also render
     ``out/video.mp4`` with these ``covmj.physics.render.VideoOptions``, drawn from the tick records (a view of the
-    run: it changes nothing in it).
+    run: it changes nothing in it). ``as_json``: print the summary as JSON on stdout instead of the table.
     """
     from covmj.physics.divergence import Diverged, quiet_mujoco
 
@@ -392,15 +477,27 @@ def run_to_folder(sim: Any, out: str | Path, *, progress: bool = False, video: A
     finally:
         if scratch is not None:
             shutil.rmtree(scratch, ignore_errors=True)
+    files = [out / "summary.json", out / "run.npz"] + ([out / "video.mp4"] if extra else [])
+    if as_json and result is not None:
+        from covmj.recorder import strict_json
+
+        print(json.dumps({"out": str(out), "files": [str(f) for f in files], "summary": strict_json(result.summary)},
+                         indent=2, allow_nan=False))
     if failure is not None:
         status = result.summary["status"] if result is not None else "failed"
         where = f"wrote {out} (status \"{status}\")" if result is not None else "nothing written"
         what = failure if isinstance(failure, Diverged) else f"run failed at t = {_last_t(sim):g} s: {failure}"
         _error(f"{what}; {where}")
         return 1
-    print(format_summary(result.summary))
-    print(f"wrote {out / 'summary.json'}, {out / 'run.npz'}" + (f", {out / 'video.mp4'}" if extra else ""))
+    if not as_json:
+        print(format_summary(result.summary, slots=_obstacle_slots(sim)))
+        print("wrote " + ", ".join(map(str, files)))
     return 0
+
+
+def _obstacle_slots(sim: Any) -> int:
+    """Agents of non-reactive teams (obstacle pools): slots parked outside until injected, not agents at work."""
+    return sum(len(b.agents) for b in getattr(sim, "behaviours", ()) if not type(b).reactive)
 
 
 def _render(args: argparse.Namespace) -> int:
@@ -411,14 +508,15 @@ def _render(args: argparse.Namespace) -> int:
     return 0
 
 
-def format_summary(summary: dict) -> str:
-    """Return the end-of-run table printed by ``covmj run``."""
+def format_summary(summary: dict, slots: int = 0) -> str:
+    """Return the end-of-run table printed by ``covmj run``; ``slots``: obstacle-pool agents among the agents."""
     col = summary["collisions"]
-    kinds = ", ".join(f"{k} {v}" for k, v in col["by_kind"].items()) or "none"
+    kinds = ", ".join(f"{k} {v}" for k, v in col["by_kind"].items() if v) or "none"
+    agents = summary["agents"] - slots
     rows = [
         ("scenario", f"{summary['scenario']}" + (f" (case {summary['case']})" if summary["case"] else "")),
         ("seed / avoidance", f"{summary['seed']} / {'on' if summary['avoidance'] else 'off'}"),
-        ("agents", summary["agents"]),
+        ("agents", f"{agents}" + (f" (+ {slots} obstacle slots)" if slots else "")),
         ("simulated / wall", f"{summary['sim_time_s']:.1f} s / {summary['wall_time_s']:.1f} s "
                              f"(x{summary['real_time_factor'] or 0:.1f} real time)"),
         ("collisions", f"{col['total']} ({kinds})"),
@@ -428,13 +526,28 @@ def format_summary(summary: dict) -> str:
         ("converged at", _num(summary["coverage_converged_at_s"], "s")),
     ]
     for key, value in summary["metrics"].items():
-        rows.append((key.replace("_", " "), value))
+        rows.append((key.replace("_", " "), _cell(value)))
     width = max(len(k) for k, _ in rows)
     return "\n".join(f"  {k:<{width}}  {v}" for k, v in rows)
 
 
 def _num(value, unit: str) -> str:
     return "n/a" if value is None else f"{value:.4g} {unit}".rstrip()
+
+
+def _cell(value: Any) -> str:
+    """A metric as the table shows it: numbers to 4 digits, None as n/a, tables as ``key value`` pairs."""
+    if isinstance(value, dict):
+        return ", ".join(f"{k.replace('_', ' ')} {_cell(v)}" for k, v in value.items()) or "-"
+    if isinstance(value, (list, tuple)):
+        cells = [_cell(v) for v in value]
+        shown = ", ".join(cells[:8]) + (f", ... ({len(cells)} in all)" if len(cells) > 8 else "")
+        return f"[{shown}]"
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, float):
+        return _num(value, "")
+    return "n/a" if value is None else str(value)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -20,6 +20,7 @@ from typing import Callable, Iterable, Mapping, Protocol
 import numpy as np
 from shapely.geometry import Point
 
+from covmj import checks
 from covmj.control import causes, coverage, nonholonomic, orca, sensing, taxonomy
 from covmj.geometry import ConvexPolygon, convex_polygon
 from covmj.control.behaviours import REGISTRY, Behaviour, RunSeries, Setup, Tick
@@ -125,10 +126,12 @@ class Simulation:
     def __init__(self, scenario: Scenario, seed: int | None = None, avoidance: bool | None = None,
                  duration: float | None = None, listeners: Iterable[Listener] = (),
                  hooks: Iterable[Hook] = ()) -> None:
-        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0):
-            raise ValueError(f"seed: expected an integer >= 0, got {seed!r}")
+        if not isinstance(scenario, Scenario):
+            raise ValueError(f"scenario: expected a Scenario (covmj.load_scenario(...)), got {type(scenario).__name__}")
+        if avoidance is not None and not isinstance(avoidance, (bool, np.bool_)):  # "no" would be truthy
+            raise ValueError(f"avoidance: expected True, False or None, got {avoidance!r}")
         self.scenario = scenario
-        self.seed = scenario.scenario.seed if seed is None else int(seed)
+        self.seed = scenario.scenario.seed if seed is None else checks.seed(seed)
         self.avoidance = scenario.avoidance.enabled if avoidance is None else bool(avoidance)
         self.duration = scenario.duration if duration is None else check_duration(
             duration, scenario.physics.ctrl_dt, "duration")

@@ -139,7 +139,7 @@ def test_cli_bad_input_is_one_line_error(tmp_path: Path, capsys) -> None:
     assert err.count("\n") == 0 and "bad.toml: teams[0].model: unknown model 'tank'" in err
 
 
-@pytest.mark.parametrize("args,message", [(["--seed", "-1"], "seed: expected an integer >= 0"),
+@pytest.mark.parametrize("args,message", [(["--seed", "-1"], "--seed: expected an integer in [0, 9223372036854775807]"),
                                           (["--duration", "0"], "duration: expected a number > 0"),
                                           (["--case", "zz"], "case 'zz' not found")])
 def test_cli_bad_arguments_are_one_line_errors(args, message, capsys) -> None:

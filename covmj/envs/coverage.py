@@ -14,6 +14,7 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
+from covmj import checks
 from covmj.control import coverage
 from covmj.control.behaviours import REGISTRY
 from covmj.control.behaviours.base import saturate
@@ -86,7 +87,7 @@ class CoverageTask:
 
     def velocities(self, action: np.ndarray) -> np.ndarray:
         """Preferred velocities (k, 2) m/s from an action in [-1, 1]: scaled, norm-clipped at top speed."""
-        a = np.clip(np.asarray(action, dtype=float).reshape(self.count, 2), -1.0, 1.0)
+        a = np.clip(checks.array(action, "action", (self.count, 2)), -1.0, 1.0)
         return saturate(a * self.speed[:, None], self.speed)
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, dict[str, Any], bool, np.ndarray]:

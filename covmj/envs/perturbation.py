@@ -21,6 +21,7 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
+from covmj import checks
 from covmj.envs import _common
 from covmj.scenario import ScenarioError, resolve_path, scenario_from_dict
 
@@ -152,7 +153,7 @@ class PerturbationTask:
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, dict[str, Any], bool]:
         """Apply ``action`` for one decision step; return observation, reward, info, truncated."""
         sim = self.sim
-        a = np.clip(np.asarray(action, dtype=float).reshape(-1), -1.0, 1.0)
+        a = np.clip(checks.array(action, "action", (self.action_size,)), -1.0, 1.0)
         if self.control_noise:
             lo, hi = NOISE_RANGE
             self.noise = lo + (a[3] + 1) / 2 * (hi - lo)

@@ -54,12 +54,32 @@ def parse_set(text: str) -> tuple[str, list[Any]]:
         values = tomllib.loads(f"v = [{rhs}]")["v"]
     except tomllib.TOMLDecodeError:
         values = []
-        for part in rhs.split(","):
+        for part in _split_values(rhs):
             try:
                 values.append(tomllib.loads(f"v = {part.strip()}")["v"])
             except tomllib.TOMLDecodeError:
                 values.append(part.strip())
     return key, values
+
+
+def _split_values(rhs: str) -> list[str]:
+    """``rhs`` split at the commas outside quotes and brackets (``"a,b",c`` -> ``"a,b"``, ``c``)."""
+    parts, current, quote, depth = [], [], "", 0
+    for ch in rhs:
+        if quote:
+            quote = "" if ch == quote else quote
+        elif ch in "\"'":
+            quote = ch
+        elif ch in "[{":
+            depth += 1
+        elif ch in "]}":
+            depth -= 1
+        elif ch == "," and depth == 0:
+            parts.append("".join(current))
+            current = []
+            continue
+        current.append(ch)
+    return parts + ["".join(current)]
 
 
 def nested(key: str, value: Any) -> dict[str, Any]:

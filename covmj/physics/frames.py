@@ -34,6 +34,14 @@ class RenderError(RuntimeError):
     """No OpenGL backend could start (the message names ``MUJOCO_GL`` and its choices)."""
 
 
+def _first_sentence(text: str, most: int = 300) -> str:
+    """The first sentence of a backend's error, whole (cut, if at all, at a word, marked with ...)."""
+    line = " ".join(text.split())
+    end = line.find(". ")
+    sentence = line if end < 0 else line[:end + 1]
+    return sentence if len(sentence) <= most else sentence[:most].rsplit(" ", 1)[0] + " ..."
+
+
 def _gl_context(width: int, height: int, model: mujoco.MjModel) -> tuple[Any, mujoco.MjrContext]:
     backend = os.environ.get("MUJOCO_GL", "unset")
     cause, hook = None, sys.unraisablehook
@@ -44,7 +52,7 @@ def _gl_context(width: int, height: int, model: mujoco.MjModel) -> tuple[Any, mu
             context.make_current()
             mjr = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100)
     except Exception as err:  # each backend fails its own way (FatalError, NullFunctionError, RuntimeError...)
-        cause = str(err).strip().splitlines()[0][:120] if str(err).strip() else type(err).__name__
+        cause = _first_sentence(str(err)) or type(err).__name__
         # A half-made GLContext fails again in __del__ when this traceback goes: keep that off stderr.
         sys.unraisablehook = lambda unraisable: None
     if cause is not None:
