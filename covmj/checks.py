@@ -26,7 +26,7 @@ import math
 import numbers
 from typing import TYPE_CHECKING, Any
 
-if TYPE_CHECKING:  # numpy loads in ``points`` only: the command line imports this before its signal handlers
+if TYPE_CHECKING:  # numpy loads inside the array validators: the command line imports this before its handlers
     import numpy as np
 
 MAX_VERTICES = 1000  # vertices of a polygon given by a user (a mission space has a handful)
