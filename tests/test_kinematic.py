@@ -164,7 +164,9 @@ def test_the_scenario_names_its_plant_and_a_bad_one_is_a_one_line_error() -> Non
     from covmj.scenario import ScenarioError
     from covmj.scenario.schema import Physics
 
-    assert get_args(get_type_hints(Physics)["plant"]) == PLANTS  # the schema and the seam name the same plants
+    from covmj import cli
+
+    assert get_args(get_type_hints(Physics)["plant"]) == PLANTS == cli.PLANTS  # schema, seam and CLI agree
     sc = covmj.load_scenario("smoke_mixed", physics={"plant": "kinematic"}, duration=0.5)
     result = covmj.run(sc, seed=0)
     assert result.summary["physics"] == "kinematic" and str(result.series["physics"]) == "kinematic"

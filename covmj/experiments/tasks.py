@@ -17,6 +17,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
 
+from covmj import checks
 from covmj.experiments import presets
 from covmj.scenario import load_scenario, resolve_path
 
@@ -121,7 +122,6 @@ def merge(base: dict[str, Any], extra: dict[str, Any]) -> dict[str, Any]:
 
 
 MAX_TASKS = 100_000  # one sweep's tasks (each is a dict in memory and a folder on disk)
-MAX_SEED = 2**63 - 1  # seeds are stored as int64 in run.npz
 
 
 def expand(scenario: str, *, cases: Sequence[str | None] = (None,), preset_names: Sequence[str] = ("covmj",),
@@ -131,12 +131,10 @@ def expand(scenario: str, *, cases: Sequence[str | None] = (None,), preset_names
 
     ``physics`` (``--physics``) names plants to run each setting under: the swept key ``physics.plant``.
     """
-    if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
-        raise ValueError(f"--runs: expected an integer >= 1, got {runs}")
-    if isinstance(seed0, bool) or not isinstance(seed0, int) or seed0 < 0:
-        raise ValueError(f"--seed0: expected an integer >= 0, got {seed0}")
-    if seed0 + runs - 1 > MAX_SEED:
-        raise ValueError(f"--seed0: the last seed {seed0 + runs - 1} is above {MAX_SEED} (2**63 - 1)")
+    runs = checks.integer(runs, "--runs", low=1)
+    seed0 = checks.seed(seed0, "--seed0")  # the seeds of every run are known now: checked before any task
+    checks.require(seed0 + runs - 1 < checks.SEED_LIMIT, "--runs",
+                   f"expected seeds below 2^63: --seed0 {seed0} + --runs {runs} goes past it")
     if duration is not None and not duration > 0:
         raise ValueError(f"--duration: expected a number > 0, got {duration:g}")
     modes = {"on": [True], "off": [False], "both": [True, False]}

@@ -109,8 +109,9 @@ def test_a_sweep_has_a_bounded_number_of_runs() -> None:
         expand("perturbation", cases=["i"], runs=200_000)
 
 
-@pytest.mark.parametrize("args, message", [(["--seed0", "-3"], "--seed0: expected an integer >= 0, got -3"),
-                                           (["--seed0", str(2**63)], "--seed0: the last seed")])
+@pytest.mark.parametrize("args, message", [(["--seed0", "-3"], "--seed0: expected an integer in [0, 9223372036854775807], "
+                                                               "got -3"),
+                                           (["--seed0", str(2**63)], "--seed0: expected an integer in [0, ")])
 def test_bad_seeds_are_one_line_before_anything(tmp_path, capsys, args, message) -> None:
     argv = ["sweep", "perturbation", "--case", "i", "--runs", "1", *args, "--out", str(tmp_path / "s"), "--quiet"]
     assert main(argv) == 2
