@@ -524,6 +524,7 @@ def format_summary(summary: dict, slots: int = 0) -> str:
     rows = [
         ("scenario", f"{summary['scenario']}" + (f" (case {summary['case']})" if summary["case"] else "")),
         ("seed / avoidance", f"{summary['seed']} / {'on' if summary['avoidance'] else 'off'}"),
+        ("physics", summary.get("physics", "mujoco")),
         ("agents", f"{agents}" + (f" (+ {slots} obstacle slots)" if slots else "")),
         ("simulated / wall", f"{summary['sim_time_s']:.1f} s / {summary['wall_time_s']:.1f} s "
                              f"(x{summary['real_time_factor'] or 0:.1f} real time)"),
