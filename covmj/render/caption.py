@@ -157,12 +157,14 @@ def draw_caption(frame: np.ndarray, text: str, legend: Sequence[tuple[str, RGB]]
 
 
 def caption(cast: Any, pb: Any) -> str:
-    """The caption line: scenario and case, simulated time, H / bound, collisions so far by kind."""
+    """The caption line: scenario and case (and the paper's kinematic physics, where it ran), simulated time,
+    H / bound, collisions so far by kind."""
     s = cast.scenario
     row = pb.row
     ratio = pb.ratio()
     total = sum(pb.counts.values())
     kinds = ", ".join(f"{k} {v}" for k, v in sorted(pb.counts.items()))
-    return (f"{s.name}{f' case {s.case}' if s.case else ''}   t {row.t:6.2f} s   "
+    plant = " (kinematic)" if s.physics.plant == "kinematic" else ""
+    return (f"{s.name}{f' case {s.case}' if s.case else ''}{plant}   t {row.t:6.2f} s   "
             f"H/bound {'n/a' if not math.isfinite(ratio) else f'{ratio:.3f}'}   "
             f"collisions {total}{f' ({kinds})' if kinds else ''}")

@@ -146,7 +146,8 @@ def open_run(run_dir: str | Path, path: str | Path | None, options: VideoOptions
     path_in = str(series["scenario_path"]) if "scenario_path" in series else ""
     # The recorded path if it still exists, else the bundled scenario of that name.
     name = path_in if path_in and Path(path_in).is_file() else str(series["scenario"])
-    scenario = load_scenario(name, case=str(series["case"]) or None)
+    physics = str(series["physics"]) if "physics" in series else "mujoco"  # the plant that ran (the caption says)
+    scenario = load_scenario(name, case=str(series["case"]) or None, physics={"plant": physics})
     if str(series["video_digest"]) != video_digest(scenario):
         raise ValueError(f"{run.npz}: its scenario draws differently now ({scenario.path or name}: teams, mission "
                          "space or views changed since the run?)")

@@ -191,6 +191,30 @@ def test_results_are_the_same_with_and_without_video_and_covmj_render_matches(eg
     assert np.abs(again.astype(int) - live.astype(int)).mean() <= 0.5
 
 
+def test_a_kinematic_run_re_renders_as_it_was_drawn_live_and_its_caption_says_so(egl, tmp_path: Path) -> None:
+    import imageio.v3 as iio
+
+    from covmj.render.caption import caption
+
+    out = tmp_path / "k"
+    small = ("--width", "160", "--height", "90", "--speed", "4")
+    p = _covmj("run", "perturbation", "--case", "vi", "--physics", "kinematic", "--duration", "3", "--seed", "2",
+               "--quiet", "--video", "--out", str(out), *small)
+    assert p.returncode == 0, p.stderr
+    pr = _covmj("render", str(out), "--out", str(tmp_path / "re.mp4"), *small)
+    assert pr.returncode == 0, pr.stderr
+    live, again = iio.imread(out / "video.mp4"), iio.imread(tmp_path / "re.mp4")
+    assert again.shape == live.shape and np.abs(again.astype(int) - live.astype(int)).mean() <= 0.5
+    from covmj.render.video import open_run
+
+    video, rows = open_run(out, None)
+    try:
+        video.feed(rows[-1])
+        assert "(kinematic)" in caption(video.cast, video.playback)
+    finally:
+        video.close(keep=False)
+
+
 @pytest.mark.parametrize("backend", ["glfw", "no-such-gl"])
 def test_no_opengl_backend_is_one_line_naming_mujoco_gl(tmp_path: Path, backend: str) -> None:
     # glfw without a display cannot start; an unknown name makes ``import mujoco`` itself refuse.
