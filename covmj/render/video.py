@@ -137,17 +137,11 @@ def open_run(run_dir: str | Path, path: str | Path | None, options: VideoOptions
         ValueError: one line naming the file, when ``run_dir`` lacks what a video needs, its two files are
             not of one run, or its scenario no longer draws as it did (``covmj.drawn.video_digest``).
     """
-    from covmj.scenario import load_scenario
-
     run = read_run(run_dir)
     series = run.series
     if not run.ticks:
         raise ValueError(f"{run.npz}: holds no control ticks; there is nothing to draw")
-    path_in = str(series["scenario_path"]) if "scenario_path" in series else ""
-    # The recorded path if it still exists, else the bundled scenario of that name.
-    name = path_in if path_in and Path(path_in).is_file() else str(series["scenario"])
-    physics = str(series["physics"]) if "physics" in series else "mujoco"  # the plant that ran (the caption says)
-    scenario = load_scenario(name, case=str(series["case"]) or None, physics={"plant": physics})
+    scenario, name = recorded_scenario(series)
     if str(series["video_digest"]) != video_digest(scenario):
         raise ValueError(f"{run.npz}: its scenario draws differently now ({scenario.path or name}: teams, mission "
                          "space or views changed since the run?)")
@@ -162,6 +156,17 @@ def open_run(run_dir: str | Path, path: str | Path | None, options: VideoOptions
         video.close(keep=False)
         raise ValueError(f"{run.json}: {err}") from None
     return video, list(rows_of(series, run.drawn))
+
+
+def recorded_scenario(series: Any) -> tuple[Any, str]:
+    """The scenario a recorded run (its ``run.npz`` arrays) ran, as it ran (its plant), and where it was found:
+    the recorded path if it still exists, else the bundled scenario of that name."""
+    from covmj.scenario import load_scenario
+
+    path_in = str(series["scenario_path"]) if "scenario_path" in series else ""
+    name = path_in if path_in and Path(path_in).is_file() else str(series["scenario"])
+    physics = str(series["physics"]) if "physics" in series else "mujoco"  # the plant that ran (the caption says)
+    return load_scenario(name, case=str(series["case"]) or None, physics={"plant": physics}), name
 
 
 def render_run(run_dir: str | Path, out: str | Path | None = None, options: VideoOptions | None = None, *,

@@ -205,14 +205,16 @@ def test_a_kinematic_run_re_renders_as_it_was_drawn_live_and_its_caption_says_so
     assert pr.returncode == 0, pr.stderr
     live, again = iio.imread(out / "video.mp4"), iio.imread(tmp_path / "re.mp4")
     assert again.shape == live.shape and np.abs(again.astype(int) - live.astype(int)).mean() <= 0.5
-    from covmj.render.video import open_run
+    from types import SimpleNamespace
 
-    video, rows = open_run(out, None)
-    try:
-        video.feed(rows[-1])
-        assert "(kinematic)" in caption(video.cast, video.playback)
-    finally:
-        video.close(keep=False)
+    from covmj.render.recorded import read_run
+    from covmj.render.video import recorded_scenario
+
+    scenario, _ = recorded_scenario(read_run(out).series)
+    assert scenario.physics.plant == "kinematic"
+    shown = caption(SimpleNamespace(scenario=scenario), SimpleNamespace(row=SimpleNamespace(t=1.0), ratio=lambda: 1.2,
+                                                                        counts={}))
+    assert shown.startswith("perturbation case vi (kinematic)")
 
 
 @pytest.mark.parametrize("backend", ["glfw", "no-such-gl"])
