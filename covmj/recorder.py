@@ -29,6 +29,7 @@ import numpy as np
 
 from covmj.control.causes import CAUSES
 from covmj.control.taxonomy import CLASSES, LabelledEvent
+from covmj.metrics import curves, encounters
 
 
 @dataclass(frozen=True)
@@ -294,12 +295,21 @@ class Recorder:
             "coverage_cost_final": _finite_or_none(final_h),
             "coverage_lower_bound": _finite_or_none(final_bound),
             "coverage_ratio_final": _finite_or_none(final_h / final_bound) if final_bound else None,
+            "coverage_curve": _curve(series),  # H / bound at 5-40 s, area, second-half mean, settling time
+            "collision_encounters": encounters.counts([(e.event.t, e.event.names) for e in events]),
             "metrics": _times_on_grid(dict(metrics), info.ctrl_dt),
         }
         return Result(summary=summary, series=series)
 
 
 STATUSES = ("ok", "diverged", "failed")
+
+
+def _curve(series: Mapping[str, np.ndarray]) -> dict[str, Any]:
+    """``covmj.metrics.curves.summary`` of the run's H / bound (all None without a coverage team)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.asarray(series["cost"], dtype=float) / np.asarray(series["bound"], dtype=float)
+    return curves.summary(np.asarray(series["t"], dtype=float), ratio)
 
 
 def _times_on_grid(metrics: dict[str, Any], dt: float) -> dict[str, Any]:

@@ -23,6 +23,8 @@ from typing import Sequence
 import numpy as np
 from scipy import optimize, stats
 
+from covmj.metrics.curves import envelope as curves_envelope
+
 T, CLOPPER_PEARSON, POISSON, NEG_BINOMIAL = "t", "Clopper–Pearson", "exact Poisson", "negative binomial"
 
 
@@ -91,14 +93,7 @@ def t_interval(samples: Sequence[float | None], confidence: float = 0.95) -> Int
 
 def envelope(curves: np.ndarray, confidence: float = 0.95) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Return the pointwise mean and t-interval bounds of ``curves`` (runs x time); NaN bounds for one run."""
-    curves = np.asarray(curves, dtype=float)
-    n = curves.shape[0]
-    mean = curves.mean(axis=0)
-    if n < 2:
-        nan = np.full_like(mean, np.nan)
-        return mean, nan, nan
-    half = stats.t.ppf(0.5 + confidence / 2, n - 1) * curves.std(axis=0, ddof=1) / math.sqrt(n)
-    return mean, mean - half, mean + half
+    return curves_envelope(curves, confidence)
 
 
 # ------------------------------------------------------------------------------------------------ proportions
