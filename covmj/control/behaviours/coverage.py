@@ -107,17 +107,19 @@ class CoverageBehaviour(Behaviour):
 def centroid_offset(team: CoverageBehaviour, run: RunSeries) -> dict | None:
     """Paper §3.3: with ORCA, a converged team stays off its centroids by at most (r′ᵢ + r′ⱼ)/2.
 
-    Read at the run's last tick on true positions, over the members covering then: ``max_m`` the
-    largest |cᵢ − pᵢ|, ``bound_m`` the worst case, max (r′ᵢ + r′ⱼ)/2 over two of them; ``within``:
-    max_m ≤ bound_m.
-    None when the team never converged, fewer than two members cover, or ORCA's radii are unknown.
+    Read at the run's last tick on true positions, over the members covering then, whether or not the team
+    met its convergence test (a test tighter than the bound would make the check hold by construction):
+    ``max_m`` the largest |cᵢ − pᵢ|, ``bound_m`` the worst case, max (r′ᵢ + r′ⱼ)/2 over two of them;
+    ``within``: max_m ≤ bound_m; ``converged``: the team met its test during the run.
+    None when fewer than two members cover or ORCA's radii are unknown.
     """
     members = team.agents[team.covering()]
-    if team.converged_at is None or run.avoidance_radii is None or len(members) < 2 or not len(run.t):
+    if getattr(run, "avoidance_radii", None) is None or len(members) < 2 or not len(run.t):
         return None
     points = run.poses[-1, members, :2].astype(float)
     state = coverage.coverage_state(points, run.region)
     offset = float(np.max(np.linalg.norm(state.centroids - state.points, axis=1)))
     r = np.sort(np.asarray(run.avoidance_radii, dtype=float)[members])
     bound = float(r[-1] + r[-2]) / 2.0
-    return {"max_m": round(offset, 6), "bound_m": round(bound, 6), "within": offset <= bound}
+    return {"max_m": round(offset, 6), "bound_m": round(bound, 6), "within": offset <= bound,
+            "converged": team.converged_at is not None}

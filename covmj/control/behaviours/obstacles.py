@@ -33,6 +33,8 @@ class Obstacles:
     start_time: float = 0.0  # s
     stop_time: float = 20.0  # s; injection stops then
     edge_margin: float = 0.1  # m kept from the side borders at entry
+    after_convergence_of: str = ""  # a coverage team: start_time and stop_time count from when it first converged
+    # (phase 2, as the paper frames §4.4; nothing enters if it never does); "": from the run's start
 
 
 class Placer(Protocol):
@@ -49,7 +51,15 @@ class ObstacleStream(Behaviour):
     reactive = False
 
     @classmethod
+    def requires(cls, config: Obstacles) -> tuple[str, ...]:
+        return (config.after_convergence_of,) if config.after_convergence_of else ()
+
+    @classmethod
     def check(cls, config: Obstacles, teams: Sequence[TeamSpec], region: Polygon, checks: Checks) -> None:
+        if config.after_convergence_of:
+            team = [t for t in teams if t.name == config.after_convergence_of]
+            checks.require(bool(team) and team[0].covers, "obstacles.after_convergence_of",
+                           f"expected the name of a coverage team or \"\", got {config.after_convergence_of!r}")
         checks.non_negative(config.rate, "obstacles.rate")
         checks.positive(config.speed, "obstacles.speed")
         checks.non_negative(config.start_time, "obstacles.start_time")
@@ -67,11 +77,15 @@ class ObstacleStream(Behaviour):
 
     @classmethod
     def build(cls, setup: Setup) -> "ObstacleStream":
-        return cls(setup.name, setup.agents, setup.radius, setup.config, setup.region, setup.poses[setup.agents, :2])
+        clock = setup.teams[setup.config.after_convergence_of] if setup.config.after_convergence_of else None
+        return cls(setup.name, setup.agents, setup.radius, setup.config, setup.region, setup.poses[setup.agents, :2],
+                   clock)
 
     def __init__(self, name: str, agents: np.ndarray, radius: float, params: Obstacles, region: Polygon,
-                 parking: np.ndarray) -> None:
+                 parking: np.ndarray, clock: Behaviour | None = None) -> None:
         super().__init__(name, agents)
+        self.clock = clock  # the team whose convergence starts the stream (None: the run's start does)
+        self.origin: float | None = 0.0 if clock is None else None  # when the stream's times count from
         self.radius = radius
         self.params = params
         self.parking = np.asarray(parking, dtype=float)
@@ -125,8 +139,12 @@ class ObstacleStream(Behaviour):
             self.active[k] = False
 
     def preferred(self, tick: Tick) -> np.ndarray:
-        if self.params.rate > 0:
-            while tick.t >= self.next_time - 1e-9 and self.next_time < self.params.stop_time - 1e-9:
+        if self.origin is None and self.clock is not None and self.clock.converged_at is not None:
+            self.origin = self.clock.converged_at
+            self.next_time += self.origin
+        if self.params.rate > 0 and self.origin is not None:
+            stop = self.origin + self.params.stop_time
+            while tick.t >= self.next_time - 1e-9 and self.next_time < stop - 1e-9:
                 self._inject(tick)
                 self.next_time += 1.0 / self.params.rate
         v = np.zeros((len(self.agents), 2))
@@ -138,6 +156,8 @@ class ObstacleStream(Behaviour):
 
     def metrics(self, run: RunSeries) -> dict:
         out: dict = {"obstacles_injected": self.injected}
+        if self.clock is not None:
+            out["injection_started_at"] = None if self.origin is None else self.origin + self.params.start_time
         if run.coverage_agents is not None and len(run.t):  # a run that failed at its first tick has no series
             out["settling"] = self._settling(run)
         return out
@@ -145,7 +165,7 @@ class ObstacleStream(Behaviour):
     def _settling(self, run: RunSeries) -> dict:
         """How the coverage team settles once injection stops: cost ratio and mean speed."""
         t = run.t
-        mask = t >= self.params.stop_time
+        mask = t >= (self.origin if self.origin is not None else math.inf) + self.params.stop_time
         speed = np.linalg.norm(run.v_safe[:, run.coverage_agents], axis=2).mean(axis=1)
         ratio = run.cost / run.bound
         at_stop = ratio[np.argmax(mask)] if mask.any() else math.nan

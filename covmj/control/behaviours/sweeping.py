@@ -31,6 +31,9 @@ class Sweeping:
     pair_offset: float = 0.2  # m between the two members of a pair while deploying
     overhang: float = 0.005  # m the footprint reaches past the cell border, so tracking leaves no gaps
     patterns: tuple[str, ...] = ("spiral", "boustrophedon")  # per pair member
+    give_way: bool = True  # a member that finished its path gives way (the others ignore it); false: α = 0.5 for all
+    deploy_by_law: bool = False  # true: members deploy by [coverage].law toward their offset centroid (eq. (2)
+    # with the pair's cell mass under law = "gradient"); false: straight toward it at gain coverage.gain (covmj's)
 
 
 class PairSweepingBehaviour(CoverageBehaviour):
@@ -89,7 +92,7 @@ class PairSweepingBehaviour(CoverageBehaviour):
     def cooperation(self, cooperates: np.ndarray, groups: list[str]) -> None:
         # A robot that finished its path gives way: robots still sweeping ignore it (it takes α = 1),
         # so a finished robot parked on its partner's remaining path cannot block it.
-        if self.followers is None:
+        if self.followers is None or not self.sweeping.give_way:
             return
         done = np.array([f.done for f in self.followers])
         if done.any() and not done.all():
@@ -107,10 +110,17 @@ class PairSweepingBehaviour(CoverageBehaviour):
             state = coverage.coverage_state(generators, tick.region)
             self.last_state = state
             self.clock.update(tick.t, np.linalg.norm(state.centroids - state.points, axis=1))
-            for j, members in enumerate(self.pairs):
-                for k, m in enumerate(members):
-                    target = state.centroids[j] + self.offsets[k]
-                    v[m] = go_to(estimates[m], target, self.max_speeds[m], self.params.gain)
+            if self.sweeping.deploy_by_law:
+                # member k of pair j is pairs[j, k] = j * size + k: targets and masses row by row
+                targets = (state.centroids[:, None, :] + self.offsets[None]).reshape(-1, 2)
+                masses = np.repeat(state.masses, self.size)
+                v = coverage.law_velocity(estimates, targets, masses, float(self.params.gain), self.max_speeds,
+                                          self.params.law)
+            else:
+                for j, members in enumerate(self.pairs):
+                    for k, m in enumerate(members):
+                        target = state.centroids[j] + self.offsets[k]
+                        v[m] = go_to(estimates[m], target, self.max_speeds[m], self.params.gain)
             if self.converged_at is not None:
                 self._start_sweeping(tick, state.points)
             return v
