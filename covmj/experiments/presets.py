@@ -20,6 +20,8 @@ _DIR = Path(__file__).with_name("presets")
 # Sections a scenario may lack (``Scenario.<section> is None``); a preset's table for one is skipped,
 # since merging it would create the section (e.g. a recharging table with no charging area).
 _OPTIONAL = ("recharging", "sweeping", "crossing", "obstacles")
+# A preset's documentation tables: read by the docs and the report, never merged onto a scenario.
+_NOTES = ("deviations",)
 
 
 def names() -> list[str]:
@@ -28,12 +30,21 @@ def names() -> list[str]:
     return sorted(found, key=lambda n: n != "covmj")
 
 
-def load(name: str) -> dict[str, Any]:
-    """Return the overrides of preset ``name`` (nested dicts)."""
+def _read(name: str) -> dict[str, Any]:
     path = _DIR / f"{name}.toml"
     if not path.is_file():
         raise ValueError(f"--preset: unknown preset {name!r} (expected one of {', '.join(names())})")
     return tomllib.loads(path.read_text())
+
+
+def load(name: str) -> dict[str, Any]:
+    """Return the overrides of preset ``name`` (nested dicts)."""
+    return {k: v for k, v in _read(name).items() if k not in _NOTES}
+
+
+def deviations(name: str) -> dict[str, str]:
+    """What stays covmj's under preset ``name``: scenario key -> the reason (its ``[deviations]`` table)."""
+    return dict(_read(name).get("deviations", {}))
 
 
 def for_scenario(name: str, scenario: Any) -> dict[str, Any]:

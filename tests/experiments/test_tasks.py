@@ -30,7 +30,8 @@ def test_one_task_per_case_preset_avoidance_values_and_seed() -> None:
     t = next(t for t in tasks if t.preset == "paper" and t.params["sensing.noise"] == 0.02)
     assert t.overrides["sensing"] == {"noise": 0.02}
     assert t.overrides["avoidance"] == {"evade_noncooperative": False, "share_evasion": False, "yield_in_lp3": False,
-                                        "evasion_counts_cooperative": False, "soft_border": False}
+                                        "evasion_counts_cooperative": False, "soft_border": False,
+                                        "safety_margin": 0.0, "inflate_by_noise": False}
     assert "recharging" not in t.overrides  # the perturbation scenario has no recharging section
     assert len(expand("perturbation", cases=["all"], runs=1)) == len(load_scenario("perturbation").cases)
 
@@ -61,3 +62,30 @@ def test_unknown_key_is_the_scenario_error_before_any_run(tmp_path, capsys) -> N
     err = capsys.readouterr().err.strip()
     assert rc == 2 and len(err.splitlines()) == 1 and "sensing.noise" in err
     assert not (tmp_path / "s").exists()
+
+
+def test_the_paper_preset_is_the_paper_s_method_and_names_what_stays_covmj_s() -> None:
+    # r' = r + ε (no margin, no noise), α = 0.5 in sweeping without give-way, eq. (2) deployment.
+    sweeping = load_scenario("sweeping", **presets.for_scenario("paper", load_scenario("sweeping")))
+    assert sweeping.sweeping.give_way is False and sweeping.sweeping.deploy_by_law is True
+    assert sweeping.avoidance.safety_margin == 0.0 and sweeping.avoidance.inflate_by_noise is False
+    assert sweeping.coverage.law == "gradient"
+    assert "deviations" not in presets.load("paper")
+    deviations = presets.deviations("paper")
+    assert deviations and all(isinstance(v, str) and v for v in deviations.values())
+    assert presets.deviations("covmj") == {}
+
+
+def test_every_deviation_of_the_paper_preset_names_a_scenario_key() -> None:
+    import dataclasses
+    import typing
+
+    from covmj.scenario import Scenario
+
+    hints = typing.get_type_hints(Scenario)
+    for key in presets.deviations("paper"):
+        section, name = key.split(".")
+        cls = next(a for a in typing.get_args(hints[section]) or (hints[section],) if a is not type(None))
+        fields = {f.name for f in dataclasses.fields(cls)}
+        # physics.plant is the kinematic plant's key, which lands with the plant (issue 21)
+        assert name in fields or key == "physics.plant", key
