@@ -50,3 +50,25 @@ def deviations(name: str) -> dict[str, str]:
 def for_scenario(name: str, scenario: Any) -> dict[str, Any]:
     """Return preset ``name``'s overrides restricted to the sections ``scenario`` has."""
     return {k: v for k, v in load(name).items() if not (k in _OPTIONAL and getattr(scenario, k, None) is None)}
+
+
+PLANTS = ("mujoco", "kinematic")  # the physics a run may take (docs/reproduction.md: the paper's is kinematic)
+
+
+def physics(plant: str) -> dict[str, Any]:
+    """The overrides that run on ``plant``: none for MuJoCo (the default, so MuJoCo runs keep their sweep ids),
+    ``physics.plant`` otherwise (a ``ScenarioError`` where the scenario format has no such plant yet)."""
+    if plant not in PLANTS:
+        raise ValueError(f"physics: expected one of {', '.join(PLANTS)}, got {plant!r}")
+    return {} if plant == "mujoco" else {"physics": {"plant": plant}}
+
+
+def plant_available(plant: str) -> bool:
+    """True when scenarios load with ``plant`` (MuJoCo always; the kinematic plant once it has landed)."""
+    from covmj.scenario import ScenarioError, load_scenario
+
+    try:
+        load_scenario("smoke_mixed", **physics(plant))
+    except ScenarioError:
+        return False
+    return True
