@@ -1,19 +1,23 @@
 """The paper's figures from a sweep (matplotlib, PNG + SVG); each made only when the sweep has its data.
 
-Cost curves show raw H as the paper plots it and H / bound beside it; envelopes are pointwise 95 %
-t-intervals on the mean over seeds (``covmj.experiments.stats.envelope``).
+Cost curves show raw H as the paper plots it, H / bound beside it (log; its envelope never below 1, the
+hexagon bound) and the run's last quarter zoomed in (linear), where the settings differ; envelopes are
+pointwise 95 % t-intervals on the mean over seeds (``covmj.metrics.curves.envelope``). Collision bars carry
+their exact Poisson interval, and a setting without any collision still shows a bar (a mark at 0).
 """
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
 import numpy as np
 from matplotlib.figure import Figure
 
-from covmj.experiments.runs import Group
-from covmj.experiments.stats import envelope
+from covmj.experiments import stats
+from covmj.experiments.archive import Group
+from covmj.metrics.curves import envelope
 
 _PAIRS = (("i", "ii"), ("iii", "iv"), ("v", "vi"))  # Fig. 5's panels: noise, small obstacles, large ones
 
@@ -26,6 +30,11 @@ def save(fig: Figure, out: Path, name: str) -> list[Path]:
     return paths
 
 
+def short(g: Group, scenario: str) -> str:
+    """A group's label inside a figure of one scenario (the scenario's name said once, in the title)."""
+    return g.label[len(scenario) + 2:] if g.label.startswith(f"{scenario}, ") else g.label
+
+
 def _by_scenario(groups: Sequence[Group]) -> dict[str, list[Group]]:
     out: dict[str, list[Group]] = {}
     for g in groups:
@@ -34,39 +43,64 @@ def _by_scenario(groups: Sequence[Group]) -> dict[str, list[Group]]:
 
 
 def _cost_panels(axes, groups: Sequence[Group], start_lines: bool = False) -> None:
-    """Draw H (axes[0]) and H / bound (axes[1]) over time, one mean curve with its envelope per group."""
+    """Draw H (axes[0]), H / bound (axes[1], log) and the last quarter of H / bound (axes[2], linear) over time,
+    one mean curve with its envelope per group."""
+    end = 0.0
     for g in groups:
-        for ax, ratio in zip(axes, (False, True)):
+        color = None
+        for ax, ratio in zip(axes[:2], (False, True)):
             t, ys = g.curves(ratio=ratio)
-            mean, lo, hi = envelope(ys)
-            line, = ax.plot(t, mean, lw=1.4, label=f"{g.label} (n={len(ys)})")
+            if not len(t):
+                continue
+            mean, lo, hi = envelope(ys, floor=1.0 if ratio else 0.0)
+            line, = ax.plot(t, mean, lw=1.4, color=color, label=f"{short(g, g.setting['scenario'])} (n={len(ys)})")
+            color = line.get_color()
             if np.isfinite(lo).any():
-                ax.fill_between(t, lo, hi, color=line.get_color(), alpha=0.2, lw=0)
+                ax.fill_between(t, lo, hi, color=color, alpha=0.2, lw=0)
             if start_lines:
-                ax.axhline(mean[0], color=line.get_color(), ls="-.", lw=0.8)
+                ax.axhline(mean[0], color=color, ls="-.", lw=0.8)
+            if ratio and len(axes) > 2:
+                tail = t >= 0.75 * t[-1]
+                axes[2].plot(t[tail], mean[tail], lw=1.4, color=color)
+                if np.isfinite(lo).any():
+                    axes[2].fill_between(t[tail], lo[tail], hi[tail], color=color, alpha=0.2, lw=0)
+                end = max(end, float(t[-1]))
     axes[0].set_ylabel("coverage cost H (m⁴)")
     axes[1].set_ylabel("H / lower bound (log)")
     axes[1].set_yscale("log")  # the deployment transient spans decades; the settled tail is what differs
+    if len(axes) > 2:
+        axes[2].set_ylabel("H / lower bound, last quarter of the run")
+        axes[2].ticklabel_format(axis="y", useOffset=False)
     for ax in axes:
         ax.set_xlabel("time (s)")
         ax.grid(alpha=0.3)
-    axes[1].legend(fontsize=7, loc="upper right")
+    axes[1].legend(fontsize=7, loc="lower left")
 
 
 def fig3e_collisions(groups: Sequence[Group], out: Path) -> list[Path]:
-    """Fig. 3e: collisions per run for each setting (with vs without avoidance side by side)."""
+    """Fig. 3e: collisions per run for each setting (dots), the mean (bar) with its exact Poisson interval."""
     written = []
     for name, gs in _by_scenario(groups).items():
         fig = Figure(figsize=(max(4.0, 1.2 * len(gs) + 2), 3.6))
         ax = fig.subplots()
+        top = max([max(g.count("collisions.total"), default=0) for g in gs] + [1.0])
         for k, g in enumerate(gs):
-            ys = g.values("collisions.total")
+            ys = g.count("collisions.total")
+            iv = stats.count_interval(ys)
             xs = k + np.linspace(-0.15, 0.15, len(ys)) if len(ys) > 1 else [k] * len(ys)
-            ax.bar(k, np.mean(ys) if ys else 0, color="0.85", width=0.6)
+            mean = iv.mean if iv.n else 0.0
+            ax.bar(k, mean, color="0.85", edgecolor="0.3", width=0.6)
+            if mean == 0:  # a zero count is a visible bar: a mark at 0 and its label
+                ax.plot([k - 0.3, k + 0.3], [0, 0], color="0.3", lw=3, solid_capstyle="butt")
+                ax.text(k, 0.03 * top, "0", ha="center", va="bottom", fontsize=8)
+            if iv.n and np.isfinite(iv.high):
+                ax.errorbar(k, mean, yerr=[[mean - iv.low], [iv.high - mean]], color="k", capsize=3, lw=1)
             ax.plot(xs, ys, "o", ms=4)
-        ax.set_xticks(range(len(gs)), [g.label for g in gs], rotation=20, ha="right", fontsize=8)
-        ax.set_ylabel("collisions per run")
-        ax.set_title(f"{name}: collisions per run (bar: mean)")
+        ax.set_xticks(range(len(gs)), [short(g, name) for g in gs], rotation=20, ha="right", fontsize=8)
+        means = [stats.count_interval(g.count("collisions.total")).mean for g in gs]
+        ax.set_ylim(-0.02 * top, 1.25 * max([top, *[m for m in means if np.isfinite(m)]]))  # a wide NB whisker runs off
+        ax.set_ylabel("collision onsets per run")
+        ax.set_title(f"{name}: onsets per run (bar: mean, exact 95 % interval)", fontsize=9)
         written += save(fig, out, f"fig3e_collisions_{name}")
     return written
 
@@ -75,30 +109,35 @@ def fig3f_cost(groups: Sequence[Group], out: Path) -> list[Path]:
     """Fig. 3f: coverage cost over time, mean with 95 % t-intervals, per setting of each scenario."""
     written = []
     for name, gs in _by_scenario(groups).items():
-        fig = Figure(figsize=(11, 4))
-        _cost_panels(fig.subplots(1, 2), gs)
+        fig = Figure(figsize=(15, 4))
+        _cost_panels(fig.subplots(1, 3), gs)
         fig.suptitle(f"{name}: coverage cost over time (95 % t-intervals on the mean)")
         written += save(fig, out, f"fig3f_cost_{name}")
     return written
 
 
 def fig5_perturbation(groups: Sequence[Group], out: Path) -> list[Path]:
-    """Fig. 5: cost over time for perturbation cases, paired as the paper's panels, with the stop line."""
+    """Fig. 5: cost over time for perturbation cases, paired as the paper's panels; the end of injection as a
+    vertical line where the panel's cases inject (at a fixed time: not for injection after convergence)."""
     written = []
     for name, gs in _by_scenario(groups).items():
-        if not all(g.runs[0].scenario().obstacles is not None for g in gs):
+        scenarios = {id(g): g.runs[0].scenario() for g in gs}
+        if not all(s.obstacles is not None for s in scenarios.values()):
             continue
         cases = list(dict.fromkeys(g.setting["case"] for g in gs))
         panels = [[c for c in pair if c in cases] for pair in _PAIRS]
         panels = [p for p in panels if p] + [[c] for c in cases if not any(c in pair for pair in _PAIRS)]
-        fig = Figure(figsize=(11, 3.4 * len(panels)))
-        axes = np.atleast_2d(fig.subplots(len(panels), 2, squeeze=False))
+        fig = Figure(figsize=(15, 3.4 * len(panels)))
+        axes = np.atleast_2d(fig.subplots(len(panels), 3, squeeze=False))
         for row, panel in zip(axes, panels):
             members = [g for g in gs if g.setting["case"] in panel]
             _cost_panels(row, members, start_lines=True)
-            stop = members[0].runs[0].scenario().obstacles.stop_time
-            for ax in row:
-                ax.axvline(stop, color="k", ls="-.", lw=0.8)
+            streams = [scenarios[id(g)].obstacles for g in members]
+            end = max(float(r.row.get("sim_time_s") or 0.0) for g in members for r in g.runs)
+            stops = {o.stop_time for o in streams if o.rate > 0 and not o.after_convergence_of and o.stop_time <= end}
+            for stop in stops:
+                for ax in row[:2]:
+                    ax.axvline(stop, color="k", ls="-.", lw=0.8)
         fig.suptitle(f"{name}: coverage cost per case (dash-dot: each curve's start; vertical: injection stops)")
         written += save(fig, out, f"fig5_cost_{name}")
     return written
@@ -114,10 +153,10 @@ def crossing_times(groups: Sequence[Group], out: Path) -> list[Path]:
     """Push-through: how long each crossing robot took from the crossing's start to its goal."""
     def times(g: Group) -> list[float]:
         xs = []
-        for run in g.runs:
-            m = run.summary["metrics"]
-            start = m.get("crossing_started_at") or 0.0
-            xs += [t - start for t in m.get("reached_at") or [] if t is not None]
+        for run in g.runs:  # from the table's columns: metrics.reached_at.<k>, metrics.crossing_started_at
+            start = run.row.get("metrics.crossing_started_at") or 0.0
+            reached = [v for k, v in run.row.items() if k.startswith("metrics.reached_at.")]
+            xs += [t - start for t in reached if isinstance(t, float) and math.isfinite(t)]
         return xs
     return _per_run_metric(groups, out, "metrics.reached_at.", "crossing time (s)", "crossing_times", times)
 
@@ -136,7 +175,7 @@ def _per_run_metric(groups: Sequence[Group], out: Path, column: str, ylabel: str
             ax.plot([k] * len(ys), ys, "o", ms=4, alpha=0.7)
             if ys:
                 ax.plot([k - 0.25, k + 0.25], [np.mean(ys)] * 2, "k-", lw=1.5)
-        ax.set_xticks(range(len(gs)), [g.label for g in gs], rotation=20, ha="right", fontsize=8)
+        ax.set_xticks(range(len(gs)), [short(g, name) for g in gs], rotation=20, ha="right", fontsize=8)
         ax.set_ylabel(ylabel)
         ax.set_title(f"{name}: {ylabel} (line: mean)")
         written += save(fig, out, f"{stem}_{name}")
@@ -147,7 +186,9 @@ def trajectories(groups: Sequence[Group], out: Path) -> list[Path]:
     """Fig. 4-like: the paths of one run per scenario (lowest seed of its first setting), starts in red."""
     written = []
     for name, gs in _by_scenario(groups).items():
-        run = min(gs[0].runs, key=lambda r: r.task["seed"])
+        run = min(gs[0].runs, key=lambda r: r.seed)
+        if "poses" not in run.series:
+            continue  # archived runs keep their curves, not their paths
         scenario = run.scenario()
         poses, names = run.series["poses"], [str(n) for n in run.series["names"]]
         fig = Figure(figsize=(5.5, 5.5 * _aspect(scenario)))
@@ -167,7 +208,7 @@ def trajectories(groups: Sequence[Group], out: Path) -> list[Path]:
         ax.set_aspect("equal")
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")
-        ax.set_title(f"{name}: {gs[0].label}, seed {run.task['seed']}", fontsize=9)
+        ax.set_title(f"{name}: {gs[0].label}, seed {run.seed}", fontsize=9)
         written += save(fig, out, f"trajectories_{name}")
     return written
 
