@@ -97,8 +97,10 @@ def _experiment_parsers(sub) -> None:
     sweep.add_argument("--quiet", action="store_true", help="no progress bar")
 
     report = sub.add_parser("report", help="figures (PNG + SVG) and Markdown tables from a sweep folder")
-    report.add_argument("sweep", type=Path, help="a folder written by covmj sweep")
+    report.add_argument("sweep", type=Path, help="a folder written by covmj sweep, or an archive of one (docs/data)")
     report.add_argument("-o", "--output", type=Path, required=True, help="the folder to write")
+    report.add_argument("--encounter-window", type=float, default=None, metavar="S",
+                        help="also merge one pair's onsets within S seconds into encounters (besides 0.1, 0.5, 2 s)")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -277,7 +279,9 @@ def _experiment(args) -> int:
     if args.command == "report":
         from covmj.experiments.report import make_report
 
-        written = make_report(args.sweep, args.output)
+        if args.encounter_window is not None and not args.encounter_window >= 0:
+            raise ValueError(f"--encounter-window: expected a number of seconds >= 0, got {args.encounter_window:g}")
+        written = make_report(args.sweep, args.output, window=args.encounter_window)
         print(f"wrote {len(written)} files to {args.output}")
         return 0
     from covmj.experiments import backends, tasks

@@ -57,6 +57,18 @@ def physics_of(row: dict[str, Any]) -> str:
     return str(row.get(_PHYSICS_KEY) or "mujoco")
 
 
+def swept_value(key: str, value: Any) -> Any:
+    """A swept key's value as the sweep gave it: a table cell holds arrays and words as text."""
+    if not isinstance(value, str):
+        return value
+    from covmj.experiments.tasks import parse_set
+
+    try:
+        return parse_set(f"{key}={value}")[1][0]
+    except (ValueError, IndexError):
+        return value
+
+
 def swept_keys(columns: Iterable[str]) -> list[str]:
     """The columns that are swept scenario keys (``sensing.noise``, ``teams.robots.max_speed``), physics excluded."""
     return [c for c in columns if "." in c and c.split(".")[0] in SECTIONS and c != _PHYSICS_KEY]
@@ -113,7 +125,7 @@ class Run:
         overrides = merge(presets.for_scenario(str(r.get("preset") or "covmj"), base), presets.physics(physics_of(r)))
         for key in swept_keys(r):
             if r[key] is not None:
-                overrides = merge(overrides, nested(key, r[key]))
+                overrides = merge(overrides, nested(key, swept_value(key, r[key])))
         duration = r.get("duration") or None
         return load_scenario(r["scenario"], case=case, duration=duration, **overrides)
 

@@ -134,7 +134,7 @@ def lower(scenario: str, low: dict[str, Any], high: dict[str, Any], column: str,
         if a is None or b is None or not a.values(column) or not b.values(column):
             return None
         c = _paired(a, b, column)
-        d = stats.decimals(c.diff.mean, c.diff.low, c.diff.high)
+        d = max(stats.decimals(c.diff.mean, c.diff.low, c.diff.high), stats.decimals(c.mean_b, math.nan, math.nan))
         text = (f"{c.mean_a:.{d}f} vs {c.mean_b:.{d}f}, Δ {difference(c.diff)}, p {stats.format_p(c.p)}, "
                 f"d_z {c.effect:.2f} ({c.n} {'pairs' if c.paired else 'runs, unpaired'})")
         if not math.isfinite(c.p):
