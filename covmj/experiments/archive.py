@@ -103,7 +103,10 @@ class Run:
             cost = np.asarray(self.archived["cost"], dtype=float)
             t = self.archived["step"] * np.arange(1, len(ratio) + 1)
             with np.errstate(divide="ignore", invalid="ignore"):
-                return {"t": t, "cost": cost, "bound": cost / ratio}
+                out = {"t": t, "cost": cost, "bound": cost / ratio}
+            if "onsets" in self.archived:
+                out["onsets"] = np.asarray(self.archived["onsets"], dtype=float)
+            return out
         return {"t": np.zeros(0), "cost": np.zeros(0), "bound": np.zeros(0)}
 
     @cached_property
@@ -158,6 +161,17 @@ class Group:
     def count(self, column: str) -> list[float]:
         """A count per run: a missing cell is 0 (a table writes no column for a kind no run had)."""
         return [float(run.row.get(column) or 0) for run in self.runs]
+
+    def onsets(self) -> tuple[np.ndarray, np.ndarray]:
+        """Time and the (runs x time) collision onsets so far, on the shortest run's times (a sweep folder's
+        runs from their events at each tick, an archive's at each second)."""
+        def one(r: Run) -> tuple[np.ndarray, np.ndarray]:
+            s = r.series
+            if "onsets" in s:
+                return s["t"], s["onsets"]
+            events = r.summary["collisions"]["events"] if r.summary is not None else []
+            return s["t"], np.asarray(onsets_by(s["t"], [e["t"] for e in events]), dtype=float)
+        return curve_metrics.stack([one(r) for r in self.runs])
 
     def curves(self, name: str = "cost", ratio: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """Time and the (runs x time) array of H (or H / bound), on the shortest run's times."""
@@ -214,6 +228,11 @@ def load(folder: Path) -> tuple[list[Group], list[dict[str, Any]]]:
     return ordered, failed
 
 
+def onsets_by(grid: np.ndarray, times: Sequence[float]) -> list[int]:
+    """How many of the onset ``times`` happened at or before each time of ``grid``."""
+    return np.searchsorted(np.sort(np.asarray(times, dtype=float)), np.asarray(grid) + 1e-9, side="right").tolist()
+
+
 def _round(values: np.ndarray, digits: int = 5) -> list[float | None]:
     return [None if not math.isfinite(v) else float(f"{v:.{digits}g}") for v in values.tolist()]
 
@@ -251,8 +270,11 @@ def write(sweep: Path, dest: Path, extra: dict[str, Any] | None = None) -> tuple
         _, raw = curve_metrics.resample(t, cost, STEP)
         if not len(grid) or not np.isfinite(ratio).any():
             continue
-        lines.append(json.dumps({"id": r["id"], "step": STEP, "ratio": _round(ratio), "cost": _round(raw)},
-                                separators=(",", ":")))
+        record = {"id": r["id"], "step": STEP, "ratio": _round(ratio), "cost": _round(raw)}
+        if (folder / "summary.json").is_file():  # onsets so far at each second: Fig. 3e over time
+            events = json.loads((folder / "summary.json").read_text())["collisions"]["events"]
+            record["onsets"] = onsets_by(grid, [e["t"] for e in events])
+        lines.append(json.dumps(record, separators=(",", ":")))
     path = dest / CURVES
     path.write_text("\n".join(lines) + ("\n" if lines else ""))
     return table, path

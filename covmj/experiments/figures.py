@@ -105,6 +105,32 @@ def fig3e_collisions(groups: Sequence[Group], out: Path) -> list[Path]:
     return written
 
 
+def fig3e_over_time(groups: Sequence[Group], out: Path) -> list[Path]:
+    """Fig. 3e over time: collision onsets so far, mean over seeds with its envelope (never below 0), per setting
+    of each scenario that has a collision."""
+    written = []
+    for name, gs in _by_scenario(groups).items():
+        if not any(sum(g.count("collisions.total")) for g in gs):
+            continue
+        fig = Figure(figsize=(7, 4))
+        ax = fig.subplots()
+        for g in gs:
+            t, ys = g.onsets()
+            if not len(t):
+                continue
+            mean, lo, hi = envelope(ys, floor=0.0)
+            line, = ax.plot(t, mean, lw=1.4, label=f"{short(g, name)} (n={len(ys)})")
+            if np.isfinite(lo).any():
+                ax.fill_between(t, lo, hi, color=line.get_color(), alpha=0.2, lw=0)
+        ax.set_xlabel("time (s)")
+        ax.set_ylabel("collision onsets so far")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="upper left")
+        ax.set_title(f"{name}: onsets over time (95 % t-envelope)", fontsize=9)
+        written += save(fig, out, f"fig3e_onsets_over_time_{name}")
+    return written
+
+
 def fig3f_cost(groups: Sequence[Group], out: Path) -> list[Path]:
     """Fig. 3f: coverage cost over time, mean with 95 % t-intervals, per setting of each scenario."""
     written = []
@@ -218,7 +244,7 @@ def _aspect(scenario: Any) -> float:
     return min(2.0, max(0.5, (y1 - y0) / (x1 - x0))) if x1 > x0 else 1.0
 
 
-ALL = (fig3e_collisions, fig3f_cost, fig5_perturbation, swept_fraction, crossing_times, trajectories)
+ALL = (fig3e_collisions, fig3e_over_time, fig3f_cost, fig5_perturbation, swept_fraction, crossing_times, trajectories)
 
 
 def make_all(groups: Sequence[Group], out: Path) -> list[Path]:
