@@ -239,12 +239,88 @@ def trajectories(groups: Sequence[Group], out: Path) -> list[Path]:
     return written
 
 
+def fig5_left(groups: Sequence[Group], out: Path) -> list[Path]:
+    """Fig. 5's left panels, for the lowest seed of the paper's method (or the first) of each physics: the CVT
+    of case (i) over the run's second half (how much noise moves it), case (vi)'s robots and obstacles, and
+    (vi)'s final configuration with its cells. Sweep folders only (archived runs keep no paths)."""
+    from shapely.geometry import Polygon
+
+    from covmj.control import coverage
+    from covmj.geometry import convex_polygon
+
+    written = []
+    base = [g for g in groups if g.setting["scenario"] == "perturbation" and not _variant(g)]
+    for physics in dict.fromkeys(g.setting["physics"] for g in base):
+        pick = {}
+        for case in ("i", "vi"):
+            found = sorted((g for g in base if g.setting["case"] == case and g.setting["physics"] == physics),
+                           key=lambda g: (g.setting["preset"] != "paper", g.setting.get("duration") is not None))
+            if found and "poses" in found[0].runs[0].series:
+                pick[case] = found[0]
+        if len(pick) < 2:
+            continue
+        fig = Figure(figsize=(15, 5))
+        axes = fig.subplots(1, 3)
+        scenario = pick["i"].runs[0].scenario()
+        region = convex_polygon(Polygon(scenario.mission_space.polygon), "mission_space")
+        poly = np.asarray(scenario.mission_space.polygon + scenario.mission_space.polygon[:1])
+
+        def robots(run) -> np.ndarray:
+            return np.flatnonzero(np.asarray(run.series["teams"]) == "robots")
+
+        run_i = min(pick["i"].runs, key=lambda r: r.seed)
+        t, poses = run_i.series["t"], run_i.series["poses"]
+        for k in np.searchsorted(t, np.arange(t[-1] / 2, t[-1] + 1e-9, 1.0)):
+            state = coverage.coverage_state(poses[min(k, len(t) - 1), robots(run_i), :2].astype(float), region)
+            for cell in state.cells:
+                xy = np.asarray(cell.exterior.coords)
+                axes[0].plot(*xy.T, color="0.6", lw=0.5)
+        axes[0].plot(*poses[-1, robots(run_i), :2].astype(float).T, "o", color="tab:green", ms=4)
+        axes[0].set_title(f"(i): the CVT every second of the second half, seed {run_i.seed}", fontsize=9)
+        run_vi = min(pick["vi"].runs, key=lambda r: r.seed)
+        p6, teams = run_vi.series["poses"], np.asarray(run_vi.series["teams"])
+        x0, y0, x1, y1 = scenario.region.bounds
+        for i in range(p6.shape[1]):
+            xy = p6[:, i, :2].astype(float)
+            inside = (xy[:, 0] >= x0 - 0.3) & (xy[:, 0] <= x1 + 0.3) & (xy[:, 1] >= y0 - 0.3) & (xy[:, 1] <= y1 + 0.3)
+            if inside.any():
+                xy = np.where(inside[:, None], xy, np.nan)
+                axes[1].plot(xy[:, 0], xy[:, 1], lw=0.7, color="tab:green" if teams[i] == "robots" else "tab:blue",
+                             alpha=0.8)
+        axes[1].set_title(f"(vi): robots (green) perturbed by obstacles (blue), seed {run_vi.seed}", fontsize=9)
+        state = coverage.coverage_state(p6[-1, robots(run_vi), :2].astype(float), region)
+        for cell in state.cells:
+            xy = np.asarray(cell.exterior.coords)
+            axes[2].plot(*xy.T, color="0.4", lw=0.8)
+        axes[2].plot(*p6[-1, robots(run_vi), :2].astype(float).T, "o", color="tab:green", ms=4)
+        axes[2].set_title(f"(vi): the final configuration, H / bound {run_vi.row.get('coverage_ratio_final', 0):.4f}",
+                          fontsize=9)
+        for ax in axes:
+            ax.plot(poly[:, 0], poly[:, 1], "k-", lw=1)
+            ax.set_aspect("equal")
+            ax.set_xlim(x0 - 0.05, x1 + 0.05)
+            ax.set_ylim(y0 - 0.05, y1 + 0.05)
+        from covmj.experiments.labels import PHYSICS
+
+        fig.suptitle(f"perturbation, {pick['i'].setting['preset']} method, {PHYSICS.get(physics, physics)}: "
+                     "Fig. 5's left panels")
+        written += save(fig, out, f"fig5_left_perturbation_{physics}")
+    return written
+
+
+def _variant(g: Group) -> bool:
+    """True for a group with a swept key set (its duration may be its own)."""
+    return any(v is not None for k, v in g.setting.items() if k not in ("scenario", "case", "preset", "avoidance",
+                                                                         "physics", "duration"))
+
+
 def _aspect(scenario: Any) -> float:
     x0, y0, x1, y1 = scenario.region.bounds
     return min(2.0, max(0.5, (y1 - y0) / (x1 - x0))) if x1 > x0 else 1.0
 
 
-ALL = (fig3e_collisions, fig3e_over_time, fig3f_cost, fig5_perturbation, swept_fraction, crossing_times, trajectories)
+ALL = (fig3e_collisions, fig3e_over_time, fig3f_cost, fig5_perturbation, fig5_left, swept_fraction, crossing_times,
+       trajectories)
 
 
 def make_all(groups: Sequence[Group], out: Path) -> list[Path]:

@@ -15,8 +15,8 @@ from covmj.experiments.tasks import expand
 
 @pytest.fixture(scope="module")
 def mixed_sweep(tmp_path_factory) -> Path:
-    """Perturbation (i) and (iii) and recharging with and without avoidance, sweeping, push-through."""
-    tasks = (expand("perturbation", cases=["i", "iii"], avoidance="both", runs=2, duration=1.5)
+    """Perturbation (i), (iii), (vi) and recharging with and without avoidance, sweeping, push-through."""
+    tasks = (expand("perturbation", cases=["i", "iii", "vi"], avoidance="both", runs=2, duration=1.5)
              + expand("recharging", preset_names=["covmj", "paper"], avoidance="both", runs=2, duration=1.5)
              + expand("sweeping", runs=1, duration=8.0)  # the sweep starts at about 6.5 s
              + expand("push_through", runs=1, duration=30.0))  # seed 0's first robot crosses by 27 s
@@ -30,9 +30,15 @@ def test_report_makes_every_figure_and_table_the_data_allow(mixed_sweep: Path, t
     stems = {p.stem for p in (tmp_path / "figures").glob("*.png")}
     assert stems == {p.stem for p in (tmp_path / "figures").glob("*.svg")}
     scenarios = ("perturbation", "recharging", "sweeping", "push_through")
+    import csv
+
+    with open(mixed_sweep / "runs.csv", newline="") as f:
+        collided = {r["scenario"] for r in csv.DictReader(f) if float(r["collisions.total"] or 0) > 0}
     assert stems == ({f"fig3e_collisions_{s}" for s in scenarios} | {f"fig3f_cost_{s}" for s in scenarios}
                      | {f"trajectories_{s}" for s in scenarios}
-                     | {"fig5_cost_perturbation", "swept_fraction_sweeping", "crossing_times_push_through"})
+                     | {f"fig3e_onsets_over_time_{s}" for s in collided}  # only where something collided
+                     | {"fig5_cost_perturbation", "fig5_left_perturbation_mujoco", "swept_fraction_sweeping",
+                        "crossing_times_push_through"})
     md = (tmp_path / "report.md").read_text()
     for heading in ("## The paper's numbers beside ours", "## Collisions per setting", "## Coverage per setting",
                     "## Orderings"):
