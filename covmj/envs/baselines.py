@@ -7,8 +7,6 @@ learned experimenter has something to beat. The cases' numbers are read from the
 Entries happen at decision steps, so a rate whose period is not a multiple of ``decision_period``
 is rounded to the next step; the entry x comes from the policy's generator, not the simulation's, so
 an env episode is the case's perturbation process, not a bitwise replay of ``covmj run``.
-The method is the env's: ``PerturbationEnv(method="paper")`` runs the paper's (``presets/paper.toml``, the
-preset the sweeps and the collision study use), the default covmj's.
 """
 
 from __future__ import annotations

@@ -63,10 +63,8 @@ class PerturbationTask:
 
     def __init__(self, *, episode_seconds: float = 40.0, decision_period: float = 1.0,
                  robots: str = "epuck_holonomic", control_noise: bool = True, sensing_noise: float = 0.01,
-                 size_levels: int = 2, pool_size: int | None = None, collision_penalty: float = 1.0,
-                 method: str = "covmj") -> None:
+                 size_levels: int = 2, pool_size: int | None = None, collision_penalty: float = 1.0) -> None:
         from covmj.envs._driver import Driver  # MuJoCo: only when an env is made
-        from covmj.experiments import presets
 
         self._driver = Driver
         self.episode_seconds = _common.positive(episode_seconds, "episode_seconds")
@@ -81,9 +79,6 @@ class PerturbationTask:
         if isinstance(size_levels, bool) or not isinstance(size_levels, (int, np.integer)) or size_levels < 1:
             raise ValueError(f"size_levels: expected an integer >= 1, got {size_levels!r}")
         self.collision_penalty = _common.non_negative(collision_penalty, "collision_penalty")
-        if method not in presets.names():
-            raise ValueError(f"method: expected one of {', '.join(presets.names())}, got {method!r}")
-        self.method = method
         self.control_noise, self.sensing_noise = control_noise, sensing_noise
 
         raw, path = _base_scenario_dict()
@@ -108,13 +103,9 @@ class PerturbationTask:
         raw["teams"] = teams
         try:
             # Case (i) is the unperturbed base; the env, not the scenario's stream, decides entries.
-            # ``method``: a preset's overrides (covmj/experiments/presets/), e.g. "paper" = the paper's method;
-            # its tables for sections this scenario lacks (recharging, sweeping) do not apply.
-            method_overrides = {k: v for k, v in presets.load(method).items() if k in raw}
             self.scenario = scenario_from_dict(
                 raw, where="perturbation.toml", case="i", path=path, duration=self.episode_seconds,
-                obstacles={"rate": 0.0}, sensing={"noise": sensing_noise}, teams={ROBOT_TEAM: {"model": robots}},
-                **method_overrides)
+                obstacles={"rate": 0.0}, sensing={"noise": sensing_noise}, teams={ROBOT_TEAM: {"model": robots}})
         except ScenarioError as err:
             raise ValueError(str(err)) from None
         self.frame = _common.Frame(self.scenario.region.bounds)
@@ -275,7 +266,6 @@ class PerturbationEnv(_common.TaskEnv, gymnasium.Env):
     | size_levels       | -    | 2                   | obstacle radii between the paper's small and large       |
     | pool_size         | -    | None (enough)       | obstacles per radius; None: one per step for a crossing  |
     | collision_penalty | -    | 1.0                 | reward lost per collision onset                          |
-    | method            | -    | "covmj"             | "paper": the paper's method (presets/paper.toml)         |
     | render_mode       | -    | None                | "rgb_array": the top camera                              |
     """
 
@@ -284,12 +274,12 @@ class PerturbationEnv(_common.TaskEnv, gymnasium.Env):
     def __init__(self, *, episode_seconds: float = 40.0, decision_period: float = 1.0,
                  robots: str = "epuck_holonomic", control_noise: bool = True, sensing_noise: float = 0.01,
                  size_levels: int = 2, pool_size: int | None = None, collision_penalty: float = 1.0,
-                 method: str = "covmj", render_mode: str | None = None, width: int = 640, height: int = 360) -> None:
+                 render_mode: str | None = None, width: int = 640, height: int = 360) -> None:
         self.render_mode = _common.check_render_mode(render_mode)
         self.task = PerturbationTask(episode_seconds=episode_seconds, decision_period=decision_period, robots=robots,
                                      control_noise=control_noise, sensing_noise=sensing_noise,
                                      size_levels=size_levels, pool_size=pool_size,
-                                     collision_penalty=collision_penalty, method=method)
+                                     collision_penalty=collision_penalty)
         self.metadata = {**self.metadata, "render_fps": 1.0 / self.task.decision_period}
         low, high = self.task.observation_bounds()
         self.observation_space = spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)

@@ -39,16 +39,3 @@ def test_episode_runs_a_policy_to_truncation() -> None:
     assert out["steps"] == 2 and np.isfinite(out["return"]) and out["final_ratio"] > 1.0
     with pytest.raises(ValueError, match="case: expected one of"):
         PaperCase(env, "vii")
-
-
-def test_the_env_runs_the_paper_s_method_from_the_one_preset() -> None:
-    from covmj.experiments import presets
-
-    paper = PerturbationEnv(episode_seconds=2.0, method="paper").task.scenario
-    covmj_method = PerturbationEnv(episode_seconds=2.0).task.scenario
-    for key, value in presets.load("paper")["avoidance"].items():
-        assert getattr(paper.avoidance, key) == value
-    assert paper.coverage.law == "gradient" and covmj_method.coverage.law == "centroid"
-    assert covmj_method.avoidance.soft_border and not paper.avoidance.soft_border
-    with pytest.raises(ValueError, match="method: expected one of"):
-        PerturbationEnv(method="nope")
