@@ -12,18 +12,17 @@ import pytest
 import covmj
 from covmj.control import coverage
 from covmj.geometry import convex_polygon
-from covmj.sim import Simulation
 
 
 @pytest.mark.parametrize("seed", [0, 1])
 def test_orca_binds_at_steady_state_and_the_offsets_stay_within_the_section_3_3_bound(seed: int) -> None:
     scenario = covmj.load_scenario("dense_holonomic", duration=20.0)
-    sim = Simulation(scenario, seed=seed)
-    result = sim.run()
-    r = sim.avoiders.parameters.radii
+    result = covmj.run(scenario, seed=seed)
+    # ORCA's radius of a holonomic robot here: footprint + safety margin + noise amplitude (no ε)
+    r = covmj.spec("epuck_holonomic").radius + scenario.avoidance.safety_margin + scenario.sensing.noise
     offset = result.summary["metrics"]["centroid_offset"]
     assert offset["converged"] is False  # held off: the 1 cm test is never met
-    assert offset["bound_m"] == pytest.approx(np.sort(r)[-2:].sum() / 2, abs=1e-6)  # (r'_i + r'_j) / 2 = 0.052 m
+    assert offset["bound_m"] == pytest.approx(r, abs=1e-6) == pytest.approx(0.052)  # (r'_i + r'_j) / 2
     # Steady state: every second of the last 10 s, on true positions, the largest offset is well above the
     # 1-2 mm the team keeps without avoidance and below the bound.
     free = covmj.run(scenario, seed=seed, avoidance=False).summary["metrics"]["centroid_offset"]
