@@ -9,6 +9,7 @@ time with 95 % envelopes), so a run's final value alone does not say it. Per run
 | ``area_s``         | the area under H / bound over the run (s): low when the cost fell fast and stayed low |
 | ``mean_second_half`` | the mean H / bound over the run's second half: the level a persistent task holds, not one instant |
 | ``settled_at_s``   | the first time from which H / bound stays within 1 % of its final value          |
+| ``uncovered_s``    | how long no robot covered (every recharging robot away: H undefined); the figures above bridge those ticks by linear interpolation |
 
 Times are those of the recorded ticks (the end of each control period). All functions take plain arrays.
 """
@@ -63,18 +64,28 @@ def settled_at(t: np.ndarray, y: np.ndarray, tolerance: float = SETTLED) -> floa
 
 
 def summary(t: np.ndarray, ratio: np.ndarray, times: Sequence[float] = TIMES) -> dict:
-    """The per-run curve figures of the module docstring (JSON-ready; None where a run has no such value)."""
+    """The per-run curve figures of the module docstring (JSON-ready; None where a run has no such value).
+
+    Ticks where H / bound is undefined (no robot covering) are bridged by linear interpolation between the
+    defined ones, so a run where everybody was away for a while still has its curve; ``uncovered_s`` says how
+    long that was. A run without any defined tick (no coverage team) has None everywhere.
+    """
     t, ratio = np.asarray(t, dtype=float), np.asarray(ratio, dtype=float)
 
     def clean(x: float, digits: int = 6) -> float | None:
         return round(float(x), digits) if math.isfinite(x) else None
 
-    if not len(t) or not np.all(np.isfinite(ratio)):
-        return {"at": {label(s): None for s in times}, "area_s": None, "mean_second_half": None, "settled_at_s": None}
-    return {"at": {label(s): clean(value_at(t, ratio, s)) for s in times},
-            "area_s": clean(area(t, ratio), 4),
-            "mean_second_half": clean(mean_between(t, ratio, t[-1] / 2)),
-            "settled_at_s": clean(settled_at(t, ratio), 4)}
+    defined = np.isfinite(ratio)
+    if not len(t) or not defined.any():
+        return {"at": {label(s): None for s in times}, "area_s": None, "mean_second_half": None, "settled_at_s": None,
+                "uncovered_s": None}
+    filled = ratio if defined.all() else np.interp(t, t[defined], ratio[defined])
+    dt = float(np.median(np.diff(t))) if len(t) > 1 else float(t[0])
+    return {"at": {label(s): clean(value_at(t, filled, s)) for s in times},
+            "area_s": clean(area(t, filled), 4),
+            "mean_second_half": clean(mean_between(t, filled, t[-1] / 2)),
+            "settled_at_s": clean(settled_at(t, filled), 4),
+            "uncovered_s": round(float((~defined).sum()) * dt, 4)}
 
 
 def resample(t: np.ndarray, y: np.ndarray, step: float = 1.0) -> tuple[np.ndarray, np.ndarray]:

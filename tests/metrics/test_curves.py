@@ -44,13 +44,26 @@ def test_settled_at_is_when_the_curve_stays_within_one_percent_of_its_end() -> N
 def test_summary_has_the_issue_s_figures_and_none_past_the_run() -> None:
     t, y = _run(30.0)
     s = curves.summary(t, y)
-    assert set(s) == {"at", "area_s", "mean_second_half", "settled_at_s"}
+    assert set(s) == {"at", "area_s", "mean_second_half", "settled_at_s", "uncovered_s"} and s["uncovered_s"] == 0
     assert list(s["at"]) == ["5s", "10s", "20s", "40s"] and s["at"]["40s"] is None
     assert s["at"]["10s"] == pytest.approx(curves.value_at(t, y, 10.0))
     assert s["mean_second_half"] == pytest.approx(y[t >= 15.0 - 1e-9].mean(), abs=1e-6)
     empty = curves.summary(np.zeros(0), np.zeros(0))
     assert empty["area_s"] is None and empty["at"]["5s"] is None
     assert curves.summary(t, np.full_like(t, np.nan))["settled_at_s"] is None  # no coverage team
+
+
+def test_ticks_without_a_covering_robot_are_bridged_and_counted() -> None:
+    # Every recharging robot away for 2 s: H / bound undefined there; the figures read the curve across the gap.
+    t, y = _run(30.0)
+    gap = (t > 12.0) & (t <= 14.0)
+    holed = np.where(gap, np.nan, y)
+    s, full = curves.summary(t, holed), curves.summary(t, y)
+    assert s["uncovered_s"] == pytest.approx(2.0)
+    filled = np.interp(t, t[~gap], y[~gap])
+    assert s["area_s"] == pytest.approx(curves.area(t, filled), abs=1e-4)
+    assert s["area_s"] == pytest.approx(full["area_s"], rel=1e-3)  # a smooth curve: the bridge is close
+    assert s["mean_second_half"] is not None and s["at"]["10s"] == full["at"]["10s"]
 
 
 def test_resample_keeps_whole_seconds_only() -> None:
