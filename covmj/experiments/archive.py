@@ -169,7 +169,9 @@ class Group:
             s = r.series
             if "onsets" in s:
                 return s["t"], s["onsets"]
-            events = r.summary["collisions"]["events"] if r.summary is not None else []
+            if r.summary is None:  # an archived run without onsets had none
+                return s["t"], np.zeros(len(s["t"]))
+            events = r.summary["collisions"]["events"]
             return s["t"], np.asarray(onsets_by(s["t"], [e["t"] for e in events]), dtype=float)
         return curve_metrics.stack([one(r) for r in self.runs])
 
@@ -273,7 +275,8 @@ def write(sweep: Path, dest: Path, extra: dict[str, Any] | None = None) -> tuple
         record = {"id": r["id"], "step": STEP, "ratio": _round(ratio), "cost": _round(raw)}
         if (folder / "summary.json").is_file():  # onsets so far at each second: Fig. 3e over time
             events = json.loads((folder / "summary.json").read_text())["collisions"]["events"]
-            record["onsets"] = onsets_by(grid, [e["t"] for e in events])
+            if events:  # none: the figure reads zeros
+                record["onsets"] = onsets_by(grid, [e["t"] for e in events])
         lines.append(json.dumps(record, separators=(",", ":")))
     path = dest / CURVES
     path.write_text("\n".join(lines) + ("\n" if lines else ""))

@@ -9,6 +9,7 @@ their exact Poisson interval, and a setting without any collision still shows a 
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
@@ -30,9 +31,12 @@ def save(fig: Figure, out: Path, name: str) -> list[Path]:
     return paths
 
 
-def short(g: Group, scenario: str) -> str:
-    """A group's label inside a figure of one scenario (the scenario's name said once, in the title)."""
-    return g.label[len(scenario) + 2:] if g.label.startswith(f"{scenario}, ") else g.label
+_VARIANT_SKIP = ("scenario", "case", "preset", "avoidance", "physics")
+
+
+def variant_of(g: Group) -> tuple:
+    """What sets a group's runs apart besides case, method, avoidance and physics: duration and swept values."""
+    return tuple((k, repr(v)) for k, v in g.setting.items() if k not in _VARIANT_SKIP and v is not None)
 
 
 def _by_scenario(groups: Sequence[Group]) -> dict[str, list[Group]]:
@@ -42,18 +46,55 @@ def _by_scenario(groups: Sequence[Group]) -> dict[str, list[Group]]:
     return out
 
 
-def _cost_panels(axes, groups: Sequence[Group], start_lines: bool = False) -> None:
+def figure_sets(groups: Sequence[Group]) -> list[tuple[str, str, list[Group]]]:
+    """(stem, title, groups) per scenario and variant: a figure compares what its variant's groups vary in."""
+    from covmj.experiments.labels import describe
+
+    out = []
+    for name, gs in _by_scenario(groups).items():
+        by: dict[tuple, list[Group]] = {}
+        for g in gs:
+            by.setdefault(variant_of(g), []).append(g)
+        for variant, members in sorted(by.items(), key=lambda kv: (len(kv[0]), kv[0])):
+            words = describe(members[0].setting, [k for k, _ in variant]) if variant else ""
+            slug = re.sub(r"[^A-Za-z0-9.]+", "-", words).strip("-") if len(by) > 1 else ""  # one variant: no suffix
+            out.append((name + (f"_{slug}" if slug else ""), name + (f" ({words})" if words else ""), members))
+    return out
+
+
+def local_labels(groups: Sequence[Group]) -> dict[int, str]:
+    """Each group's label within one figure: the dimensions that vary among the figure's groups."""
+    from covmj.experiments.labels import describe
+
+    keys = list(dict.fromkeys(k for g in groups for k in g.setting if k != "scenario"))
+    varying = [k for k in keys if len({repr(g.setting.get(k)) for g in groups}) > 1]
+    return {id(g): describe(g.setting, varying) or g.setting["scenario"] for g in groups}
+
+
+POINTS = 600  # samples per drawn curve: a 210 s run has 4200 ticks, more than a figure shows
+
+
+def _thin(t: np.ndarray, ys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Every k-th sample (and the last), so that a curve has at most about ``POINTS`` (files stay small)."""
+    step = max(1, int(np.ceil(len(t) / POINTS)))
+    keep = np.unique(np.r_[np.arange(0, len(t), step), len(t) - 1]) if len(t) else np.zeros(0, dtype=int)
+    return t[keep], ys[:, keep] if ys.ndim == 2 else ys
+
+
+def _cost_panels(axes, groups: Sequence[Group], start_lines: bool = False,
+                 labels: dict[int, str] | None = None) -> None:
     """Draw H (axes[0]), H / bound (axes[1], log) and the last quarter of H / bound (axes[2], linear) over time,
     one mean curve with its envelope per group."""
+    labels = labels or local_labels(groups)
     end = 0.0
     for g in groups:
         color = None
         for ax, ratio in zip(axes[:2], (False, True)):
-            t, ys = g.curves(ratio=ratio)
+            t, ys = _thin(*g.curves(ratio=ratio))
             if not len(t):
                 continue
             mean, lo, hi = envelope(ys, floor=1.0 if ratio else 0.0)
-            line, = ax.plot(t, mean, lw=1.4, color=color, label=f"{short(g, g.setting['scenario'])} (n={len(ys)})")
+            line, = ax.plot(t, mean, lw=1.4, color=color, label=f"{labels[id(g)]} (n={len(ys)})")
             color = line.get_color()
             if np.isfinite(lo).any():
                 ax.fill_between(t, lo, hi, color=color, alpha=0.2, lw=0)
@@ -80,7 +121,8 @@ def _cost_panels(axes, groups: Sequence[Group], start_lines: bool = False) -> No
 def fig3e_collisions(groups: Sequence[Group], out: Path) -> list[Path]:
     """Fig. 3e: collisions per run for each setting (dots), the mean (bar) with its exact Poisson interval."""
     written = []
-    for name, gs in _by_scenario(groups).items():
+    for stem, title, gs in figure_sets(groups):
+        names = local_labels(gs)
         fig = Figure(figsize=(max(4.0, 1.2 * len(gs) + 2), 3.6))
         ax = fig.subplots()
         top = max([max(g.count("collisions.total"), default=0) for g in gs] + [1.0])
@@ -96,12 +138,12 @@ def fig3e_collisions(groups: Sequence[Group], out: Path) -> list[Path]:
             if iv.n and np.isfinite(iv.high):
                 ax.errorbar(k, mean, yerr=[[mean - iv.low], [iv.high - mean]], color="k", capsize=3, lw=1)
             ax.plot(xs, ys, "o", ms=4)
-        ax.set_xticks(range(len(gs)), [short(g, name) for g in gs], rotation=20, ha="right", fontsize=8)
+        ax.set_xticks(range(len(gs)), [names[id(g)] for g in gs], rotation=20, ha="right", fontsize=8)
         means = [stats.count_interval(g.count("collisions.total")).mean for g in gs]
         ax.set_ylim(-0.02 * top, 1.25 * max([top, *[m for m in means if np.isfinite(m)]]))  # a wide NB whisker runs off
         ax.set_ylabel("collision onsets per run")
-        ax.set_title(f"{name}: onsets per run (bar: mean, exact 95 % interval)", fontsize=9)
-        written += save(fig, out, f"fig3e_collisions_{name}")
+        ax.set_title(f"{title}: onsets per run (bar: mean, exact 95 % interval)", fontsize=9)
+        written += save(fig, out, f"fig3e_collisions_{stem}")
     return written
 
 
@@ -109,36 +151,37 @@ def fig3e_over_time(groups: Sequence[Group], out: Path) -> list[Path]:
     """Fig. 3e over time: collision onsets so far, mean over seeds with its envelope (never below 0), per setting
     of each scenario that has a collision."""
     written = []
-    for name, gs in _by_scenario(groups).items():
+    for stem, title, gs in figure_sets(groups):
+        names = local_labels(gs)
         if not any(sum(g.count("collisions.total")) for g in gs):
             continue
         fig = Figure(figsize=(7, 4))
         ax = fig.subplots()
         for g in gs:
-            t, ys = g.onsets()
+            t, ys = _thin(*g.onsets())
             if not len(t):
                 continue
             mean, lo, hi = envelope(ys, floor=0.0)
-            line, = ax.plot(t, mean, lw=1.4, label=f"{short(g, name)} (n={len(ys)})")
+            line, = ax.plot(t, mean, lw=1.4, label=f"{names[id(g)]} (n={len(ys)})")
             if np.isfinite(lo).any():
                 ax.fill_between(t, lo, hi, color=line.get_color(), alpha=0.2, lw=0)
         ax.set_xlabel("time (s)")
         ax.set_ylabel("collision onsets so far")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, loc="upper left")
-        ax.set_title(f"{name}: onsets over time (95 % t-envelope)", fontsize=9)
-        written += save(fig, out, f"fig3e_onsets_over_time_{name}")
+        ax.set_title(f"{title}: onsets over time (95 % t-envelope)", fontsize=9)
+        written += save(fig, out, f"fig3e_onsets_over_time_{stem}")
     return written
 
 
 def fig3f_cost(groups: Sequence[Group], out: Path) -> list[Path]:
     """Fig. 3f: coverage cost over time, mean with 95 % t-intervals, per setting of each scenario."""
     written = []
-    for name, gs in _by_scenario(groups).items():
+    for stem, title, gs in figure_sets(groups):
         fig = Figure(figsize=(15, 4))
         _cost_panels(fig.subplots(1, 3), gs)
-        fig.suptitle(f"{name}: coverage cost over time (95 % t-intervals on the mean)")
-        written += save(fig, out, f"fig3f_cost_{name}")
+        fig.suptitle(f"{title}: coverage cost over time (95 % t-intervals on the mean)")
+        written += save(fig, out, f"fig3f_cost_{stem}")
     return written
 
 
@@ -146,7 +189,7 @@ def fig5_perturbation(groups: Sequence[Group], out: Path) -> list[Path]:
     """Fig. 5: cost over time for perturbation cases, paired as the paper's panels; the end of injection as a
     vertical line where the panel's cases inject (at a fixed time: not for injection after convergence)."""
     written = []
-    for name, gs in _by_scenario(groups).items():
+    for stem, title, gs in figure_sets(groups):
         scenarios = {id(g): g.runs[0].scenario() for g in gs}
         if not all(s.obstacles is not None for s in scenarios.values()):
             continue
@@ -164,8 +207,8 @@ def fig5_perturbation(groups: Sequence[Group], out: Path) -> list[Path]:
             for stop in stops:
                 for ax in row[:2]:
                     ax.axvline(stop, color="k", ls="-.", lw=0.8)
-        fig.suptitle(f"{name}: coverage cost per case (dash-dot: each curve's start; vertical: injection stops)")
-        written += save(fig, out, f"fig5_cost_{name}")
+        fig.suptitle(f"{title}: coverage cost per case (dash-dot: each curve's start; vertical: injection stops)")
+        written += save(fig, out, f"fig5_cost_{stem}")
     return written
 
 
@@ -201,7 +244,8 @@ def _per_run_metric(groups: Sequence[Group], out: Path, column: str, ylabel: str
             ax.plot([k] * len(ys), ys, "o", ms=4, alpha=0.7)
             if ys:
                 ax.plot([k - 0.25, k + 0.25], [np.mean(ys)] * 2, "k-", lw=1.5)
-        ax.set_xticks(range(len(gs)), [short(g, name) for g in gs], rotation=20, ha="right", fontsize=8)
+        names = local_labels(gs)
+        ax.set_xticks(range(len(gs)), [names[id(g)] for g in gs], rotation=20, ha="right", fontsize=8)
         ax.set_ylabel(ylabel)
         ax.set_title(f"{name}: {ylabel} (line: mean)")
         written += save(fig, out, f"{stem}_{name}")

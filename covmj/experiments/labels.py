@@ -80,17 +80,21 @@ def describe(setting: dict[str, Any], keys: Iterable[str]) -> str:
         elif k == "preset":
             parts.append(str(v))
         elif k == "duration":
-            parts.append(f"{v:g} s" if isinstance(v, (int, float)) else "file's duration")
-        elif v is not None:
+            if isinstance(v, (int, float)):
+                parts.append(f"{v:g} s")
+        elif v is not None:  # a swept key the run did not set is as the file: nothing to say
             parts.append(describe_value(k, v))
-        else:
-            parts.append(f"{k} as the file")
     return ", ".join(parts)
 
 
 def label_groups(groups: list) -> None:
-    """Set each group's ``label`` to the dimensions that vary across ``groups`` (scenario when none does)."""
-    keys = list(dict.fromkeys(k for g in groups for k in g.setting))
-    varying = [k for k in keys if len({repr(g.setting.get(k)) for g in groups}) > 1] or ["scenario"]
-    for g in groups:
-        g.label = describe(g.setting, varying)
+    """Set each group's ``label``: its scenario (where the groups have several), then what varies among that
+    scenario's groups (a dimension set for some and left as the file for others is named where it is set)."""
+    scenarios = list(dict.fromkeys(g.setting["scenario"] for g in groups))
+    for name in scenarios:
+        members = [g for g in groups if g.setting["scenario"] == name]
+        keys = list(dict.fromkeys(k for g in members for k in g.setting if k != "scenario"))
+        varying = [k for k in keys if len({repr(g.setting.get(k)) for g in members}) > 1]
+        lead = ["scenario"] if len(scenarios) > 1 or not varying else []
+        for g in members:
+            g.label = describe(g.setting, lead + varying) or name

@@ -127,15 +127,17 @@ def recharges_twice(col: Column) -> Cell | None:
 
 
 def lower(scenario: str, low: dict[str, Any], high: dict[str, Any], column: str,
-          what: str) -> Callable[[Column], Cell | None]:
-    """The setting ``low`` ends below ``high`` on ``column``: paired Wilcoxon on shared seeds."""
+          what: str, names: tuple[str, str] = ("", "")) -> Callable[[Column], Cell | None]:
+    """The setting ``low`` ends below ``high`` on ``column``: paired Wilcoxon on shared seeds. ``names``: how
+    the cell calls the two (default: the cases, else "off" and "on" for avoidance)."""
     def judge(col: Column) -> Cell | None:
         a, b = col.pick(scenario, **low), col.pick(scenario, **high)
         if a is None or b is None or not a.values(column) or not b.values(column):
             return None
         c = _paired(a, b, column)
         d = max(stats.decimals(c.diff.mean, c.diff.low, c.diff.high), stats.decimals(c.mean_b, math.nan, math.nan))
-        text = (f"{c.mean_a:.{d}f} vs {c.mean_b:.{d}f}, Δ {difference(c.diff)}, p {stats.format_p(c.p)}, "
+        na, nb = names if any(names) else (_name(low), _name(high))
+        text = (f"{na} {c.mean_a:.{d}f} vs {nb} {c.mean_b:.{d}f}, Δ {difference(c.diff)}, p {stats.format_p(c.p)}, "
                 f"d_z {c.effect:.2f} ({c.n} {'pairs' if c.paired else 'runs, unpaired'})")
         if not math.isfinite(c.p):
             return Cell(text, NOT_TESTABLE)
@@ -145,6 +147,14 @@ def lower(scenario: str, low: dict[str, Any], high: dict[str, Any], column: str,
             return Cell(text + f"; reversed: {what} higher", NOT_REPRODUCED)
         return Cell(text + "; no difference shown", NOT_REPRODUCED)
     return judge
+
+
+def _name(setting: dict[str, Any]) -> str:
+    if "case" in setting:
+        return f"({setting['case']})"
+    if "avoidance" in setting:
+        return "on" if setting["avoidance"] else "off"
+    return ""
 
 
 def no_contact(scenario: str, case: str | None = None, **variant: Any) -> Callable[[Column], Cell | None]:
