@@ -17,7 +17,7 @@ METHODS = (
     "its own n where fewer runs have the figure, e.g. only those that converged). Runs with contact: k/n with the "
     "exact Clopper–Pearson interval. Onsets, encounters and border onsets per run: the exact Poisson interval of "
     "the total, or a negative binomial profile-likelihood interval (marked NB) where the counts are overdispersed "
-    "(index-of-dispersion test p < 0.05: a few runs with many onsets, most with none). Other figures: Student's "
+    "(index-of-dispersion test p < 0.05 on at least 8 runs: a few runs with many onsets, most with none). Other figures: Student's "
     "t-interval, cut to what the quantity can be (H / bound ≥ 1, distances ≥ 0, times within the run). "
     "Orderings are paired on seeds where both settings have them (the same seed is the same start): the mean "
     "difference with its t-interval, the Wilcoxon signed-rank p and the effect size d_z (Welch's t where "

@@ -4,7 +4,7 @@
 |----------------------------------|----------------------------------------------------------------------------|
 | a mean over seeds (H, clearance) | Student's t: t_{(1+c)/2, n-1} s / sqrt(n) (n is small; 1.6x the normal at n = 4) |
 | runs with contact, k of n        | Clopper-Pearson (exact binomial): 0 of 10 is [0, 0.31], not "0 [0, 0]"     |
-| onsets (or encounters) per run   | exact Poisson (Garwood) on the total; negative binomial (profile likelihood) where the counts are overdispersed (dispersion test p < 0.05): one run with 38 onsets and nine with none are not Poisson |
+| onsets (or encounters) per run   | exact Poisson (Garwood) on the total; negative binomial (profile likelihood) where the counts are overdispersed (dispersion test p < 0.05, at least 8 runs): one run with 38 onsets and nine with none are not Poisson |
 | A against B on shared seeds      | paired: mean difference with its t-interval, Wilcoxon signed-rank p, d_z   |
 | A against B on other seeds       | Welch's t (difference interval, p) and Hedges' g                           |
 | two proportions                  | Fisher's exact test                                                        |
@@ -190,9 +190,13 @@ def negative_binomial_interval(counts: Sequence[float], confidence: float = 0.95
     return Interval(mean, float(low), float(high), n, NEG_BINOMIAL)
 
 
+NB_MIN_RUNS = 8  # fewer runs leave the negative binomial's dispersion unidentified (3 runs: bounds of 1e7)
+
+
 def count_interval(counts: Sequence[float], confidence: float = 0.95, overdispersed_below: float = 0.05) -> Interval:
-    """Exact Poisson, or negative binomial where the dispersion test rejects Poisson (p < ``overdispersed_below``)."""
-    if dispersion_p(counts) < overdispersed_below:
+    """Exact Poisson, or negative binomial where the dispersion test rejects Poisson (p < ``overdispersed_below``)
+    on at least ``NB_MIN_RUNS`` runs."""
+    if len(_finite(counts)) >= NB_MIN_RUNS and dispersion_p(counts) < overdispersed_below:
         return negative_binomial_interval(counts, confidence)
     return poisson_interval(counts, confidence)
 

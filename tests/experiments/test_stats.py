@@ -140,6 +140,7 @@ def test_negative_binomial_profile_interval_is_where_the_likelihood_ratio_reache
     poisson = count_interval([5, 6, 4, 7, 5, 6, 5, 4, 6, 6])
     assert poisson.method == "exact Poisson"
     assert iv.high - iv.low > 2 * (count_interval([5] * 10).high - count_interval([5] * 10).low)
+    assert count_interval([0, 7, 0]).method == "exact Poisson"  # 3 runs cannot identify a dispersion
 
 
 # ------------------------------------------------------------------------------------------------ comparisons
