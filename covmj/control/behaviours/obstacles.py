@@ -56,10 +56,6 @@ class ObstacleStream(Behaviour):
 
     @classmethod
     def check(cls, config: Obstacles, teams: Sequence[TeamSpec], region: Polygon, checks: Checks) -> None:
-        if config.after_convergence_of:
-            team = [t for t in teams if t.name == config.after_convergence_of]
-            checks.require(bool(team) and team[0].covers, "obstacles.after_convergence_of",
-                           f"expected the name of a coverage team or \"\", got {config.after_convergence_of!r}")
         checks.non_negative(config.rate, "obstacles.rate")
         checks.positive(config.speed, "obstacles.speed")
         checks.non_negative(config.start_time, "obstacles.start_time")
@@ -74,6 +70,10 @@ class ObstacleStream(Behaviour):
             checks.require(team.count >= needed, f"teams[{team.index}].count",
                            f"a pool of {team.count} obstacles is too small for rate {config.rate:g}/s and a "
                            f"{crossing_time:.0f} s crossing; expected >= {needed}")
+        if config.after_convergence_of:
+            clock = [t for t in teams if t.name == config.after_convergence_of]
+            checks.require(bool(clock) and clock[0].covers, "obstacles.after_convergence_of",
+                           f"expected the name of a coverage team or \"\", got {config.after_convergence_of!r}")
 
     @classmethod
     def build(cls, setup: Setup) -> "ObstacleStream":
