@@ -39,7 +39,7 @@ sys.path.insert(0, str(ROOT))
 from covmj.experiments import archive, backends, explain, ledger, presets, store, tasks  # noqa: E402
 from covmj.experiments.labels import label_groups  # noqa: E402
 from covmj.experiments.report import make_report  # noqa: E402
-from covmj.experiments.sweep import run_sweep  # noqa: E402
+from covmj.experiments.sweep import SweepInterrupted, run_sweep  # noqa: E402
 
 DOC = ROOT / "docs" / "reproduction.md"
 OUT = ROOT / "docs" / "figures" / "reproduction"
@@ -302,6 +302,9 @@ def main(argv: list[str] | None = None) -> int:
                    *(["--duration", f"{args.duration:g}"] if args.duration else []), "--sweep", str(args.sweep)]
         try:
             done = run_sweep(todo, args.sweep, where, quiet=args.quiet, command=command)
+        except SweepInterrupted as err:  # the sweep folder keeps what is complete; the same command resumes
+            print(f"make_reproduction: {err}", file=sys.stderr)
+            return 130
         finally:
             if (args.sweep / "manifest.json").is_file():
                 record_start(args.sweep, commit, load0)
