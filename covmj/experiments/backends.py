@@ -40,10 +40,12 @@ class PoolBackend:
     the sweep never waits for it. Workers end with the driver, however it ends (``worker.die_with``).
     """
 
-    def __init__(self, workers: int) -> None:
+    def __init__(self, workers: int, keep: bool = False) -> None:
         self.workers = workers
+        self.keep = keep  # idle workers wait for the next ``map`` (a search's next batch) until the backend exits
         self._ctx = multiprocessing.get_context("spawn")
         self._procs: list[Any] = []
+        self._idle: list[Any] = []
 
     def fit(self, tasks: int) -> None:
         """Start no more workers than there are ``tasks``."""
@@ -73,7 +75,8 @@ class PoolBackend:
     def map(self, tasks: Sequence[dict[str, Any]]) -> Iterator[Outcome]:
         todo = list(reversed(tasks))  # popped from the end: in the given order
         busy: dict[Any, dict[str, Any]] = {}  # worker -> its task
-        idle = [self._start() for _ in range(min(self.workers, len(todo)))]
+        idle, self._idle = self._idle, []
+        idle += [self._start() for _ in range(min(self.workers, len(todo)) - len(idle))]
         while todo or busy:
             while todo and idle:
                 proc = idle.pop()
@@ -92,12 +95,15 @@ class PoolBackend:
                     self._drop(proc)
                     if todo:
                         idle.append(self._start())
-                elif todo or busy:
+                elif todo or busy or self.keep:
                     idle.append(proc)
                 else:
                     self._drop(proc, stop=True)
                 yield outcome or Outcome(task, error=f"WorkerLost: the worker (pid {proc.pid}) "
                                                      f"{_death(proc.exitcode)} while running this task", pid=proc.pid)
+        if self.keep:
+            self._idle = idle
+            return
         for proc in idle:
             self._drop(proc, stop=True)
 
@@ -123,6 +129,7 @@ class PoolBackend:
         self._procs.remove(proc)
 
     def __exit__(self, exc_type, exc, tb) -> None:
+        self._idle = []
         for proc in list(self._procs):  # after an exception (Ctrl-C included): at once
             self._drop(proc, stop=exc_type is None)
 
