@@ -68,6 +68,7 @@ def _parser() -> argparse.ArgumentParser:
     listing = sub.add_parser("list", help="list the bundled scenarios and their cases")
     listing.add_argument("--json", action="store_true", help="print the list as JSON on stdout")
     _experiment_parsers(sub)
+    _falsify_parser(sub)
     return parser
 
 
@@ -119,6 +120,37 @@ def _experiment_parsers(sub) -> None:
     report = sub.add_parser("report", help="figures (PNG + SVG) and Markdown tables from a sweep folder")
     report.add_argument("sweep", type=Path, help="a folder written by covmj sweep")
     report.add_argument("-o", "--output", type=Path, required=True, help="the folder to write")
+
+
+def _falsify_parser(sub) -> None:
+    f = sub.add_parser("falsify", help="search a scenario's perturbations for the run that breaks its team; resumable",
+                       description="Search the obstacle schedule (entry times, positions, speeds, radii), the noise "
+                       "level and the start seed for the run with the lowest minimum clearance (or the most collision "
+                       "onsets, or the highest final coverage cost); write it as DIR/worst.toml, replay it into "
+                       "DIR/worst/, report in DIR/worst.json and DIR/report.md. The same command again resumes. "
+                       "See docs/falsify.md.")
+    f.add_argument("scenario", help="a scenario file, or the name of a bundled one")
+    f.add_argument("--case", help="a named case of the scenario file ([cases.NAME])")
+    f.add_argument("--objective", default="clearance", help="clearance (default: minimise the minimum clearance), "
+                   "collisions (maximise the onsets) or cost (maximise the final coverage cost)")
+    f.add_argument("--budget", type=int, required=True, help="runs the search may make")
+    f.add_argument("--method", default="cmaes", help="cmaes (default: CMA-ES after a random quarter) or random")
+    f.add_argument("--physics", default=None, help="the plant of the search: kinematic (then the best runs are re-run "
+                   "under mujoco) or mujoco; default: the file's physics.plant")
+    f.add_argument("--seed", type=int, default=0, help="the search's seed (default 0): the same seed, the same search")
+    f.add_argument("--seeds", type=int, default=None, help="start placement seeds searched, from the file's "
+                   "scenario.seed on (default 100)")
+    f.add_argument("--noise", default=None, metavar="LO,HI", help="noise levels searched, in m (default: the lowest "
+                   "and highest of the file's base and cases)")
+    f.add_argument("--confirm", type=int, default=None, help="best kinematic runs re-run under MuJoCo (default 5)")
+    f.add_argument("--workers", type=int, default=None, help="parallel runs (default: the CPUs; at most 4 per CPU)")
+    f.add_argument("--ray", nargs="?", const="", default=None, metavar="ADDRESS",
+                   help="run on Ray: a local instance, or a cluster at ADDRESS (auto or HOST:PORT)")
+    f.add_argument("--emit-test", type=Path, default=None, metavar="PATH",
+                   help="also write a pytest file asserting the found run's collisions")
+    f.add_argument("--video", action="store_true", help="also render DIR/worst/video.mp4 (MUJOCO_GL=egl headless)")
+    f.add_argument("--out", type=Path, required=True, help="the search folder")
+    f.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -234,7 +266,8 @@ def _one_line(text: str) -> str:
 
 _HEAVY = {"run": ("covmj.sim",), "mjcf": ("covmj.sim",), "list": ("covmj.scenario",),
           "render": ("covmj.render.video",), "report": ("covmj.experiments.report",),
-          "sweep": ("covmj.experiments.sweep", "covmj.experiments.backends", "covmj.experiments.tasks")}
+          "sweep": ("covmj.experiments.sweep", "covmj.experiments.backends", "covmj.experiments.tasks"),
+          "falsify": ("covmj.falsify.command", "covmj.experiments.backends")}
 
 
 def _import_heavy(command: str) -> None:
@@ -257,6 +290,8 @@ def _dispatch(args: argparse.Namespace, state: _State) -> int:
         return _list(args.json)
     if getattr(args, "seed", None) is not None:  # run, mjcf: stored as int64 in run.npz
         checks.seed(args.seed, "--seed")
+    if args.command == "falsify":
+        return _falsify(args, state)
     if args.command in ("sweep", "report"):  # a sweep folder is resumed in place: its own checks
         return _experiment(args, state)
     if args.command == "render":
@@ -329,6 +364,57 @@ def _experiment(args, state: _State) -> int:
     print(f"{done.total} runs in {args.out}: {done.skipped} already done, {done.ran} ran "
           f"({done.failed} failed) in {done.wall_s:.1f} s; table {args.out / 'runs.csv'}")
     return 1 if done.failed else 0
+
+
+def _falsify(args, state: _State) -> int:
+    from covmj.experiments import backends
+    from covmj.falsify.command import CONFIRM, FalsifyInterrupted, Settings, falsify, parse_noise
+    from covmj.falsify.space import SEEDS
+
+    settings = Settings(args.scenario, case=args.case, objective=args.objective, budget=args.budget,
+                        method=args.method, physics=args.physics, seed=args.seed,
+                        seeds=SEEDS if args.seeds is None else args.seeds, noise=parse_noise(args.noise),
+                        confirm=CONFIRM if args.confirm is None else args.confirm).checked()
+    check_output_folder(args.out, "--out")
+    if args.emit_test is not None:
+        check_output_file(args.emit_test, "--emit-test")
+    if args.workers is not None:
+        checks.integer(args.workers, "--workers", low=1)
+    where = backends.backend(args.workers, ray=args.ray is not None, address=args.ray or None)
+    try:
+        found = falsify(settings, args.out, where, quiet=args.quiet or not _terminal(), command=_falsify_command(args),
+                        emit_test=args.emit_test, video=args.video)
+    except FalsifyInterrupted as err:
+        print(f"covmj: {err}", file=sys.stderr)
+        return 143 if state.signal == signal.SIGTERM else 130
+    rep = found.report
+    w, s = rep["worst"], rep["search"]
+    causes = ", ".join(f"{k} {v}" for k, v in w["by_cause"].items()) or "none"
+    print(f"{s['method']} search, {s['budget']} runs under {s['physics']} ({s['ran']} ran, {s['failed']} failed) in "
+          f"{s['wall_s']:.1f} s: min clearance {_num(w['min_clearance_m'], 'm')}, {w['collisions']} collision(s) "
+          f"(causes: {causes}), H / bound {_num(w['coverage_ratio_final'], '')}")
+    for c in rep["confirmed"]:
+        m = c["mujoco"]
+        print(f"  under mujoco, rank {c['rank']}: min clearance {_num(m.get('min_clearance_m'), 'm')}, "
+              f"{m.get('collisions', m.get('error'))} collision(s)"
+              + ("" if c["contact_survives"] is None else f" (contact survives: {'yes' if c['contact_survives'] else 'no'})"))
+    print(f"wrote {args.out / rep['scenario_file']} (covmj run reproduces it: "
+          f"{'yes' if rep['replay']['reproduced'] else 'NO'}), {args.out / rep['run_folder']}, "
+          f"{args.out / 'worst.json'}, {args.out / 'report.md'}" + (f", {args.emit_test}" if args.emit_test else ""))
+    return 1 if found.failed or not rep["replay"]["reproduced"] else 0
+
+
+def _falsify_command(args) -> list[str]:
+    """The search as one command line (what to run again to resume), for the report."""
+    cmd = ["covmj", "falsify", args.scenario] + (["--case", args.case] if args.case else [])
+    cmd += ["--objective", args.objective, "--budget", str(args.budget), "--method", args.method, "--seed", str(args.seed)]
+    for flag, value in (("--physics", args.physics), ("--seeds", args.seeds), ("--noise", args.noise),
+                        ("--confirm", args.confirm), ("--workers", args.workers)):
+        if value is not None:
+            cmd += [flag, str(value)]
+    if args.ray is not None:
+        cmd += ["--ray"] + ([args.ray] if args.ray else [])
+    return cmd + ["--out", str(args.out)]
 
 
 def _sweep_command(args) -> list[str]:
