@@ -143,6 +143,8 @@ def _falsify_parser(sub) -> None:
     f.add_argument("--noise", default=None, metavar="LO,HI", help="noise levels searched, in m (default: the lowest "
                    "and highest of the file's base and cases)")
     f.add_argument("--confirm", type=int, default=None, help="best kinematic runs re-run under MuJoCo (default 5)")
+    f.add_argument("--sigma", type=float, default=None, help="CMA-ES's initial step size, a fraction of every "
+                   "coordinate's range (default 0.01)")
     f.add_argument("--workers", type=int, default=None, help="parallel runs (default: the CPUs; at most 4 per CPU)")
     f.add_argument("--ray", nargs="?", const="", default=None, metavar="ADDRESS",
                    help="run on Ray: a local instance, or a cluster at ADDRESS (auto or HOST:PORT)")
@@ -369,12 +371,14 @@ def _experiment(args, state: _State) -> int:
 def _falsify(args, state: _State) -> int:
     from covmj.experiments import backends
     from covmj.falsify.command import CONFIRM, FalsifyInterrupted, Settings, falsify, parse_noise
+    from covmj.falsify.search import SIGMA
     from covmj.falsify.space import SEEDS
 
     settings = Settings(args.scenario, case=args.case, objective=args.objective, budget=args.budget,
                         method=args.method, physics=args.physics, seed=args.seed,
                         seeds=SEEDS if args.seeds is None else args.seeds, noise=parse_noise(args.noise),
-                        confirm=CONFIRM if args.confirm is None else args.confirm).checked()
+                        confirm=CONFIRM if args.confirm is None else args.confirm,
+                        sigma=SIGMA if args.sigma is None else args.sigma).checked()
     check_output_folder(args.out, "--out")
     if args.emit_test is not None:
         check_output_file(args.emit_test, "--emit-test")
@@ -409,7 +413,7 @@ def _falsify_command(args) -> list[str]:
     cmd = ["covmj", "falsify", args.scenario] + (["--case", args.case] if args.case else [])
     cmd += ["--objective", args.objective, "--budget", str(args.budget), "--method", args.method, "--seed", str(args.seed)]
     for flag, value in (("--physics", args.physics), ("--seeds", args.seeds), ("--noise", args.noise),
-                        ("--confirm", args.confirm), ("--workers", args.workers)):
+                        ("--confirm", args.confirm), ("--sigma", args.sigma), ("--workers", args.workers)):
         if value is not None:
             cmd += [flag, str(value)]
     if args.ray is not None:

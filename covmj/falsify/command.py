@@ -18,7 +18,7 @@ from typing import Any, Sequence
 
 from covmj import atomic, checks
 from covmj.falsify import emit, report
-from covmj.falsify.search import METHODS, OBJECTIVES, Evaluation, Runs, search
+from covmj.falsify.search import METHODS, OBJECTIVES, SIGMA, Evaluation, Runs, search
 from covmj.falsify.space import SEEDS, Space, space_of
 from covmj.falsify.toml_file import scenario_text
 
@@ -43,6 +43,7 @@ class Settings:
     seeds: int = SEEDS  # start placement seeds searched
     noise: tuple[float, float] | None = None  # m; None: the file's levels
     confirm: int = CONFIRM
+    sigma: float = SIGMA  # CMA-ES's initial step size, a fraction of every coordinate's range
 
     def checked(self) -> "Settings":
         """These settings, each checked (one-line ``ValueError`` naming the option); nothing is loaded."""
@@ -59,6 +60,7 @@ class Settings:
         checks.require(self.seed + self.seeds - 1 < checks.SEED_LIMIT, "--seeds",
                        f"expected seeds below 2^63: --seed {self.seed} + --seeds {self.seeds} goes past it")
         checks.integer(self.confirm, "--confirm", low=0, high=self.budget)
+        checks.in_range(self.sigma, "--sigma", 0.0, 1.0, low_open=True)
         if self.noise is not None:
             lo, hi = (checks.non_negative(v, "--noise", most=1000.0, unit=" m") for v in self.noise)
             checks.require(lo <= hi, "--noise", f"expected LO <= HI, got {lo:g},{hi:g}")
@@ -138,7 +140,7 @@ def falsify(settings: Settings, out: Path, backend: Any, *, quiet: bool = False,
         try:
             with backend:
                 evals = search(space, runs, method=settings.method, budget=settings.budget, seed=settings.seed,
-                               physics=physics)
+                               physics=physics, sigma=settings.sigma)
                 best = report.ranked(evals)
                 confirmed = runs.evaluate([e.candidate for e in best[:confirm]], ["confirm"] * len(best[:confirm]),
                                           settings.budget, "mujoco")

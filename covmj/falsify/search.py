@@ -172,8 +172,9 @@ class Runs:
         return json.loads(text)["summary"]
 
 
-def search(space: Space, runs: Runs, *, method: str, budget: int, seed: int, physics: str) -> list[Evaluation]:
-    """Run the search; return its ``budget`` evaluations in order."""
+def search(space: Space, runs: Runs, *, method: str, budget: int, seed: int, physics: str,
+           sigma: float = SIGMA) -> list[Evaluation]:
+    """Run the search; return its ``budget`` evaluations in order (``sigma``: CMA-ES's initial step size)."""
     rng = np.random.default_rng(seed)
     points = rng.random((budget, space.dims))
     if method == "random":
@@ -189,7 +190,7 @@ def search(space: Space, runs: Runs, *, method: str, budget: int, seed: int, phy
     if free < 2:  # CMA-ES needs two coordinates: a one-coordinate space is searched at random
         rest = range(warm, budget)
         return evals + runs.evaluate([space.candidate(points[k]) for k in rest], ["random"] * len(rest), warm, physics)
-    opt = CMA(mean=start[:free].copy(), sigma=SIGMA, bounds=np.tile([0.0, 1.0], (free, 1)), seed=seed)
+    opt = CMA(mean=start[:free].copy(), sigma=sigma, bounds=np.tile([0.0, 1.0], (free, 1)), seed=seed)
     generation = 0
     while len(evals) < budget:
         asked = [opt.ask() for _ in range(opt.population_size)]
