@@ -7,16 +7,18 @@ deterministic given ``--seed`` and the values they are told, so the same command
 the stored runs and runs only what is missing: an interrupted search resumes to the identical result.
 
 ``random`` evaluates ``budget`` points drawn uniformly from the unit cube. ``cmaes`` evaluates the first quarter
-of those same points (paired with the random search of the same seed), then runs CMA-ES (``cmaes.CMA``) from
-the best of them: its mean starts there with a small step size (``SIGMA`` of every range: it refines the closest
-encounter found rather than searching anew), and the start placement seed stays the best one's (seeds are
-categories: a neighbouring seed is an unrelated start) unless the seed and one other coordinate are all the
-space has. A space of one coordinate is searched at random.
+of those same points (paired with the random search of the same seed), then runs CMA-ES (``cmaes.CMA``) on the
+obstacle schedule from the best of them: its mean starts there with a small step size (``SIGMA`` of every range:
+it refines the closest encounter found rather than searching anew), the noise level and the start seed stay the
+start's (they act on every tick, and seeds are categories: a neighbouring seed is an unrelated start). After
+``PATIENCE`` generations without a better run of its own it restarts from the next best warm-up point. A space
+without a schedule to refine (recharging: a noise level and a seed) gets the rest of the random points.
 """
 
 from __future__ import annotations
 
 import hashlib
+import itertools
 import json
 import math
 from dataclasses import dataclass, field
@@ -32,6 +34,7 @@ OBJECTIVES = ("clearance", "collisions", "cost")
 METHODS = ("cmaes", "random")
 WARM_FRACTION = 0.25  # of the budget: uniform points before CMA-ES starts from the best of them
 SIGMA = 0.01  # CMA-ES's initial step size, as a fraction of every coordinate's range (why: docs/falsify.md)
+PATIENCE = 3  # generations without a better run of its own before CMA-ES restarts from the next warm-up point
 PENALTY = 1e9  # the value of a run that failed (minimised: never the best)
 CANDIDATES = "candidates"
 
@@ -179,25 +182,29 @@ def search(space: Space, runs: Runs, *, method: str, budget: int, seed: int, phy
     points = rng.random((budget, space.dims))
     if method == "random":
         return runs.evaluate([space.candidate(p) for p in points], ["random"] * budget, 0, physics)
-    from cmaes import CMA
-
     warm = max(1, min(budget, round(WARM_FRACTION * budget)))
     evals = runs.evaluate([space.candidate(p) for p in points[:warm]], ["warm-up"] * warm, 0, physics)
-    start = points[min(range(warm), key=lambda k: (evals[k].value, k))]
-    free = space.dims - (space.seeds[1] > 1)  # the seed, last, stays the warm start's ...
-    if free < 2:  # ... unless it is all there is to move besides one coordinate
-        free = space.dims
-    if free < 2:  # CMA-ES needs two coordinates: a one-coordinate space is searched at random
+    free = space.slots * space.per_slot  # the schedule moves; the noise and the seed (last) stay the start's
+    if free < 2:  # no schedule to refine (a noise level and a seed): the rest of the random points
         rest = range(warm, budget)
         return evals + runs.evaluate([space.candidate(points[k]) for k in rest], ["random"] * len(rest), warm, physics)
-    opt = CMA(mean=start[:free].copy(), sigma=sigma, bounds=np.tile([0.0, 1.0], (free, 1)), seed=seed)
-    generation = 0
+    from cmaes import CMA
+
+    starts = itertools.cycle(sorted(range(warm), key=lambda k: (evals[k].value, k)))  # warm-up points, best first
+    restart = 0
     while len(evals) < budget:
-        asked = [opt.ask() for _ in range(opt.population_size)]
-        k = min(len(asked), budget - len(evals))
-        cands = [space.candidate(np.concatenate([p, start[free:]])) for p in asked[:k]]
-        evals += runs.evaluate(cands, [f"cmaes g{generation}"] * k, len(evals), physics)
-        if k == len(asked):
-            opt.tell([(p, e.value) for p, e in zip(asked, evals[-k:])])
-        generation += 1
+        start = points[next(starts)]
+        opt = CMA(mean=start[:free].copy(), sigma=sigma, bounds=np.tile([0.0, 1.0], (free, 1)), seed=seed + restart)
+        best, stale, generation = np.inf, 0, 0
+        while len(evals) < budget and stale < PATIENCE:
+            asked = [opt.ask() for _ in range(opt.population_size)]
+            k = min(len(asked), budget - len(evals))
+            cands = [space.candidate(np.concatenate([p, start[free:]])) for p in asked[:k]]
+            evals += runs.evaluate(cands, [f"cmaes r{restart} g{generation}"] * k, len(evals), physics)
+            if k == len(asked):
+                opt.tell([(p, e.value) for p, e in zip(asked, evals[-k:])])
+            now = min(e.value for e in evals[-k:])
+            best, stale = (now, 0) if now < best else (best, stale + 1)
+            generation += 1
+        restart += 1
     return evals

@@ -54,7 +54,7 @@ def whole(tmp_path_factory, short_scenario):
 def test_a_rerun_replays_the_search_from_the_stored_runs(whole, short_scenario) -> None:
     base, (runs, first), _ = whole
     assert runs.ran == BUDGET and len(first) == BUDGET
-    assert [e.phase for e in first[:5]] == ["warm-up"] * 4 + ["cmaes g0"] and first[-1].phase == "cmaes g1"
+    assert [e.phase for e in first[:5]] == ["warm-up"] * 4 + ["cmaes r0 g0"] and first[-1].phase == "cmaes r0 g1"
     again, second = _search(base / "cmaes", short_scenario, InlineBackend(), budget=BUDGET)
     assert again.ran == 0 and _trace(second) == _trace(first)
 
@@ -78,7 +78,9 @@ def test_cmaes_starts_from_the_random_search_s_first_quarter(whole) -> None:
     assert [e.id for e in cma[:4]] == [e.id for e in rand[:4]]  # paired: the same points, the same runs
     assert {e.phase for e in rand} == {"random"}
     best = min(cma[:4], key=lambda e: (e.value, e.index))
-    assert {e.candidate.seed for e in cma[4:]} == {best.candidate.seed}  # CMA-ES keeps the warm start's seed
+    # CMA-ES moves the schedule only: the noise and the seed stay the warm start's
+    assert {(e.candidate.seed, e.candidate.noise) for e in cma[4:]} == {(best.candidate.seed, best.candidate.noise)}
+    assert len({json.dumps(e.candidate.schedule) for e in cma[4:]}) == BUDGET - 4
 
 
 def test_a_failed_run_is_penalised_and_not_stored_so_that_it_runs_again(whole, tmp_path, short_scenario) -> None:
@@ -91,3 +93,17 @@ def test_a_failed_run_is_penalised_and_not_stored_so_that_it_runs_again(whole, t
     assert again.ran == 1 and _trace(evals) == _trace(rand[:4])
     stored = json.loads((tmp_path / "candidates" / f"{lost}.json").read_text())
     assert stored["task"]["overrides"]["physics"] == {"plant": "kinematic"} and "summary" in stored
+
+
+def test_a_space_without_a_schedule_is_searched_at_random_by_both_methods(tmp_path, short_scenario) -> None:
+    def run(method: str):
+        runs = Runs(tmp_path, InlineBackend(), str(short_scenario), "i", fingerprint(short_scenario, "covmj"),
+                    "clearance")
+        space = space_of(load_scenario(short_scenario, case="i"))  # no obstacles: the noise level and the seed
+        assert space.dims == 2
+        return runs, search(space, runs, method=method, budget=4, seed=0, physics="kinematic")
+
+    _, rand = run("random")
+    runs, cma = run("cmaes")
+    assert runs.ran == 0 and [e.id for e in cma] == [e.id for e in rand]
+    assert [e.phase for e in cma] == ["warm-up", "random", "random", "random"]
