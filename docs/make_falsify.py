@@ -69,17 +69,18 @@ def main() -> int:
 
 def table(rows: list[dict]) -> str:
     lines = ["| restart (seed) | random: min clearance, onsets (runs with contact) | CMA-ES: min clearance, onsets "
-             "(runs with contact) | lower | MuJoCo: best 5 CMA-ES runs with contact under MuJoCo |",
+             "(runs with contact) | lower | best CMA-ES runs with contact under MuJoCo |",
              "|---|---|---|---|---|"]
     wins = 0
     for k, r in enumerate(rows):
         a, b = r["random"], r["cmaes"]
         win = b["min_clearance_m"] < a["min_clearance_m"]
         wins += win
+        lower = "CMA-ES" if win else ("tie" if b["min_clearance_m"] == a["min_clearance_m"] else "random")
         survive = sum(1 for c in b["confirmed"] if c["mujoco"].get("collisions"))
         lines.append(f"| {k} | {a['min_clearance_m'] * 1000:.1f} mm, {a['collisions']} ({a['runs_with_contact']}) | "
                      f"{b['min_clearance_m'] * 1000:.1f} mm, {b['collisions']} ({b['runs_with_contact']}) | "
-                     f"{'CMA-ES' if win else 'random'} | {survive} of {len(b['confirmed'])} |")
+                     f"{lower} | {survive} of {len(b['confirmed'])} |")
     lines.append(f"\nCMA-ES lower in {wins} of {len(rows)} restarts.")
     return "\n".join(lines)
 

@@ -21,7 +21,7 @@ import hashlib
 import itertools
 import json
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
@@ -93,7 +93,6 @@ class Runs:
     ran: int = 0  # runs this call ran (not read back)
     failed: int = 0
     cpu_s: float = 0.0
-    extra: dict[str, Any] = field(default_factory=dict)  # overrides every candidate gets (e.g. a duration)
 
     def task(self, candidate: Candidate, physics: str) -> dict[str, Any]:
         """The sweep task of ``candidate`` under ``physics`` (what ``worker.execute`` runs)."""

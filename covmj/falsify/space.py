@@ -21,7 +21,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from covmj.control.behaviours.obstacles import FREE_AFTER, crossing_gaps, crossing_time
+from covmj.control.behaviours.obstacles import FREE_AFTER, Obstacles, crossing_gaps, crossing_time
 from covmj.scenario import Scenario, load_scenario
 
 GAP = 0.25  # x (r_a + r_b): the smallest footprint gap kept between two obstacles (the stream's 2.5 r centres)
@@ -146,8 +146,8 @@ def _scaled(u: float, lo: float, hi: float, digits: int) -> float:
 
 def stream_slots(scenario: Scenario) -> int:
     """Entries the scenario's random stream makes per obstacles team (its schedule's, if it has one)."""
-    cfg = scenario.obstacles
-    if cfg is None or cfg.rate <= 0 or cfg.stop_time <= cfg.start_time:
+    cfg = scenario.obstacles or Obstacles()
+    if cfg.rate <= 0 or cfg.stop_time <= cfg.start_time:
         return 0
     return math.ceil((cfg.stop_time - cfg.start_time) * cfg.rate - 1e-9)
 
@@ -161,25 +161,25 @@ def space_of(scenario: Scenario, *, noise: tuple[float, float] | None = None, se
 
     Raises ``ValueError`` (one line) when there is nothing to search.
     """
-    cfg = scenario.obstacles
+    cfg = scenario.obstacles or Obstacles()  # an obstacles team without the table streams by its defaults
     minx, miny, maxx, maxy = scenario.region.bounds
     teams = tuple(ObstacleTeam(t.name, float(t.radius if t.radius is not None else _spec_radius(t.model)), t.count,
                                _x_range(cfg.edge_margin, t.radius if t.radius is not None else _spec_radius(t.model),
                                         minx, maxx))
                   for t in scenario.teams if t.behaviour == "obstacles")
-    if cfg is not None and cfg.schedule is not None:
+    if cfg.schedule is not None:
         slots = sum(len(v) for v in cfg.schedule.values())
         times = (0.0, max((e[0] for v in cfg.schedule.values() for e in v), default=0.0))
     else:
         slots = stream_slots(scenario) * len(teams)
-        times = (cfg.start_time, cfg.stop_time) if cfg is not None else (0.0, 0.0)
+        times = (cfg.start_time, cfg.stop_time)
     if not slots:
-        teams = ()
+        teams, times = (), (0.0, 0.0)
     levels = noise if noise is not None else file_noise_levels(scenario)
     placed = any(t.start_region is not None for t in scenario.teams)
     seed_count = seeds if (placed or levels[1] > 0) else 1
     space = Space(teams=teams, slots=slots, times=(float(times[0]), float(times[1])),
-                  speeds=(SLOWEST * cfg.speed, cfg.speed) if cfg is not None else (0.0, 0.0),
+                  speeds=(SLOWEST * cfg.speed, cfg.speed) if slots else (0.0, 0.0),
                   noise=(float(levels[0]), float(levels[1])), seeds=(scenario.scenario.seed, seed_count),
                   bottom=miny, top=maxy)
     if space.dims == 0:
