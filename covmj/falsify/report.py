@@ -120,7 +120,7 @@ def markdown(r: dict[str, Any]) -> str:
              f"| run folder | `{r['run_folder']}`" + (f", video `{r['video']}`" if r.get("video") else
                                                        f" (`covmj render {r['run_folder']}` draws its video)") + " |"]
     if w["events"]:
-        lines += ["", "| t (s) | agents | kind | cause | depth (mm) |", "|---|---|---|---|---|"]
+        lines += ["", "| t (s) | agents | kind | cause | depth at onset (mm) |", "|---|---|---|---|---|"]
         lines += [f"| {e['t']:.2f} | {' / '.join(e['agents'])} | {e['kind']} | {e.get('cause', '?')} | "
                   f"{1000 * e['depth_m']:.1f} |" for e in w["events"][:20]]
     if r["confirmed"]:

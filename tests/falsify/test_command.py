@@ -110,3 +110,15 @@ def test_the_command_on_the_pool_resumes_after_ctrl_c_to_the_same_result(tmp_pat
     assert again.returncode == 0, again.stderr
     assert result(tmp_path / "cut") == result(tmp_path / "whole")
     assert json.loads((tmp_path / "cut" / "worst.json").read_text())["search"]["ran"] == 25 - stored
+
+
+@pytest.mark.slow
+def test_ray_runs_the_same_search_as_the_pool(tmp_path: Path, short_scenario: Path) -> None:
+    pytest.importorskip("ray")
+    from covmj.experiments.backends import backend
+
+    settings = Settings(str(short_scenario), case="vi", budget=12, physics="kinematic", confirm=1)
+    inline = falsify(settings, tmp_path / "inline", InlineBackend(), quiet=True).report
+    ray = falsify(settings, tmp_path / "ray", backend(2, ray=True), quiet=True).report
+    assert ray["worst"] == inline["worst"] and ray["confirmed"] == inline["confirmed"]
+    assert ray["search"]["best_so_far"] == inline["search"]["best_so_far"] and ray["search"]["ran"] == 13
