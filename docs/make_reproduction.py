@@ -92,12 +92,12 @@ STUDY = (
 
 #: CPU seconds per simulated second of one run on MuJoCo (measured on this machine, one core, covmj at the
 #: commit that added this table; load 8: an idle core is not slower; the 730 MuJoCo runs of the reproduction at
-#: 4c92191 took 1050 CPU-s against 1262 estimated), and what a kinematic run costs against a MuJoCo one: 0.65 is
-#: the issue's bound (its plant at most a tenth of MuJoCo's, which is 35-40 % of a tick); a 3-seed, 20 s check
-#: on main's plant measured 0.32 (perturbation), 0.37 (dense), 0.56 (recharging), so the estimate is high.
+#: 4c92191 took 1050 CPU-s against 1262 estimated), and what a kinematic run costs against a MuJoCo one: the
+#: median ratio of CPU-s per simulated second over the 1095 runs at 3ae40bc was 0.39 (perturbation, most runs),
+#: 0.32 (dense), 0.42 (recharging), 0.39 (sweeping), 0.58 (push_through).
 CPU_PER_SIM_S = {"recharging": 0.024, "perturbation": 0.024, "push_through": 0.035, "sweeping": 0.032,
                  "dense_holonomic": 0.017}
-KINEMATIC_FACTOR = 0.65
+KINEMATIC_FACTOR = 0.40
 
 
 def expand(study: Study, preset: str, physics: str, runs: int | None, duration: float | None) -> list[tasks.Task]:
