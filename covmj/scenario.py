@@ -11,6 +11,7 @@ before validation, so a case is checked exactly like the base file.
 
 from __future__ import annotations
 
+import collections.abc
 import copy
 import dataclasses
 import math
@@ -418,6 +419,10 @@ def _convert(value: Any, hint: Any, where: str, key: str) -> Any:
             raise ScenarioError(f"{where}: {key}: expected one of {', '.join(map(repr, get_args(hint)))}, "
                                 f"got {_describe(value)}")
         return value
+    if origin in (dict, collections.abc.Mapping):  # a table of named values (obstacles.schedule: team -> entries)
+        if not isinstance(value, dict):
+            raise ScenarioError(f"{where}: {key}: expected a table, got {_describe(value)}")
+        return {name: _convert(v, get_args(hint)[1], where, f"{key}.{name}") for name, v in value.items()}
     if origin is tuple:
         args = get_args(hint)
         if not isinstance(value, list):
