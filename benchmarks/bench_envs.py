@@ -1,84 +1,142 @@
-"""Perturbation-v0: the baselines' returns over seeds, and the env's speed against the bare loop.
+"""The Perturbation envs: baselines' returns over seeds, and env steps per second, v0 beside v1 under both plants.
 
-    python benchmarks/bench_envs.py [--seeds N] [--skip-baselines] [--skip-speed]
+    python benchmarks/bench_envs.py [--seeds N] [--skip-baselines] [--skip-speed] [--update-docs]
 
-Baselines: for the paper's cases (i)-(vi) replayed as fixed policies inside the env
-(``covmj.envs.baselines.PaperCase``) and a random policy, the mean (and standard deviation) of the
-return, the final H / lower bound and the collisions over seeds 0..N-1 (40 s episodes).
+Baselines, over seeds 0..N-1 (default arguments, 40 s episodes):
 
-Speed, all in this process on one core, in CPU seconds (``time.process_time``, robust to a shared
-machine): a 40 s episode of the env under case (i) against a bare
-``Simulation.run`` of the very scenario the env composes (same robots, same obstacle pool, no
-obstacle entering: the same work, so the difference is the env's own cost), best of five,
-interleaved; then env steps per second and simulated seconds per wall second of the env alone
-(case (iii) and random actions) and, in wall seconds, in ``gymnasium.vector.AsyncVectorEnv`` with
-2 workers.
+* ``covmj/Perturbation-v0``: the paper's cases (i)-(vi) replayed as fixed policies inside the env
+  (``covmj.envs.baselines.PaperCase``) and a random policy: return, final H / lower bound, collisions.
+* ``covmj/Perturbation-v1`` (MuJoCo and kinematic): doing nothing, random actions and the paper's cases
+  (``reset(options={"case": c})``, no policy entries) from the seed's converged team: return, final H / bound,
+  advantage over the twin, smallest clearance, runs with contact. Then the spread test of the issue: for each
+  fixed policy, the standard deviation of its return across starts against the difference between the
+  do-nothing and the random mean returns, for v0 and for v1.
+
+Speed, in one run on one core: env steps per second (CPU seconds, ``time.process_time``, robust to a shared
+machine, and wall seconds) of Perturbation-v0 (MuJoCo) and Perturbation-v1 under MuJoCo and the kinematic
+plant, random actions, seeds whose converged start and twin are cached; and what a reset costs v1 on a new
+seed (the deployment run and the twin) and on a cached one.
+
+``--update-docs`` writes the tables into docs/envs.md between their ``<!-- bench_envs: NAME -->`` markers.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import re
 import statistics
 import time
+from pathlib import Path
 
 import gymnasium
+import numpy as np
 
 import covmj  # noqa: F401  (registers the ids)
-from covmj.sim import Simulation
-from covmj.envs.baselines import PaperCase, RandomPolicy, episode, paper_cases
+from covmj.envs.baselines import DoNothing, PaperCase, RandomPolicy, episode, paper_cases
+
+DOC = Path(__file__).resolve().parents[1] / "docs" / "envs.md"
 
 
-def baselines(seeds: int) -> None:
+def _sd(x: list[float]) -> float:
+    return statistics.stdev(x) if len(x) > 1 else 0.0
+
+
+def baselines_v0(seeds: int) -> tuple[str, dict[str, list[float]]]:
     env = gymnasium.make("covmj/Perturbation-v0")
-    print(f"{'policy':<8} {'return':>16} {'final H/bound':>16} {'collisions':>11} {'wall s/ep':>10}")
-    policies = [(f"({c})", PaperCase(env, c)) for c in paper_cases()] + [("random", RandomPolicy(env))]
+    lines = ["| policy  | return (mean ± sd) | final H / bound (mean ± sd) | collisions |",
+             "|---------|--------------------|-----------------------------|------------|"]
+    returns = {}
+    policies = [(f"({c})", PaperCase(env, c)) for c in paper_cases()] + [("random", RandomPolicy(env)),
+                                                                          ("nothing", DoNothing(env))]
     for label, policy in policies:
-        rows, start = [], time.perf_counter()
-        for seed in range(seeds):
-            rows.append(episode(env, policy, seed))
-        wall = (time.perf_counter() - start) / seeds
+        rows = [episode(env, policy, seed) for seed in range(seeds)]
+        ret, ratio = [r["return"] for r in rows], [r["final_ratio"] for r in rows]
+        returns[label] = ret
+        lines.append(f"| {label:<7} | {statistics.mean(ret):.3f} ± {_sd(ret):.3f} | {statistics.mean(ratio):.4f} ± "
+                     f"{_sd(ratio):.4f} | {statistics.mean(r['collisions'] for r in rows):.1f} |")
+        print(lines[-1], flush=True)
+    env.close()
+    return "\n".join(lines), returns
+
+
+def baselines_v1(seeds: int, physics: str) -> tuple[str, dict[str, list[float]]]:
+    env = gymnasium.make("covmj/Perturbation-v1", physics=physics)
+    lines = ["| policy  | return (mean ± sd) | final H / bound | advantage over twin | smallest clearance (m) | "
+             "runs with contact |", "|---|---|---|---|---|---|"]
+    returns = {}
+    policies = [("nothing", DoNothing(env), None), ("random", RandomPolicy(env), None)]
+    policies += [(f"({c})", DoNothing(env), {"case": c}) for c in paper_cases()]
+    for label, policy, options in policies:
+        rows = [episode(env, policy, seed, options) for seed in range(seeds)]
         ret = [r["return"] for r in rows]
-        ratio = [r["final_ratio"] for r in rows]
-        col = [r["collisions"] for r in rows]
-        sd = statistics.stdev if seeds > 1 else (lambda x: 0.0)
-        print(f"{label:<8} {statistics.mean(ret):>9.4f} ± {sd(ret):.4f} {statistics.mean(ratio):>9.4f} ± "
-              f"{sd(ratio):.4f} {statistics.mean(col):>11.2f} {wall:>10.2f}", flush=True)
+        returns[label] = ret
+        ratio, clear = [r["final_ratio"] for r in rows], [r["clearance"] for r in rows]
+        lines.append(f"| {label:<7} | {statistics.mean(ret):+.4f} ± {_sd(ret):.4f} | {statistics.mean(ratio):.4f} ± "
+                     f"{_sd(ratio):.4f} | {statistics.mean(r['coverage_advantage'] for r in rows):+.4f} | "
+                     f"{statistics.mean(clear):.4f} (min {min(clear):.4f}) | "
+                     f"{sum(r['collisions'] > 0 for r in rows)}/{seeds} |")
+        print(lines[-1], flush=True)
     env.close()
+    return "\n".join(lines), returns
 
 
-def speed() -> None:
-    env = gymnasium.make("covmj/Perturbation-v0")
-    task = env.unwrapped.task
-    policy = PaperCase(env, "i")
-    bare, wrapped = [], []
-    for rep in range(5):  # CPU time, best of five: the machine may be shared, and the loop is single-threaded
+def spread(name: str, returns: dict[str, list[float]]) -> str:
+    """The issue's test: sd of a fixed policy's return across starts against |mean(nothing) - mean(random)|."""
+    gap = abs(statistics.mean(returns["nothing"]) - statistics.mean(returns["random"]))
+    cells = ", ".join(f"{p} {_sd(r):.4f}" for p, r in returns.items())
+    fixed = [p for p in returns if p != "random"]  # random's own draws add to its spread
+    worst = max(fixed, key=lambda p: _sd(returns[p]))
+    return (f"| {name} | {gap:.4f} | {cells} | {'yes' if _sd(returns[worst]) <= gap else 'no'} "
+            f"(largest, {worst}: {_sd(returns[worst]):.4f}) |")
+
+
+def speed(episodes: int = 3) -> str:
+    lines = ["| env (plant) | env steps / CPU s | env steps / wall s | simulated s / CPU s | reset, new seed (CPU s) "
+             "| reset, cached seed (CPU s) |", "|---|---|---|---|---|---|"]
+    for env_id, physics in (("covmj/Perturbation-v0", None), ("covmj/Perturbation-v1", "mujoco"),
+                            ("covmj/Perturbation-v1", "kinematic")):
+        env = gymnasium.make(env_id, **({} if physics is None else {"physics": physics}))
+        policy = RandomPolicy(env)
+        cold = []
+        for seed in range(100, 100 + episodes):  # a new seed: v1 runs the deployment and the twin
+            start = time.process_time()
+            env.reset(seed=seed)
+            cold.append(time.process_time() - start)
         start = time.process_time()
-        Simulation(task.scenario, seed=rep, duration=task.episode_seconds).run()  # the loop alone, same scenario
-        bare.append(time.process_time() - start)
-        start = time.process_time()
-        episode(env, policy, rep)
-        wrapped.append(time.process_time() - start)
-    b, w = min(bare), min(wrapped)
-    print(f"40 s episode, case (i), CPU s: bare Simulation.run {b:.2f}, env (reset + 40 steps) {w:.2f}, "
-          f"env overhead {100 * (w / b - 1):+.1f} %")
-    for label, policy in (("case (iii)", PaperCase(env, "iii")), ("random", RandomPolicy(env))):
-        start = time.process_time()
-        out = episode(env, policy, 0)
-        wall = time.process_time() - start
-        print(f"env alone, {label}: {out['steps'] / wall:.1f} steps/s, {task.episode_seconds / wall:.1f} sim s / "
-              f"CPU s ({wall:.2f} CPU s per 40 s episode)")
-    env.close()
-    venv = gymnasium.vector.AsyncVectorEnv([lambda: gymnasium.make("covmj/Perturbation-v0")] * 2)
-    venv.reset(seed=[0, 1])
-    venv.action_space.seed(0)
-    start, steps = time.perf_counter(), 0
-    for _ in range(40):
-        venv.step(venv.action_space.sample())
-        steps += 2
-    wall = time.perf_counter() - start
-    print(f"AsyncVectorEnv, 2 workers, random, wall: {steps / wall:.1f} env steps/s, "
-          f"{steps * task.decision_period / wall:.1f} sim s / wall s")
-    venv.close()
+        for seed in range(100, 100 + episodes):
+            env.reset(seed=seed)
+        warm = (time.process_time() - start) / episodes
+        cpu = wall = 0.0
+        steps = 0
+        for seed in range(100, 100 + episodes):
+            obs, _ = env.reset(seed=seed)
+            policy.reset(seed)
+            c, w = time.process_time(), time.perf_counter()
+            truncated = False
+            while not truncated:
+                obs, _, _, truncated, _ = env.step(policy(obs))
+                steps += 1
+            cpu += time.process_time() - c
+            wall += time.perf_counter() - w
+        period = env.unwrapped.task.decision_period
+        label = f"{env_id.split('/')[1]} ({physics or 'mujoco'})"
+        lines.append(f"| {label} | {steps / cpu:.1f} | {steps / wall:.1f} | {steps * period / cpu:.1f} | "
+                     f"{statistics.mean(cold):.2f} | {warm:.3f} |")
+        print(lines[-1], flush=True)
+        env.close()
+    load = os.getloadavg()[0]
+    return "\n".join(lines) + f"\n\n(Load average {load:.1f} on this 2-core machine during the run.)"
+
+
+def update_docs(tables: dict[str, str]) -> None:
+    text = DOC.read_text()
+    for name, table in tables.items():
+        pattern = re.compile(rf"(<!-- bench_envs: {name} -->\n).*?(\n<!-- /bench_envs: {name} -->)", re.S)
+        if not pattern.search(text):
+            raise SystemExit(f"{DOC}: no <!-- bench_envs: {name} --> markers")
+        text = pattern.sub(lambda m: m.group(1) + table + m.group(2), text)
+    DOC.write_text(text)
 
 
 def main() -> None:
@@ -86,11 +144,22 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=10)
     parser.add_argument("--skip-baselines", action="store_true")
     parser.add_argument("--skip-speed", action="store_true")
+    parser.add_argument("--update-docs", action="store_true", help="write the tables into docs/envs.md")
     args = parser.parse_args()
+    tables = {}
     if not args.skip_speed:
-        speed()
+        tables["speed"] = speed()
     if not args.skip_baselines:
-        baselines(args.seeds)
+        tables["v0"], v0 = baselines_v0(args.seeds)
+        tables["v1-mujoco"], v1m = baselines_v1(args.seeds, "mujoco")
+        tables["v1-kinematic"], v1k = baselines_v1(args.seeds, "kinematic")
+        tables["spread"] = "\n".join([
+            "| env | \\|mean(nothing) − mean(random)\\| | sd of the return across starts, per policy | "
+            "fixed policies within it |", "|---|---|---|---|",
+            spread("v0 (MuJoCo)", v0), spread("v1 (MuJoCo)", v1m), spread("v1 (kinematic)", v1k)])
+        print(tables["spread"])
+    if args.update_docs:
+        update_docs(tables)
 
 
 if __name__ == "__main__":

@@ -84,7 +84,8 @@ class RunInfo:
     video_digest: str = ""  # what a video of the run takes from its scenario (covmj.drawn.video_digest)
 
 
-RESULT_FILES = ("summary.json", "run.npz", "video.mp4")  # what a result folder may hold (Result.write replaces it)
+RESULT_FILES = ("summary.json", "run.npz", "video.mp4", "scenario.toml")  # what a result folder may hold (Result.write
+# replaces it); scenario.toml: the scenario of a run composed in code (an env episode, covmj.envs.episodes)
 
 
 @dataclass

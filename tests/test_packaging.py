@@ -32,6 +32,7 @@ def test_wheel_contains_every_model_and_scenario(wheel: Path) -> None:
             assert f"covmj/_data/assets/{model_dir.name}/{f.name}" in names
     for f in (ROOT / "scenarios").glob("*.toml"):
         assert f"covmj/_data/scenarios/{f.name}" in names
+    assert "covmj/py.typed" in names  # PEP 561: type checkers read covmj's annotations
 
 
 def test_installed_wheel_finds_its_data_outside_the_checkout(wheel: Path, tmp_path: Path) -> None:

@@ -104,9 +104,23 @@ class RandomPolicy:
         return self.space.sample()
 
 
-def episode(env: Any, policy: Any, seed: int) -> dict[str, float]:
-    """Run one episode; return its return, final H / bound, collisions and steps."""
-    obs, _ = env.reset(seed=seed)
+class DoNothing:
+    """No obstacle ever enters (and, in Perturbation-v0, the lowest noise): the unperturbed episode."""
+
+    def __init__(self, env: Any, seed: int = 0) -> None:
+        self.size = env.action_space.shape[0]
+
+    def reset(self, seed: int = 0) -> None:
+        pass
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        return -np.ones(self.size, dtype=np.float32)
+
+
+def episode(env: Any, policy: Any, seed: int, options: dict | None = None) -> dict[str, float]:
+    """Run one episode (``options`` go to ``reset``); return its return, final H / bound, collisions, steps and,
+    from Perturbation-v1, the final advantage over the twin and the smallest clearance."""
+    obs, _ = env.reset(seed=seed, options=options)
     policy.reset(seed)
     total, steps, info = 0.0, 0, {}
     while True:
@@ -115,5 +129,9 @@ def episode(env: Any, policy: Any, seed: int) -> dict[str, float]:
         steps += 1
         if terminated or truncated:
             break
-    return {"return": total, "final_ratio": float(info["coverage_ratio"]), "collisions": float(info["collisions"]),
-            "steps": steps}
+    out = {"return": total, "final_ratio": float(info["coverage_ratio"]), "collisions": float(info["collisions"]),
+           "steps": steps}
+    for key in ("coverage_advantage", "clearance", "twin_coverage_ratio"):
+        if key in info:
+            out[key] = float(info[key])
+    return out

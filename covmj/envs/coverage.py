@@ -18,6 +18,7 @@ from covmj.control import coverage
 from covmj.control.behaviours import REGISTRY
 from covmj.control.behaviours.base import saturate
 from covmj.envs import _common
+from covmj.plant import PLANTS
 from covmj.render.camera import TopCamera
 
 
@@ -32,7 +33,10 @@ class CoverageTask:
     def __init__(self, *, scenario: str = "recharging", case: str | None = None, team: str | None = None,
                  episode_seconds: float | None = None, decision_period: float | None = None,
                  avoidance: bool | None = None, collision_penalty: float = 1.0,
-                 overrides: Mapping[str, Any] | None = None) -> None:
+                 overrides: Mapping[str, Any] | None = None, physics: str | None = None) -> None:
+        if physics is not None and physics not in PLANTS:
+            raise ValueError(f"physics: expected None or one of {PLANTS}, got {physics!r}")
+        self.physics = physics
         if overrides is not None and not isinstance(overrides, Mapping):
             raise ValueError(f"overrides: expected a mapping of scenario tables, got {overrides!r}")
         if episode_seconds is not None:
@@ -74,7 +78,8 @@ class CoverageTask:
     def reset(self, seed: int) -> np.ndarray:
         from covmj.sim import Simulation  # MuJoCo: only when an episode runs
 
-        self.sim = sim = Simulation(self.scenario, seed=seed, avoidance=self.avoidance, duration=self.episode_seconds)
+        self.sim = sim = Simulation(self.scenario, seed=seed, avoidance=self.avoidance, duration=self.episode_seconds,
+                                    physics=self.physics)
         self.agents = sim.behaviour(self.team).agents
         self.speed = _common.top_speeds(sim, self.team)
         self.bound = coverage.lower_bound(sim.mission_space, self.count)
@@ -147,6 +152,7 @@ class CoverageEnv(_common.TaskEnv, gymnasium.Env):
                  avoidance: bool | None = None, collision_penalty: float = 1.0,
                  overrides: Mapping[str, Any] | None = None, render_mode: str | None = None,
                  width: int = 640, height: int = 360) -> None:
+        self._remember(locals())
         self.render_mode = _common.check_render_mode(render_mode)
         self.task = CoverageTask(scenario=scenario, case=case, team=team, episode_seconds=episode_seconds,
                                  decision_period=decision_period, avoidance=avoidance,
@@ -155,14 +161,46 @@ class CoverageEnv(_common.TaskEnv, gymnasium.Env):
         low, high = self.task.observation_bounds()
         self.observation_space = spaces.Box(low, high, dtype=np.float64)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(self.task.count, 2), dtype=np.float64)
-        self._camera = TopCamera(width, height)
+        self._video = TopCamera(width, height)
 
-    def reset(self, *, seed: int | None = None, options: dict | None = None):
-        super().reset(seed=seed)
-        sim_seed = self._episode_seed(seed)
-        obs = self.task.reset(sim_seed)
-        return obs, {"coverage_ratio": float(self.task.state.cost / self.task.bound), "seed": sim_seed}
+    def _begin(self, seed: int, options: dict | None) -> tuple[np.ndarray, dict]:
+        obs = self.task.reset(seed)
+        return obs, {"coverage_ratio": float(self.task.state.cost / self.task.bound), "seed": seed}
 
-    def step(self, action):
+    def _advance(self, action) -> tuple:
         obs, reward, info, truncated, _ = self.task.step(action)
         return obs, reward, False, truncated, info
+
+
+class CoverageV1Env(CoverageEnv):
+    """``covmj/Coverage-v1``: Coverage-v0 with ``float32`` spaces, a 0.5 s decision period by default (420 steps
+    for ``recharging``), ``physics`` (``"mujoco"`` or ``"kinematic"``; None: the scenario's) and ``render()`` with
+    the overlays of ``covmj run --video`` (``render_mode`` ``"rgb_array"`` or ``"rgb_array_list"``, ``render_fps``
+    frames per simulated second). Arguments otherwise as Coverage-v0 (``docs/envs.md``).
+    """
+
+    metadata = {"render_modes": ["rgb_array", "rgb_array_list"], "render_fps": 10}
+
+    def __init__(self, *, scenario: str = "recharging", case: str | None = None, team: str | None = None,
+                 episode_seconds: float | None = None, decision_period: float | None = 0.5,
+                 avoidance: bool | None = None, collision_penalty: float = 1.0,
+                 overrides: Mapping[str, Any] | None = None, physics: str | None = None,
+                 render_mode: str | None = None, render_fps: float = 10.0, width: int = 640, height: int = 360) -> None:
+        self._remember(locals())
+        self.render_mode = _common.check_render_mode(render_mode, ("rgb_array", "rgb_array_list"))
+        self.task = CoverageTask(scenario=scenario, case=case, team=team, episode_seconds=episode_seconds,
+                                 decision_period=decision_period, avoidance=avoidance,
+                                 collision_penalty=collision_penalty, overrides=overrides, physics=physics)
+        self._video = _common.EnvVideo(render_fps, self.task.scenario.physics.ctrl_dt, width, height)
+        self.metadata = {**self.metadata, "render_fps": self._video.fps}
+        low, high = self.task.observation_bounds()
+        self.observation_space = spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(self.task.count, 2), dtype=np.float32)
+
+    def _begin(self, seed: int, options: dict | None) -> tuple[np.ndarray, dict]:
+        obs, info = super()._begin(seed, options)
+        return obs.astype(np.float32), info
+
+    def _advance(self, action) -> tuple:
+        obs, reward, terminated, truncated, info = super()._advance(action)
+        return obs.astype(np.float32), reward, terminated, truncated, info

@@ -24,21 +24,22 @@ from dm_env import specs
 
 from covmj.envs.coverage import CoverageTask
 from covmj.envs.perturbation import PerturbationTask
+from covmj.envs.perturbation_v1 import PerturbationV1Task
 
-TASKS = ("perturbation", "coverage")
+TASKS = ("perturbation", "perturbation-v1", "coverage")
 
 
 class TaskEnvironment(dm_env.Environment):
     """A ``dm_env.Environment`` over a covmj task; a fresh episode seed from ``seed`` at every reset."""
 
-    def __init__(self, task: PerturbationTask | CoverageTask, seed: int | None = None) -> None:
+    def __init__(self, task: PerturbationTask | PerturbationV1Task | CoverageTask, seed: int | None = None) -> None:
         self._task = task
         self._rng = np.random.default_rng(seed)
         self._reset_next = True
         self._obs_spec = self._make_obs_spec()
 
     @property
-    def task(self) -> PerturbationTask | CoverageTask:
+    def task(self) -> PerturbationTask | PerturbationV1Task | CoverageTask:
         return self._task
 
     def reset(self) -> dm_env.TimeStep:
@@ -59,6 +60,8 @@ class TaskEnvironment(dm_env.Environment):
     # ------------------------------------------------------------------ specs
     def _parts(self) -> list[tuple[str, Any, tuple[int, ...]]]:
         t = self._task
+        if isinstance(t, PerturbationV1Task):
+            return t.layout.parts()
         if isinstance(t, PerturbationTask):
             L = t.layout
             return [("robots", L.robots, (L.n_robots, 4)), ("obstacles", L.obstacles, (L.pool, 4)),
@@ -82,7 +85,7 @@ class TaskEnvironment(dm_env.Environment):
 
     def action_spec(self) -> specs.BoundedArray:
         t = self._task
-        shape = (t.action_size,) if isinstance(t, PerturbationTask) else (t.count, 2)
+        shape = (t.action_size,) if isinstance(t, (PerturbationTask, PerturbationV1Task)) else (t.count, 2)
         return specs.BoundedArray(shape, np.float64, -1.0, 1.0, name="action")
 
     def reward_spec(self) -> specs.Array:
@@ -96,9 +99,12 @@ class TaskEnvironment(dm_env.Environment):
 
 
 def load(name: str, seed: int | None = None, **kwargs: Any) -> TaskEnvironment:
-    """The dm_env environment ``name`` ("perturbation" or "coverage"); ``kwargs`` as the Gymnasium env's."""
+    """The dm_env environment ``name`` ("perturbation", "perturbation-v1" or "coverage"); ``kwargs`` as the
+    Gymnasium env's (Perturbation-v1: its task's, without rendering)."""
     if name == "perturbation":
         return TaskEnvironment(PerturbationTask(**kwargs), seed)
+    if name == "perturbation-v1":
+        return TaskEnvironment(PerturbationV1Task(**kwargs), seed)
     if name == "coverage":
         return TaskEnvironment(CoverageTask(**kwargs), seed)
     raise ValueError(f"name: expected one of {TASKS}, got {name!r}")

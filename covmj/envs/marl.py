@@ -24,18 +24,19 @@ _REL_LIMIT, _SPEED_RATIO_LIMIT = 2.5, 5.0  # neighbours: up to a diagonal away, 
 class CoverageParallelEnv(_common.TaskEnv, ParallelEnv):
     """PettingZoo parallel Coverage; arguments as ``covmj/Coverage-v0`` plus ``neighbours`` (k, default 3).
 
-    Observation of one agent (float64): x, y, cx, cy (mission space -> [-1, 1]); then per neighbour,
+    Observation of one agent (float32): x, y, cx, cy (mission space -> [-1, 1]); then per neighbour,
     nearest first: dx, dy (same scale), vx, vy of the neighbour (/ the agent's top speed) and
     a mask (1 = a neighbour, 0 = padding, its other entries 0). Action: (2,) in [-1, 1], as Coverage-v0.
     """
 
-    metadata = {"render_modes": ["rgb_array"], "name": "covmj_coverage_v0", "is_parallelizable": True}
+    metadata = {"render_modes": ["rgb_array"], "name": "covmj_coverage_v1", "is_parallelizable": True, "render_fps": 20}
 
     def __init__(self, *, scenario: str = "recharging", case: str | None = None, team: str | None = None,
                  episode_seconds: float | None = None, decision_period: float | None = None,
                  avoidance: bool | None = None, collision_penalty: float = 1.0, neighbours: int = 3,
                  overrides: Mapping[str, Any] | None = None, render_mode: str | None = None,
                  width: int = 640, height: int = 360) -> None:
+        self._remember(locals())
         if isinstance(neighbours, bool) or not isinstance(neighbours, (int, np.integer)) or neighbours < 0:
             raise ValueError(f"neighbours: expected an integer >= 0, got {neighbours!r}")
         self.render_mode = _common.check_render_mode(render_mode)
@@ -49,10 +50,18 @@ class CoverageParallelEnv(_common.TaskEnv, ParallelEnv):
         high = np.concatenate([np.full(4, _common.POS_LIMIT), np.tile(per, self.k)])
         low = -high
         low[4 + 4::5] = 0.0  # masks
-        self._obs_space = spaces.Box(low, high, dtype=np.float64)
-        self._act_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float64)
+        self._obs_space = spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
+        self._act_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+        state_low, state_high = self.task.observation_bounds()  # Coverage-v0's observation: the whole team
+        self.state_space = spaces.Box(state_low.astype(np.float32), state_high.astype(np.float32), dtype=np.float32)
+        self.metadata = {**self.metadata, "render_fps": 1.0 / self.task.decision_period}
         self._rng = np.random.default_rng()
-        self._camera = TopCamera(width, height)
+        self._video = TopCamera(width, height)
+
+    def state(self) -> np.ndarray:
+        """The global state for centralised critics (MAPPO, QMIX): Coverage-v0's observation of the whole team
+        (per robot x, y, vx, vy, cx, cy; then the fraction of the episode left), ``state_space``."""
+        return self.task.observation().astype(np.float32)
 
     def observation_space(self, agent: str) -> spaces.Box:
         return self._obs_space
@@ -64,11 +73,21 @@ class CoverageParallelEnv(_common.TaskEnv, ParallelEnv):
         if seed is not None:
             self._rng = np.random.default_rng(seed)
         sim_seed = seed if seed is not None else int(self._rng.integers(2**31 - 1))
-        self.task.reset(sim_seed)
-        self.agents = list(self.possible_agents)
-        return self._observations(), {a: {"seed": sim_seed} for a in self.agents}
+        out = self._begin(sim_seed, options)
+        self._episode, self._actions = (sim_seed, None), []
+        return out
 
     def step(self, actions: Mapping[str, np.ndarray]):
+        out = self._advance(actions)
+        self._actions.append({a: np.array(v, copy=True) for a, v in actions.items()})
+        return out
+
+    def _begin(self, seed: int, options: dict | None):
+        self.task.reset(seed)
+        self.agents = list(self.possible_agents)
+        return self._observations(), {a: {"seed": seed} for a in self.agents}
+
+    def _advance(self, actions: Mapping[str, np.ndarray]):
         action = np.zeros((self.task.count, 2))
         for m, name in enumerate(self.possible_agents):
             if name in actions:
@@ -107,5 +126,5 @@ class CoverageParallelEnv(_common.TaskEnv, ParallelEnv):
                 rows[:, 2:4] = vel[nearest] / task.speed[m]
                 rows[:, 4] = 1.0
                 o[4:4 + 5 * len(nearest)] = rows.reshape(-1)
-            out[name] = np.clip(o, self._obs_space.low, self._obs_space.high)
+            out[name] = np.clip(o, self._obs_space.low, self._obs_space.high).astype(np.float32)
         return out

@@ -115,13 +115,7 @@ class PerturbationTask:
     # ------------------------------------------------------------------ bounds
     def observation_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         L = self.layout
-        low, high = np.zeros(L.size), np.ones(L.size)
-        pos, vel = _common.POS_LIMIT, _common.VEL_LIMIT
-        robots = np.tile([pos, pos, vel, vel], L.n_robots)
-        low[L.robots], high[L.robots] = -robots, robots
-        obstacles = np.tile([pos, pos, 1.0, 1.0], L.pool)
-        low[L.obstacles] = np.tile([-pos, -pos, 0.0, 0.0], L.pool)
-        high[L.obstacles] = obstacles
+        low, high = _common.perturbation_bounds(L)
         high[L.ratio] = _RATIO_LIMIT
         return low, high
 
@@ -272,6 +266,7 @@ class PerturbationEnv(_common.TaskEnv, gymnasium.Env):
                  robots: str = "epuck_holonomic", control_noise: bool = True, sensing_noise: float = 0.01,
                  size_levels: int = 2, pool_size: int | None = None, collision_penalty: float = 1.0,
                  render_mode: str | None = None, width: int = 640, height: int = 360) -> None:
+        self._remember(locals())
         self.render_mode = _common.check_render_mode(render_mode)
         self.task = PerturbationTask(episode_seconds=episode_seconds, decision_period=decision_period, robots=robots,
                                      control_noise=control_noise, sensing_noise=sensing_noise,
@@ -281,14 +276,12 @@ class PerturbationEnv(_common.TaskEnv, gymnasium.Env):
         low, high = self.task.observation_bounds()
         self.observation_space = spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(self.task.action_size,), dtype=np.float32)
-        self._camera = TopCamera(width, height)
+        self._video = TopCamera(width, height)
 
-    def reset(self, *, seed: int | None = None, options: dict | None = None):
-        super().reset(seed=seed)
-        sim_seed = self._episode_seed(seed)
-        obs = self.task.reset(sim_seed)
-        return obs.astype(np.float32), {"coverage_ratio": float(self.task.ratio), "seed": sim_seed}
+    def _begin(self, seed: int, options: dict | None) -> tuple[np.ndarray, dict]:
+        obs = self.task.reset(seed)  # v0 reads no options (Perturbation-v1 does)
+        return obs.astype(np.float32), {"coverage_ratio": float(self.task.ratio), "seed": seed}
 
-    def step(self, action):
+    def _advance(self, action) -> tuple:
         obs, reward, info, truncated = self.task.step(action)
         return obs.astype(np.float32), reward, False, truncated, info

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import math
 import os
+import pickle
 import subprocess
 import sys
 from pathlib import Path
@@ -15,7 +17,9 @@ from gymnasium.utils.env_checker import check_env
 import covmj  # noqa: F401  (registers the ids)
 
 ROOT = Path(__file__).resolve().parents[2]
-SHORT = {"covmj/Perturbation-v0": {"episode_seconds": 3.0}, "covmj/Coverage-v0": {"episode_seconds": 1.0}}
+SHORT = {"covmj/Perturbation-v0": {"episode_seconds": 3.0}, "covmj/Coverage-v0": {"episode_seconds": 1.0},
+         "covmj/Perturbation-v1": {"episode_seconds": 3.0, "physics": "kinematic"},
+         "covmj/Coverage-v1": {"episode_seconds": 1.0}}
 
 
 @pytest.mark.parametrize("env_id", sorted(SHORT))
@@ -101,6 +105,35 @@ def test_sync_and_async_vector_envs_match_single_envs_across_processes() -> None
     single.close()
 
 
+def test_registrations_carry_the_default_episode_length() -> None:
+    for env_id, steps in {"covmj/Perturbation-v0": 40, "covmj/Perturbation-v1": 40, "covmj/Coverage-v0": 4200,
+                          "covmj/Coverage-v1": 420}.items():
+        assert gymnasium.spec(env_id).max_episode_steps == steps
+        env = gymnasium.make(env_id, **({"physics": "kinematic"} if "Perturbation-v1" in env_id else {}))
+        assert math.ceil(round(env.unwrapped.task.episode_seconds / env.unwrapped.task.decision_period, 9)) == steps
+        env.close()
+
+
+def test_v1_envs_have_float32_spaces_for_sb3() -> None:
+    for env_id in ("covmj/Perturbation-v1", "covmj/Coverage-v1"):
+        env = gymnasium.make(env_id, **SHORT[env_id])
+        obs, _ = env.reset(seed=0)
+        assert env.observation_space.dtype == env.action_space.dtype == obs.dtype == np.float32
+        env.close()
+
+
+@pytest.mark.parametrize("env_id", ["covmj/Perturbation-v0", "covmj/Coverage-v0", "covmj/Coverage-v1"])
+def test_envs_pickle_after_reset_and_continue_alike(env_id: str) -> None:
+    env = gymnasium.make(env_id, **SHORT[env_id]).unwrapped
+    env.reset(seed=1)
+    env.action_space.seed(1)
+    actions = [env.action_space.sample() for _ in range(3)]
+    env.step(actions[0])
+    other = pickle.loads(pickle.dumps(env))
+    for a in actions[1:]:
+        assert _same(env.step(a), other.step(a))
+
+
 BAD = [
     ("covmj/Perturbation-v0", {"decision_period": 0.07}, "decision_period: expected a whole number of control ticks"),
     ("covmj/Perturbation-v0", {"episode_seconds": -1.0}, "episode_seconds: expected a number > 0"),
@@ -129,7 +162,8 @@ def test_bad_arguments_are_one_line_value_errors_at_make(env_id: str, kwargs: di
 
 def test_import_covmj_registers_without_mujoco_and_make_finds_the_ids_by_module() -> None:
     code = ("import sys, gymnasium, covmj; assert 'mujoco' not in sys.modules, 'import covmj loaded mujoco'; "
-            "assert {'covmj/Perturbation-v0', 'covmj/Coverage-v0'} <= set(gymnasium.registry)")
+            "assert {'covmj/Perturbation-v0', 'covmj/Perturbation-v1', 'covmj/Coverage-v0', 'covmj/Coverage-v1'} "
+            "<= set(gymnasium.registry)")
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     subprocess.run([sys.executable, "-c", code], check=True, env=env)
     # Gymnasium 1.x loads no plugin entry points: "module:id" imports covmj, which registers.
@@ -137,7 +171,7 @@ def test_import_covmj_registers_without_mujoco_and_make_finds_the_ids_by_module(
     subprocess.run([sys.executable, "-c", code], check=True, env=env)
 
 
-def test_rgb_array_frame_under_egl() -> None:
+def test_rgb_array_frame_under_egl(run_under_egl) -> None:
     code = ("import gymnasium, covmj\n"
             "for env_id in ('covmj/Perturbation-v0', 'covmj/Coverage-v0'):\n"
             "    env = gymnasium.make(env_id, render_mode='rgb_array', width=320, height=180)\n"
@@ -146,8 +180,4 @@ def test_rgb_array_frame_under_egl() -> None:
             "    assert frame.shape == (180, 320, 3) and frame.dtype.name == 'uint8', frame.shape\n"
             "    assert frame.std() > 0, 'a blank frame'\n"
             "    env.close()\n")
-    env = {**os.environ, "PYTHONPATH": str(ROOT), "MUJOCO_GL": "egl"}
-    run = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
-    if run.returncode and any(s in run.stderr for s in ("EGL", "OpenGL", "mjr_makeContext", "GLFW")):
-        pytest.skip(f"no EGL backend can start here: {run.stderr.strip().splitlines()[-1]}")
-    assert run.returncode == 0, run.stderr
+    run_under_egl(code)

@@ -19,6 +19,19 @@ def test_parallel_api_test_passes() -> None:
     parallel_api_test(envs.coverage_parallel_env(episode_seconds=0.5), num_cycles=20)
 
 
+def test_parallel_env_state_is_the_whole_team_in_state_space_for_centralised_critics() -> None:
+    par = envs.coverage_parallel_env(episode_seconds=0.5)
+    obs, _ = par.reset(seed=0)
+    state = par.state()
+    assert state.dtype == np.float32 and par.state_space.contains(state)
+    assert state.shape == (6 * len(par.possible_agents) + 1,)
+    assert np.array_equal(state[:-1].reshape(-1, 6)[:, 4:], np.stack([obs[a][2:4] for a in par.possible_agents]))
+    assert all(par.observation_space(a).dtype == np.float32 and obs[a].dtype == np.float32 for a in par.agents)
+    assert par.metadata["render_fps"] == 20
+    par.step({a: par.action_space(a).sample() for a in par.agents})
+    assert par.state_space.contains(par.state())
+
+
 def test_parallel_env_rewards_are_each_robots_terms_and_sum_to_the_team_reward() -> None:
     par = envs.coverage_parallel_env(episode_seconds=1.0, neighbours=2)
     obs, _ = par.reset(seed=4)
@@ -54,6 +67,11 @@ def test_parallel_env_is_deterministic_for_a_seed() -> None:
 class PerturbationDmEnvTest(test_utils.EnvironmentTestMixin, unittest.TestCase):
     def make_object_under_test(self):
         return dm.load("perturbation", seed=0, episode_seconds=3.0)  # 20 test steps cross episode ends
+
+
+class PerturbationV1DmEnvTest(test_utils.EnvironmentTestMixin, unittest.TestCase):
+    def make_object_under_test(self):
+        return dm.load("perturbation-v1", seed=0, physics="kinematic", episode_seconds=3.0)
 
 
 class CoverageDmEnvTest(test_utils.EnvironmentTestMixin, unittest.TestCase):
