@@ -55,23 +55,28 @@ class TrainSeeds(gymnasium.Wrapper):
         return self.env.reset(seed=int(self.rng.choice(self.seeds)) if seed is None else seed, options=options)
 
 
-def make_env(objective: str, physics: str, seeds: list[int], rank: int, episode_seconds: float) -> Callable:
+def env_args(args: argparse.Namespace, physics: str) -> dict:
+    return {"physics": physics, "objective": args.objective, "episode_seconds": args.episode_seconds,
+            "perturb_seconds": args.perturb_seconds, "max_episode_steps": -1}  # the env truncates itself
+
+
+def make_env(kwargs: dict, seeds: list[int], rank: int) -> Callable:
     def make() -> gymnasium.Env:
         from stable_baselines3.common.monitor import Monitor
 
-        env = gymnasium.make(ENV_ID, physics=physics, objective=objective, episode_seconds=episode_seconds,
-                             max_episode_steps=-1)  # the env truncates itself
+        env = gymnasium.make(ENV_ID, **kwargs)
         return Monitor(TrainSeeds(env, seeds, rank), info_keywords=LOG_KEYS)
 
     return make
 
 
-def _prepare(job: tuple[str, str, float, list[int]]) -> dict:
+def _prepare(job: tuple[dict, list[int]]) -> dict:
     """Converged starts and twins of some seeds (in a worker process); returns the cache entries made."""
-    objective, physics, seconds, seeds = job
+    kwargs, seeds = job
     from covmj.envs.perturbation_v1 import PerturbationV1Task
 
-    return PerturbationV1Task(objective=objective, physics=physics, episode_seconds=seconds).prepare(seeds)
+    kwargs = {k: v for k, v in kwargs.items() if k != "max_episode_steps"}
+    return PerturbationV1Task(**kwargs).prepare(seeds)
 
 
 def prepare(args: argparse.Namespace, physics: str, seeds: list[int]) -> None:
@@ -79,7 +84,7 @@ def prepare(args: argparse.Namespace, physics: str, seeds: list[int]) -> None:
     training workers are forked after this and inherit it)."""
     from covmj.envs import phase2
 
-    jobs = [(args.objective, physics, args.episode_seconds, seeds[k::args.workers]) for k in range(args.workers)]
+    jobs = [(env_args(args, physics), seeds[k::args.workers]) for k in range(args.workers)]
     with multiprocessing.get_context("fork").Pool(args.workers) as pool:
         for entries in pool.imap_unordered(_prepare, jobs):
             phase2.CACHE.update(entries)
@@ -96,7 +101,7 @@ def train(args: argparse.Namespace, out: Path) -> tuple[Any, Any, dict]:
     prepared = (time.perf_counter() - start) / 60
     if not args.quiet:
         print(f"  converged starts and twins of {len(seeds)} training seeds: {prepared:.1f} min", flush=True)
-    makers = [make_env(args.objective, "kinematic", seeds, rank, args.episode_seconds) for rank in range(args.envs)]
+    makers = [make_env(env_args(args, "kinematic"), seeds, rank) for rank in range(args.envs)]
     vec = SubprocVecEnv(makers, start_method="fork") if args.workers > 1 else DummyVecEnv(makers)
     venv = VecNormalize(vec, gamma=args.gamma)
     model = PPO("MlpPolicy", venv, n_steps=args.n_steps, batch_size=args.batch_size, n_epochs=10,
@@ -155,10 +160,11 @@ class Trained:
 _TRAINED: Any = None  # the policy the evaluation workers inherit (forked)
 
 
-def _evaluate(job: tuple[str, str, float, int]) -> list[dict]:
+def _evaluate(job: tuple[dict, int]) -> list[dict]:
     """Every policy on one held-out seed under one plant (in a worker process)."""
-    objective, physics, seconds, seed = job
-    env = gymnasium.make(ENV_ID, physics=physics, objective=objective, episode_seconds=seconds, max_episode_steps=-1)
+    kwargs, seed = job
+    physics = kwargs["physics"]
+    env = gymnasium.make(ENV_ID, **kwargs)
     policies = [("trained", _TRAINED, None), ("nothing", DoNothing(env), None), ("random", RandomPolicy(env), None)]
     policies += [(f"({c})", DoNothing(env), {"case": c}) for c in paper_cases()]
     rows = []
@@ -174,7 +180,7 @@ def _evaluate(job: tuple[str, str, float, int]) -> list[dict]:
 def evaluate(args: argparse.Namespace, trained: Trained, out: Path) -> list[dict]:
     global _TRAINED
     _TRAINED = trained
-    jobs = [(args.objective, physics, args.episode_seconds, seed) for physics in args.eval_physics
+    jobs = [(env_args(args, physics), seed) for physics in args.eval_physics
             for seed in range(1000, 1000 + args.eval_seeds)]
     rows: list[dict] = []
     with multiprocessing.get_context("fork").Pool(args.workers) as pool:
@@ -282,8 +288,7 @@ def plot(rows: list[dict], out: Path, objective: str) -> None:
 
 
 def film(args: argparse.Namespace, trained: Trained, out: Path) -> Path | None:
-    env = gymnasium.make(ENV_ID, physics="mujoco", objective=args.objective, episode_seconds=args.episode_seconds,
-                         max_episode_steps=-1)
+    env = gymnasium.make(ENV_ID, **env_args(args, "mujoco"))
     episode(env, trained, 1000)
     folder = env.unwrapped.write_run(out / "episode")
     env.close()
@@ -306,6 +311,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--eval-seeds", type=int, default=20)
     parser.add_argument("--eval-physics", nargs="+", default=["mujoco", "kinematic"])
     parser.add_argument("--episode-seconds", type=float, default=40.0)
+    parser.add_argument("--perturb-seconds", type=float, default=20.0, help="the policy acts until then")
     parser.add_argument("--workers", type=int, default=2, help="processes (training envs, preparation, evaluation)")
     parser.add_argument("--envs", type=int, default=2, help="training envs (one process each with --workers > 1)")
     parser.add_argument("--n-steps", type=int, default=512)
@@ -320,7 +326,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=Path("runs/perturber"))
     args = parser.parse_args(argv)
     if args.smoke:
-        args.steps, args.train_seeds, args.eval_seeds, args.episode_seconds = 256, 2, 1, 8.0
+        args.steps, args.train_seeds, args.eval_seeds, args.episode_seconds, args.perturb_seconds = 256, 2, 1, 8.0, 4.0
         args.envs, args.n_steps, args.batch_size, args.eval_physics, args.no_video = 2, 64, 64, ["kinematic"], True
         args.workers = 1
     try:

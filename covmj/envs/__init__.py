@@ -23,7 +23,7 @@ ENV_IDS = {
 }
 # Steps of an episode with the default arguments (Gymnasium's TimeLimit; the envs truncate themselves too).
 # Longer episodes (episode_seconds) need gymnasium.make(..., max_episode_steps=N) or -1 (no TimeLimit).
-MAX_EPISODE_STEPS = {"covmj/Perturbation-v0": 40, "covmj/Perturbation-v1": 40, "covmj/Coverage-v0": 4200,
+MAX_EPISODE_STEPS = {"covmj/Perturbation-v0": 40, "covmj/Perturbation-v1": 21, "covmj/Coverage-v0": 4200,
                      "covmj/Coverage-v1": 420}
 
 

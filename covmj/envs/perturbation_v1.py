@@ -86,9 +86,10 @@ class PerturbationV1Task:
     """The Perturbation-v1 task without any RL library: ``reset(seed, options)``, ``step(action)``."""
 
     def __init__(self, *, objective: str = "coverage", physics: str = "mujoco", episode_seconds: float = 40.0,
-                 decision_period: float = 1.0, robots: str = "epuck_holonomic", sensing_noise: float = 0.01,
-                 start: str = "converged", case: str | None = None, size_levels: int = 2, pool_size: int | None = None,
-                 collision_penalty: float = 1.0, collision_reward: float = 1.0, clearance_scale: float | None = None) -> None:
+                 perturb_seconds: float | None = 20.0, decision_period: float = 1.0, robots: str = "epuck_holonomic",
+                 sensing_noise: float = 0.01, start: str = "converged", case: str | None = None, size_levels: int = 2,
+                 pool_size: int | None = None, collision_penalty: float = 1.0, collision_reward: float = 1.0,
+                 clearance_scale: float | None = None) -> None:
         if objective not in OBJECTIVES:
             raise ValueError(f"objective: expected one of {OBJECTIVES}, got {objective!r}")
         if physics not in PLANTS:
@@ -110,8 +111,20 @@ class PerturbationV1Task:
         self.ctrl_dt = ctrl_dt
         self.ticks = _common.whole_ticks(decision_period, ctrl_dt, "decision_period")
         self.decision_period = self.ticks * ctrl_dt
-        self.steps = math.ceil(round(self.episode_seconds / self.decision_period, 9))
-        _common.whole_ticks(self.episode_seconds, ctrl_dt, "episode_seconds")
+        total = _common.whole_ticks(self.episode_seconds, ctrl_dt, "episode_seconds")
+        if perturb_seconds is None:
+            perturb_seconds = self.episode_seconds
+        act = _common.whole_ticks(perturb_seconds, ctrl_dt, "perturb_seconds")
+        if act > total:
+            raise ValueError(f"perturb_seconds: expected at most episode_seconds = {self.episode_seconds:g} s, got "
+                             f"{perturb_seconds:g}")
+        self.perturb_seconds = act * ctrl_dt
+        # Ticks of each step: decisions every decision_period while the policy perturbs, then the settling as one
+        # last step (its action is not used), as the paper's runs inject for 20 s and settle until 40 s.
+        acting = [self.ticks] * (act // self.ticks) + ([act % self.ticks] if act % self.ticks else [])
+        self.step_ticks = tuple(acting + ([total - act] if total > act else []))
+        self.acting_steps = len(acting)
+        self.steps = len(self.step_ticks)
         small, large = agent_radius(obstacle_team(base)), agent_radius(obstacle_team(paper_scenario("v")))
         self.radii = np.linspace(small, large, int(size_levels)) if size_levels > 1 else np.array([large])
         self.r_small, self.r_large = small, large
@@ -224,7 +237,7 @@ class PerturbationV1Task:
         level = int(np.argmin(np.abs(self.radii - p.radius)))
         rng = np.random.default_rng([int(seed), 1 + list(_cases()).index(case)])
         t, rows = p.start_time, np.zeros((0, 4))
-        while t < min(p.stop_time, self.episode_seconds) - 1e-9:
+        while t < min(p.stop_time, self.perturb_seconds) - 1e-9:
             for _ in range(1000):
                 x = self.entry_x(float(rng.uniform(-1, 1)), self.radii[level])
                 row = np.array([t, x, self.speed, self.radii[level]])
@@ -243,7 +256,7 @@ class PerturbationV1Task:
         for seed in seeds:
             e = self.parse_options(int(seed), options)
             table = self._table(e.seed, NOISE_RANGE[0], e.start_poses, {})
-            phase2.twin(table, e.seed, self.physics, ROBOT_TEAM, self.ticks)
+            phase2.twin(table, e.seed, self.physics, ROBOT_TEAM, self.step_ticks)
             keys += [k for k in phase2.CACHE if k not in before]
             before = set(phase2.CACHE)
         return {k: phase2.CACHE[k] for k in keys}
@@ -265,7 +278,7 @@ class PerturbationV1Task:
         schedule = self.case_schedule(e.case, e.seed) if e.case is not None else {}
         self.scenario = episodes.scenario_of(self._table(e.seed, e.noise, e.start_poses, schedule), NAME)
         self.twin = phase2.twin(self._table(e.seed, NOISE_RANGE[0], e.start_poses, {}), e.seed, self.physics,
-                                ROBOT_TEAM, self.ticks)
+                                ROBOT_TEAM, self.step_ticks)
         self.sim = sim = Simulation(self.scenario, seed=e.seed, physics=self.physics)
         self.robot_agents = sim.behaviour(ROBOT_TEAM).agents
         self.robot_speed = _common.top_speeds(sim, ROBOT_TEAM)
@@ -290,11 +303,11 @@ class PerturbationV1Task:
         sim = self.sim
         a = np.clip(_action(action, self.action_size), -1.0, 1.0)
         entered = rejected = False
-        if a[0] > 0:
+        if a[0] > 0 and self.k < self.acting_steps:
             entered = self._enter(a[1], a[2])
             rejected = not entered
         events_before = len(sim.events)
-        for _ in range(self.ticks):
+        for _ in range(self.step_ticks[min(self.k, self.steps - 1)]):
             if sim.done:
                 break
             sim.step()
@@ -427,6 +440,7 @@ class PerturbationV1Env(_common.TaskEnv, gymnasium.Env):
     | objective         | -    | "coverage"        | "coverage": end below the twin's H/bound; "collision": contact  |
     | physics           | -    | "mujoco"          | the plant: "mujoco" or "kinematic" (the paper's physics)        |
     | episode_seconds   | s    | 40.0              | simulated time from the start until truncation                  |
+    | perturb_seconds   | s    | 20.0              | the policy acts until then; the rest is one settling step       |
     | decision_period   | s    | 1.0               | one action per this much simulated time (whole ticks)           |
     | robots            | -    | "epuck_holonomic" | "epuck_holonomic" or the differential-drive "epuck"             |
     | sensing_noise     | m    | 0.01              | the episode's noise (reset option ``noise``), in [0.01, 0.05]   |
@@ -444,15 +458,15 @@ class PerturbationV1Env(_common.TaskEnv, gymnasium.Env):
     metadata = {"render_modes": ["rgb_array", "rgb_array_list"], "render_fps": 10}
 
     def __init__(self, *, objective: str = "coverage", physics: str = "mujoco", episode_seconds: float = 40.0,
-                 decision_period: float = 1.0, robots: str = "epuck_holonomic", sensing_noise: float = 0.01,
-                 start: str = "converged", case: str | None = None, size_levels: int = 2,
+                 perturb_seconds: float | None = 20.0, decision_period: float = 1.0, robots: str = "epuck_holonomic",
+                 sensing_noise: float = 0.01, start: str = "converged", case: str | None = None, size_levels: int = 2,
                  pool_size: int | None = None, collision_penalty: float = 1.0, collision_reward: float = 1.0,
                  clearance_scale: float | None = None, render_mode: str | None = None, render_fps: float = 10.0,
                  width: int = 640, height: int = 360) -> None:
         self._remember(locals())
         self.render_mode = _common.check_render_mode(render_mode, ("rgb_array", "rgb_array_list"))
         self.task = PerturbationV1Task(objective=objective, physics=physics, episode_seconds=episode_seconds,
-                                       decision_period=decision_period, robots=robots, sensing_noise=sensing_noise,
+                                       perturb_seconds=perturb_seconds, decision_period=decision_period, robots=robots, sensing_noise=sensing_noise,
                                        start=start, case=case, size_levels=size_levels, pool_size=pool_size,
                                        collision_penalty=collision_penalty, collision_reward=collision_reward,
                                        clearance_scale=clearance_scale)

@@ -35,7 +35,7 @@ class Start:
 
 @dataclass(frozen=True)
 class Twin:
-    """The unperturbed episode at each decision step k = 0 .. K (k = 0: the start)."""
+    """The unperturbed episode after each step k = 0 .. K of the env (k = 0: the start)."""
 
     ratio: np.ndarray  # (K + 1,) H / bound
     clearance: np.ndarray  # (K + 1,) the robots' smallest clearance so far (m), sampled every control tick
@@ -97,8 +97,9 @@ def converged_start(table: Mapping[str, Any], seed: int, physics: str, robot_tea
     return cached(key_of(table, seed, physics, "start"), make)
 
 
-def twin(table: Mapping[str, Any], seed: int, physics: str, robot_team: str, ticks: int) -> Twin:
-    """The unperturbed episode ``table`` (no entries, the lowest noise), read every ``ticks`` control ticks."""
+def twin(table: Mapping[str, Any], seed: int, physics: str, robot_team: str, step_ticks: tuple[int, ...]) -> Twin:
+    """The unperturbed episode ``table`` (no entries, the lowest noise), read after each step of ``step_ticks``
+    control ticks."""
     from covmj.sim import Simulation
 
     def make() -> Twin:
@@ -108,7 +109,7 @@ def twin(table: Mapping[str, Any], seed: int, physics: str, robot_team: str, tic
         sim.listeners.append(watch)
         cost, bound = sim.coverage_cost()
         ratio, clearance, collisions = [cost / bound], [watch.least], [0]
-        while not sim.done:
+        for ticks in step_ticks:
             for _ in range(ticks):
                 if sim.done:
                     break
@@ -119,4 +120,4 @@ def twin(table: Mapping[str, Any], seed: int, physics: str, robot_team: str, tic
             collisions.append(len(sim.events))
         return Twin(ratio=np.array(ratio), clearance=np.array(clearance), collisions=np.array(collisions))
 
-    return cached(key_of(table, seed, physics, ticks, "twin"), make)
+    return cached(key_of(table, seed, physics, list(step_ticks), "twin"), make)

@@ -18,7 +18,7 @@ import covmj  # noqa: F401  (registers the ids)
 
 ROOT = Path(__file__).resolve().parents[2]
 SHORT = {"covmj/Perturbation-v0": {"episode_seconds": 3.0}, "covmj/Coverage-v0": {"episode_seconds": 1.0},
-         "covmj/Perturbation-v1": {"episode_seconds": 3.0, "physics": "kinematic"},
+         "covmj/Perturbation-v1": {"episode_seconds": 3.0, "perturb_seconds": None, "physics": "kinematic"},
          "covmj/Coverage-v1": {"episode_seconds": 1.0}}
 
 
@@ -106,11 +106,13 @@ def test_sync_and_async_vector_envs_match_single_envs_across_processes() -> None
 
 
 def test_registrations_carry_the_default_episode_length() -> None:
-    for env_id, steps in {"covmj/Perturbation-v0": 40, "covmj/Perturbation-v1": 40, "covmj/Coverage-v0": 4200,
+    for env_id, steps in {"covmj/Perturbation-v0": 40, "covmj/Perturbation-v1": 21, "covmj/Coverage-v0": 4200,
                           "covmj/Coverage-v1": 420}.items():
         assert gymnasium.spec(env_id).max_episode_steps == steps
         env = gymnasium.make(env_id, **({"physics": "kinematic"} if "Perturbation-v1" in env_id else {}))
-        assert math.ceil(round(env.unwrapped.task.episode_seconds / env.unwrapped.task.decision_period, 9)) == steps
+        task = env.unwrapped.task
+        own = task.steps if hasattr(task, "steps") else math.ceil(round(task.episode_seconds / task.decision_period, 9))
+        assert own == steps
         env.close()
 
 

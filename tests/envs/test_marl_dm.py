@@ -71,7 +71,7 @@ class PerturbationDmEnvTest(test_utils.EnvironmentTestMixin, unittest.TestCase):
 
 class PerturbationV1DmEnvTest(test_utils.EnvironmentTestMixin, unittest.TestCase):
     def make_object_under_test(self):
-        return dm.load("perturbation-v1", seed=0, physics="kinematic", episode_seconds=3.0)
+        return dm.load("perturbation-v1", seed=0, physics="kinematic", episode_seconds=3.0, perturb_seconds=None)
 
 
 class CoverageDmEnvTest(test_utils.EnvironmentTestMixin, unittest.TestCase):

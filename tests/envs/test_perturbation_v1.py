@@ -16,7 +16,7 @@ from covmj.envs import phase2
 from covmj.envs.baselines import DoNothing, RandomPolicy, episode
 from covmj.envs.perturbation_v1 import PerturbationV1Env
 
-KIN = {"physics": "kinematic", "episode_seconds": 6.0}
+KIN = {"physics": "kinematic", "episode_seconds": 6.0, "perturb_seconds": None}  # the policy acts throughout
 ENTER_LARGE_MIDDLE = np.array([1.0, 0.0, 1.0], dtype=np.float32)
 
 
@@ -27,15 +27,25 @@ def _env(**kwargs) -> PerturbationV1Env:
 def test_check_env_passes_under_both_plants() -> None:
     check_env(_env(), skip_render_check=True)
     check_env(_env(physics="mujoco", start="deployment", episode_seconds=2.0), skip_render_check=True)
+    check_env(_env(episode_seconds=4.0, perturb_seconds=2.0), skip_render_check=True)
 
 
 def test_registration_has_the_default_episode_length_and_float32_spaces() -> None:
     spec = gymnasium.spec("covmj/Perturbation-v1")
-    assert spec.max_episode_steps == 40
+    assert spec.max_episode_steps == 21
     env = gymnasium.make("covmj/Perturbation-v1", physics="kinematic")
     assert env.observation_space.dtype == np.float32 and env.action_space.dtype == np.float32
-    assert env.unwrapped.task.steps == 40
+    assert env.unwrapped.task.step_ticks == (20,) * 20 + (400,)  # 20 s of 1 s decisions, then 20 s settling
     env.close()
+
+
+def test_the_policy_acts_for_perturb_seconds_then_the_team_settles_in_one_step() -> None:
+    env = _env(episode_seconds=5.0, perturb_seconds=2.0)
+    env.reset(seed=0)
+    infos = [env.step(ENTER_LARGE_MIDDLE * np.array([1, 1 - 2 * k, 1], np.float32))[2:] for k in range(3)]
+    assert [i[2]["time"] for i in infos] == pytest.approx([1.0, 2.0, 5.0])
+    assert [i[2]["obstacle_entered"] for i in infos] == [True, True, False]  # the settling step takes none
+    assert infos[-1][1] and env.task.steps == 3
 
 
 def test_the_episode_starts_from_the_seeds_converged_team_and_the_cache_serves_it_again() -> None:
@@ -217,6 +227,7 @@ BAD = [
     ({"case": "vii"}, "case: expected None or one of"),
     ({"decision_period": 0.07}, "decision_period: expected a whole number of control ticks"),
     ({"episode_seconds": 1.01}, "episode_seconds: expected a whole number of control ticks"),
+    ({"perturb_seconds": 50.0}, "perturb_seconds: expected at most episode_seconds = 40 s"),
     ({"sensing_noise": 0.2}, "sensing_noise: expected a level in"),
     ({"clearance_scale": 0}, "clearance_scale: expected a number > 0"),
     ({"render_fps": 7}, "render_fps: expected 1 / (a whole number of control ticks"),
@@ -242,3 +253,4 @@ def test_random_policy_runs_to_truncation_with_finite_numbers() -> None:
     env = _env()
     out = episode(env, RandomPolicy(env, seed=1), seed=1)
     assert out["steps"] == 6 and np.isfinite(out["return"]) and out["final_ratio"] > 1.0
+    assert _env(episode_seconds=6.0, perturb_seconds=3.0).task.steps == 4
