@@ -25,7 +25,7 @@ from typing import Any, Callable, Iterable, Mapping, Protocol
 
 import numpy as np
 
-from covmj import assembly
+from covmj import assembly, checks
 from covmj.control.behaviours import Behaviour, RunSeries
 from covmj.control.stack import TickPlan
 from covmj.drawn import video_digest
@@ -74,17 +74,16 @@ class Simulation:
     def __init__(self, scenario: Scenario, seed: int | None = None, avoidance: bool | None = None,
                  duration: float | None = None, listeners: Iterable[Listener] = (), hooks: Iterable[Hook] = (),
                  *, physics: str | None = None) -> None:
-        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0):
-            raise ValueError(f"seed: expected an integer >= 0, got {seed!r}")
-        if avoidance is not None and not isinstance(avoidance, (bool, np.bool_)):
+        if not isinstance(scenario, Scenario):
+            raise ValueError(f"scenario: expected a Scenario (covmj.load_scenario(...)), got {type(scenario).__name__}")
+        if avoidance is not None and not isinstance(avoidance, (bool, np.bool_)):  # "no" would be truthy
             raise ValueError(f"avoidance: expected True, False or None, got {avoidance!r}")
         self.scenario = scenario
-        self.seed = scenario.scenario.seed if seed is None else int(seed)
+        self.seed = scenario.scenario.seed if seed is None else checks.seed(seed)
         self.duration = scenario.duration if duration is None else check_duration(
             duration, scenario.physics.ctrl_dt, "duration")
-        plant_kind = physics if physics is not None else getattr(scenario.physics, "plant", "mujoco")
-        parts = assembly.build(scenario, self.seed,
-                               scenario.avoidance.enabled if avoidance is None else bool(avoidance), plant_kind)
+        parts = assembly.build(scenario, self.seed, scenario.avoidance.enabled if avoidance is None else bool(avoidance),
+                               scenario.physics.plant if physics is None else physics)
         self.plant, self.control, self.labeller = parts.plant, parts.control, parts.labeller
         self.border, self.recorder = parts.border, parts.recorder
         self.hooks: list[Hook] = [*parts.hooks, *hooks]
@@ -169,7 +168,8 @@ class Simulation:
                        wall_time=self.tally.wall_time, min_clearance=self.plant.min_clearance(),
                        boundary_violations=self.border.violations, max_border_excursion=self.border.max_excursion,
                        converged_at=primary.converged_at if primary is not None else None,
-                       collisions_by_kind=self.plant.collision_counts(), video_digest=video_digest(s))
+                       collisions_by_kind=self.plant.collision_counts(), physics=self.plant.kind,
+                       video_digest=video_digest(s))
         return self.recorder.result(info, self.events, metrics, status=status, error=error)
 
     # ------------------------------------------------------------------ views of the run (read-only)

@@ -14,6 +14,7 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
+from covmj import checks
 from covmj.control import coverage
 from covmj.control.behaviours import REGISTRY
 from covmj.control.behaviours.base import saturate
@@ -89,7 +90,7 @@ class CoverageTask:
 
     def velocities(self, action: np.ndarray) -> np.ndarray:
         """Preferred velocities (k, 2) m/s from an action in [-1, 1]: scaled, norm-clipped at top speed."""
-        a = np.clip(np.asarray(action, dtype=float).reshape(self.count, 2), -1.0, 1.0)
+        a = np.clip(checks.array(action, "action", (self.count, 2)), -1.0, 1.0)
         return saturate(a * self.speed[:, None], self.speed)
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, dict[str, Any], bool, np.ndarray]:
@@ -165,11 +166,15 @@ class CoverageEnv(_common.TaskEnv, gymnasium.Env):
 
     def _begin(self, seed: int, options: dict | None) -> tuple[np.ndarray, dict]:
         obs = self.task.reset(seed)
-        return obs, {"coverage_ratio": float(self.task.state.cost / self.task.bound), "seed": seed}
+        return self._typed(obs), {"coverage_ratio": float(self.task.state.cost / self.task.bound), "seed": seed}
 
     def _advance(self, action) -> tuple:
         obs, reward, info, truncated, _ = self.task.step(action)
-        return obs, reward, False, truncated, info
+        return self._typed(obs), reward, False, truncated, info
+
+    def _typed(self, obs: np.ndarray) -> np.ndarray:
+        """The observation in the space's dtype (v0: float64, as the task computes it; v1: float32)."""
+        return obs if obs.dtype == self.observation_space.dtype else obs.astype(self.observation_space.dtype)
 
 
 class CoverageV1Env(CoverageEnv):
@@ -197,10 +202,3 @@ class CoverageV1Env(CoverageEnv):
         self.observation_space = spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(self.task.count, 2), dtype=np.float32)
 
-    def _begin(self, seed: int, options: dict | None) -> tuple[np.ndarray, dict]:
-        obs, info = super()._begin(seed, options)
-        return obs.astype(np.float32), info
-
-    def _advance(self, action) -> tuple:
-        obs, reward, terminated, truncated, info = super()._advance(action)
-        return obs.astype(np.float32), reward, terminated, truncated, info

@@ -36,13 +36,14 @@ def bundled_table(name: str = "perturbation") -> dict[str, Any]:
     return raw
 
 
-def episode_table(base: Mapping[str, Any], *, name: str, seed: int, duration: float, noise: float,
+def episode_table(base: Mapping[str, Any], *, name: str, seed: int, duration: float, noise: float, physics: str,
                   robots: str, robot_team: str, pools: Sequence[tuple[str, float, int]],
                   start_poses: np.ndarray | None, schedule: Mapping[str, Sequence[Sequence[float]]]) -> dict[str, Any]:
     """The table of one episode.
 
     Args:
         base: ``bundled_table()`` (the scenario the episode is made from, unchanged).
+        physics: the plant (``physics.plant``): ``covmj run`` of the file runs the episode's.
         pools: (team name, radius m, count) of each obstacle pool, in radius order.
         start_poses: (R, 3) robot poses; None keeps the file's start region (the deployment start).
         schedule: team name -> entries (t s, x m, speed m/s) (``Obstacles.schedule``).
@@ -51,6 +52,7 @@ def episode_table(base: Mapping[str, Any], *, name: str, seed: int, duration: fl
     raw["scenario"] = {**raw.get("scenario", {}), "name": name, "seed": int(seed), "duration": float(duration),
                        "description": f"{name} episode (seed {seed}): robots at their start, obstacles as scheduled"}
     raw["sensing"] = {**raw.get("sensing", {}), "noise": float(noise)}
+    raw["physics"] = {**raw.get("physics", {}), "plant": physics}
     teams = raw["teams"]
     robot = dict(next(t for t in teams if t["name"] == robot_team))
     robot["model"] = robots

@@ -32,6 +32,7 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
+from covmj import checks
 from covmj.control.behaviours.obstacles import FREE_AFTER, crossing_gaps, crossing_time, on_their_way
 from covmj.envs import _common, episodes, phase2
 from covmj.envs.perturbation import NOISE_RANGE, ROBOT_MODELS, ROBOT_TEAM, obstacle_team, paper_scenario
@@ -86,7 +87,7 @@ class PerturbationV1Task:
     """The Perturbation-v1 task without any RL library: ``reset(seed, options)``, ``step(action)``."""
 
     def __init__(self, *, objective: str = "coverage", physics: str = "mujoco", episode_seconds: float = 40.0,
-                 perturb_seconds: float | None = 20.0, decision_period: float = 1.0, robots: str = "epuck_holonomic",
+                 perturb_seconds: float | None = None, decision_period: float = 1.0, robots: str = "epuck_holonomic",
                  sensing_noise: float = 0.01, start: str = "converged", case: str | None = None, size_levels: int = 2,
                  pool_size: int | None = None, collision_penalty: float = 1.0, collision_reward: float = 1.0,
                  clearance_scale: float | None = None) -> None:
@@ -112,9 +113,10 @@ class PerturbationV1Task:
         self.ticks = _common.whole_ticks(decision_period, ctrl_dt, "decision_period")
         self.decision_period = self.ticks * ctrl_dt
         total = _common.whole_ticks(self.episode_seconds, ctrl_dt, "episode_seconds")
-        if perturb_seconds is None:
-            perturb_seconds = self.episode_seconds
-        act = _common.whole_ticks(perturb_seconds, ctrl_dt, "perturb_seconds")
+        if perturb_seconds is None:  # the paper's: inject for the first half (20 s), read the cost at the end (40 s)
+            act = int(round(total / 2))
+        else:
+            act = _common.whole_ticks(perturb_seconds, ctrl_dt, "perturb_seconds")
         if act > total:
             raise ValueError(f"perturb_seconds: expected at most episode_seconds = {self.episode_seconds:g} s, got "
                              f"{perturb_seconds:g}")
@@ -218,7 +220,7 @@ class PerturbationV1Task:
                schedule: Mapping[str, Any], duration: float | None = None) -> dict[str, Any]:
         return episodes.episode_table(self.base_table, name=NAME, seed=seed,
                                       duration=self.episode_seconds if duration is None else duration, noise=noise,
-                                      robots=self.robots, robot_team=ROBOT_TEAM, pools=self.pools,
+                                      physics=self.physics, robots=self.robots, robot_team=ROBOT_TEAM, pools=self.pools,
                                       start_poses=start_poses, schedule=schedule)
 
     def table(self, duration: float | None = None) -> dict[str, Any]:
@@ -301,7 +303,7 @@ class PerturbationV1Task:
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, dict[str, Any], bool]:
         """Apply ``action`` for one decision step; return observation, reward, info, truncated."""
         sim = self.sim
-        a = np.clip(_action(action, self.action_size), -1.0, 1.0)
+        a = np.clip(checks.array(action, "action", (self.action_size,)), -1.0, 1.0)
         entered = rejected = False
         if a[0] > 0 and self.k < self.acting_steps:
             entered = self._enter(a[1], a[2])
@@ -410,8 +412,7 @@ class PerturbationV1Task:
         e = self.episode
         header = (f"covmj/Perturbation-v1 episode: seed {e.seed}, physics {self.physics!r}, start {e.start!r}"
                   f"{f', case {e.case}' if e.case else ''}, {duration:g} s.\n"
-                  f"Run it again: covmj run scenario.toml (the {self.physics} plant: Simulation(..., physics="
-                  f"{self.physics!r})).")
+                  "Run it again: covmj run scenario.toml; draw it: covmj render (this folder).")
         return episodes.write_run(sim.result(), self.table(duration), out_dir, header)
 
 
@@ -425,13 +426,6 @@ def _case_params(case: str) -> Any:
     return _cases()[case]
 
 
-def _action(action: Any, size: int) -> np.ndarray:
-    a = np.asarray(action, dtype=float)
-    if a.shape not in ((size,), (1, size)) or not np.all(np.isfinite(a)):
-        raise ValueError(f"action: expected {size} finite numbers, got shape {a.shape}")
-    return a.reshape(size)
-
-
 class PerturbationV1Env(_common.TaskEnv, gymnasium.Env):
     """``covmj/Perturbation-v1``; arguments, spaces, reward and options in ``docs/envs.md``.
 
@@ -440,7 +434,7 @@ class PerturbationV1Env(_common.TaskEnv, gymnasium.Env):
     | objective         | -    | "coverage"        | "coverage": end below the twin's H/bound; "collision": contact  |
     | physics           | -    | "mujoco"          | the plant: "mujoco" or "kinematic" (the paper's physics)        |
     | episode_seconds   | s    | 40.0              | simulated time from the start until truncation                  |
-    | perturb_seconds   | s    | 20.0              | the policy acts until then; the rest is one settling step       |
+    | perturb_seconds   | s    | None (half: 20.0) | the policy acts until then; the rest is one settling step       |
     | decision_period   | s    | 1.0               | one action per this much simulated time (whole ticks)           |
     | robots            | -    | "epuck_holonomic" | "epuck_holonomic" or the differential-drive "epuck"             |
     | sensing_noise     | m    | 0.01              | the episode's noise (reset option ``noise``), in [0.01, 0.05]   |
@@ -458,7 +452,7 @@ class PerturbationV1Env(_common.TaskEnv, gymnasium.Env):
     metadata = {"render_modes": ["rgb_array", "rgb_array_list"], "render_fps": 10}
 
     def __init__(self, *, objective: str = "coverage", physics: str = "mujoco", episode_seconds: float = 40.0,
-                 perturb_seconds: float | None = 20.0, decision_period: float = 1.0, robots: str = "epuck_holonomic",
+                 perturb_seconds: float | None = None, decision_period: float = 1.0, robots: str = "epuck_holonomic",
                  sensing_noise: float = 0.01, start: str = "converged", case: str | None = None, size_levels: int = 2,
                  pool_size: int | None = None, collision_penalty: float = 1.0, collision_reward: float = 1.0,
                  clearance_scale: float | None = None, render_mode: str | None = None, render_fps: float = 10.0,

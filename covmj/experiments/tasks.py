@@ -17,6 +17,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
 
+from covmj import checks
 from covmj.experiments import presets
 from covmj.scenario import load_scenario, resolve_path
 
@@ -121,19 +122,19 @@ def merge(base: dict[str, Any], extra: dict[str, Any]) -> dict[str, Any]:
 
 
 MAX_TASKS = 100_000  # one sweep's tasks (each is a dict in memory and a folder on disk)
-MAX_SEED = 2**63 - 1  # seeds are stored as int64 in run.npz
 
 
 def expand(scenario: str, *, cases: Sequence[str | None] = (None,), preset_names: Sequence[str] = ("covmj",),
            avoidance: str = "on", sets: Sequence[str] = (), runs: int = 1, seed0: int = 0,
-           duration: float | None = None) -> list[Task]:
-    """Return every task of a sweep, each combination validated (a ``ScenarioError`` before any run)."""
-    if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
-        raise ValueError(f"--runs: expected an integer >= 1, got {runs}")
-    if isinstance(seed0, bool) or not isinstance(seed0, int) or seed0 < 0:
-        raise ValueError(f"--seed0: expected an integer >= 0, got {seed0}")
-    if seed0 + runs - 1 > MAX_SEED:
-        raise ValueError(f"--seed0: the last seed {seed0 + runs - 1} is above {MAX_SEED} (2**63 - 1)")
+           duration: float | None = None, physics: Sequence[str] = ()) -> list[Task]:
+    """Return every task of a sweep, each combination validated (a ``ScenarioError`` before any run).
+
+    ``physics`` (``--physics``) names plants to run each setting under: the swept key ``physics.plant``.
+    """
+    runs = checks.integer(runs, "--runs", low=1)
+    seed0 = checks.seed(seed0, "--seed0")  # the seeds of every run are known now: checked before any task
+    checks.require(seed0 + runs - 1 < checks.SEED_LIMIT, "--runs",
+                   f"expected seeds below 2^63: --seed0 {seed0} + --runs {runs} goes past it")
     if duration is not None and not duration > 0:
         raise ValueError(f"--duration: expected a number > 0, got {duration:g}")
     modes = {"on": [True], "off": [False], "both": [True, False]}
@@ -144,9 +145,11 @@ def expand(scenario: str, *, cases: Sequence[str | None] = (None,), preset_names
     if "all" in cases:
         cases = list(dict.fromkeys([c for c in cases if c != "all"] + list(base.cases))) or [None]
     swept = [parse_set(s) for s in sets]
+    if physics:
+        swept.append(("physics.plant", list(dict.fromkeys(physics))))
     keys = [k for k, _ in swept]
     if len(set(keys)) != len(keys):
-        raise ValueError(f"--set: a key is given twice ({', '.join(keys)})")
+        raise ValueError(f"--set: a key is given twice ({', '.join(keys)}; --physics sweeps physics.plant)")
     count = len(cases) * len(preset_names) * len(modes[avoidance]) * runs * math.prod(len(v) for _, v in swept)
     if count > MAX_TASKS:
         raise ValueError(f"--runs: this sweep has {count} runs; at most {MAX_TASKS} in one call")

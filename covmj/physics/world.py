@@ -40,11 +40,12 @@ from typing import Callable, Iterator, Sequence
 import mujoco
 import numpy as np
 
+from covmj import checks
 from covmj.contacts import WALL  # agent_of_geom value of wall geoms (a collision's wall index)
 from covmj.geometry import ConvexPolygon, convex_polygon, yaw_from_quat, yaw_quat
 from covmj.paths import model_xml
 from covmj.physics.arena import add_arena
-from covmj.placement import FIDELITIES, AgentConfig, check_agents, check_placement, positive_finite  # noqa: F401
+from covmj.placement import AgentConfig, check_agents, check_placement  # AgentConfig re-exported here too
 from covmj.plant import n_substeps  # noqa: F401 (re-exported: covmj.physics.world.n_substeps)
 from covmj.specs import SPECS, ModelSpec
 
@@ -56,6 +57,22 @@ def agent_xml(model: str, fidelity: str = "full") -> Path:
     """Return the MJCF file of ``model`` at ``fidelity`` (``"planar"``: ``assets/<model>/<model>_planar.xml``)."""
     path = model_xml(model)
     return path if fidelity == "full" else path.with_name(f"{model}_{fidelity}.xml")
+
+
+_ARENA_FROM = 2000  # agents: from here on the arena is sized by _size_arena, below it by MuJoCo
+_ARENA_PER_AGENT = 128 << 10  # bytes: contacts and constraint rows (10 000 touching discs used 20 KB each)
+
+
+def _size_arena(spec: mujoco.MjSpec, n: int) -> None:
+    """Size MuJoCo's arena for a large world: the broad phase's body pairs plus a share per agent.
+
+    MuJoCo's own estimate grows as nv^2 (9.8 GB at 5000 holonomic agents, 39 GB at 10 000, where compiling
+    failed with "Could not allocate memory"); what a step needs is the broad phase's nbody (nbody - 1) / 2
+    int pairs (reserved, not touched unless used) and a few constraint rows per contact.
+    """
+    if n >= _ARENA_FROM:
+        nbody = len(spec.bodies)
+        spec.memory = 2 * nbody * nbody + _ARENA_PER_AGENT * n + (64 << 20)
 
 
 def _check_planar_files(agents: Sequence[AgentConfig]) -> None:
@@ -187,7 +204,7 @@ class World:
         self.sim_dt = float(sim_dt)
         self.ctrl_dt = float(ctrl_dt)
         if clearance_margin != 0.0:
-            clearance_margin = positive_finite(clearance_margin, "clearance_margin")
+            clearance_margin = checks.positive(clearance_margin, "clearance_margin", unit=" m")
         self.clearance_margin = float(clearance_margin)
         if not isinstance(walls, bool):
             raise ValueError(f"walls: expected a bool, got {walls!r}")
@@ -213,6 +230,7 @@ class World:
         self.walls = walls
 
         self.spec = self._compose(agents)
+        _size_arena(self.spec, self.n)
         # The start keyframe is compiled now (qpos0) and filled in once the start state is known, in the
         # model and in the spec alike: one compile instead of two (half a second at 1000 robots).
         self._key = self.spec.add_key(name="start")
@@ -327,7 +345,7 @@ class World:
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
         mujoco.mj_kinematics(m, d)
-        ho, sl = self.holonomic_index, self._slide_index
+        sl = self._slide_index
         # Pose of a planar base = base position at zero slides + slide values; yaw = yaw0 + hinge.
         slide_offset = d.xpos[self.base_bodies[sl], :2].copy()
         slide_yaw_offset = yaw_from_quat(d.xquat[self.base_bodies[sl]])

@@ -10,6 +10,7 @@ import pytest
 from shapely.geometry import Polygon
 
 import covmj
+from covmj.scenario.schema import all_sections
 from covmj.control import coverage
 from covmj.geometry import convex_polygon
 from covmj.control.behaviours import (REGISTRY, Coverage, ObstacleStream, PathFollower, Recharging,
@@ -145,8 +146,8 @@ def test_every_registered_kind_declares_its_table() -> None:
     for kind, cls in REGISTRY.items():
         assert cls.kind == kind
         assert (cls.section is None) == (cls.config is None), kind
-        if cls.section is not None:
-            assert cls.section in {f for f in covmj.Scenario.__dataclass_fields__}, kind
+        if cls.section is not None:  # the scenario reads the table the class names, typed as its config
+            assert all_sections()[cls.section] is cls.config, kind
 
 
 def test_a_hook_runs_before_sensing_and_place_agent_parks_far_agents() -> None:

@@ -18,7 +18,7 @@ import covmj  # noqa: F401  (registers the ids)
 
 ROOT = Path(__file__).resolve().parents[2]
 SHORT = {"covmj/Perturbation-v0": {"episode_seconds": 3.0}, "covmj/Coverage-v0": {"episode_seconds": 1.0},
-         "covmj/Perturbation-v1": {"episode_seconds": 3.0, "perturb_seconds": None, "physics": "kinematic"},
+         "covmj/Perturbation-v1": {"episode_seconds": 3.0, "perturb_seconds": 3.0, "physics": "kinematic"},
          "covmj/Coverage-v1": {"episode_seconds": 1.0}}
 
 

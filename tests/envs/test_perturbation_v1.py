@@ -16,12 +16,15 @@ from covmj.envs import phase2
 from covmj.envs.baselines import DoNothing, RandomPolicy, episode
 from covmj.envs.perturbation_v1 import PerturbationV1Env
 
-KIN = {"physics": "kinematic", "episode_seconds": 6.0, "perturb_seconds": None}  # the policy acts throughout
+KIN = {"physics": "kinematic", "episode_seconds": 6.0}
 ENTER_LARGE_MIDDLE = np.array([1.0, 0.0, 1.0], dtype=np.float32)
 
 
 def _env(**kwargs) -> PerturbationV1Env:
-    return PerturbationV1Env(**{**KIN, **kwargs})
+    """A short episode in which the policy acts throughout (unless ``perturb_seconds`` says otherwise)."""
+    kwargs = {**KIN, **kwargs}
+    kwargs.setdefault("perturb_seconds", kwargs["episode_seconds"])
+    return PerturbationV1Env(**kwargs)
 
 
 def test_check_env_passes_under_both_plants() -> None:
@@ -37,12 +40,14 @@ def test_registration_has_the_default_episode_length_and_float32_spaces() -> Non
     assert env.observation_space.dtype == np.float32 and env.action_space.dtype == np.float32
     assert env.unwrapped.task.step_ticks == (20,) * 20 + (400,)  # 20 s of 1 s decisions, then 20 s settling
     env.close()
+    assert PerturbationV1Env(episode_seconds=10.0).task.perturb_seconds == 5.0  # by default the first half
+    assert PerturbationV1Env(episode_seconds=10.0).task.perturb_seconds == 5.0  # by default the first half
 
 
 def test_the_policy_acts_for_perturb_seconds_then_the_team_settles_in_one_step() -> None:
     env = _env(episode_seconds=5.0, perturb_seconds=2.0)
     env.reset(seed=0)
-    infos = [env.step(ENTER_LARGE_MIDDLE * np.array([1, 1 - 2 * k, 1], np.float32))[2:] for k in range(3)]
+    infos = [env.step(np.array([1, where, 1], np.float32))[2:] for where in (-1, 1, 0)]
     assert [i[2]["time"] for i in infos] == pytest.approx([1.0, 2.0, 5.0])
     assert [i[2]["obstacle_entered"] for i in infos] == [True, True, False]  # the settling step takes none
     assert infos[-1][1] and env.task.steps == 3
@@ -184,7 +189,8 @@ def test_an_episode_is_a_scenario_and_run_folder_that_covmj_run_reproduces(tmp_p
     assert sorted(p.name for p in folder.iterdir()) == ["run.npz", "scenario.toml", "summary.json"]
     scenario = covmj.load_scenario(folder / "scenario.toml")
     assert sum(len(v) for v in scenario.obstacles.schedule.values()) == 5 + 2  # (iv)'s and the policy's
-    again = covmj.run(scenario, physics="kinematic")  # the file's seed
+    assert scenario.physics.plant == "kinematic"
+    again = covmj.run(scenario)  # the file's seed and plant
     ours = env.task.sim.result()
     drop = ("wall_time_s", "real_time_factor")
     assert {k: v for k, v in again.summary.items() if k not in drop} == \
@@ -245,8 +251,10 @@ def test_bad_arguments_are_one_line_value_errors(kwargs: dict, message: str) -> 
 def test_a_bad_action_is_a_one_line_error() -> None:
     env = _env()
     env.reset(seed=0)
-    with pytest.raises(ValueError, match=r"action: expected 3 finite numbers, got shape \(4,\)"):
+    with pytest.raises(ValueError, match=r"action: expected an array of shape \(3,\), got one of shape \(4,\)"):
         env.step(np.zeros(4, dtype=np.float32))
+    with pytest.raises(ValueError, match="action: expected finite numbers"):
+        env.step(np.array([np.nan, 0, 0], dtype=np.float32))
 
 
 def test_random_policy_runs_to_truncation_with_finite_numbers() -> None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import importlib.util
 import json
+import sys
 from pathlib import Path
 
 import pytest
@@ -12,11 +13,12 @@ import pytest
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "train_perturber.py"
 
 
-def test_train_perturber_smoke(tmp_path: Path) -> None:
+def test_train_perturber_smoke(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     pytest.importorskip("stable_baselines3", reason="examples/train_perturber.py needs stable-baselines3: "
                         "pip install 'covmj[rl]'")
     spec = importlib.util.spec_from_file_location("train_perturber", EXAMPLE)
     example = importlib.util.module_from_spec(spec)
+    monkeypatch.setitem(sys.modules, "train_perturber", example)  # its worker functions go to processes by name
     spec.loader.exec_module(example)
     assert example.main(["--smoke", "--quiet", "--out", str(tmp_path)]) == 0
     verdict = json.loads((tmp_path / "verdict.json").read_text())

@@ -29,8 +29,8 @@ def test_one_task_per_case_preset_avoidance_values_and_seed() -> None:
     assert {t.seed for t in tasks} == {5, 6}
     t = next(t for t in tasks if t.preset == "paper" and t.params["sensing.noise"] == 0.02)
     assert t.overrides["sensing"] == {"noise": 0.02}
-    assert t.overrides["avoidance"] == {"evade_noncooperative": False, "share_evasion": False, "yield_in_lp3": False,
-                                        "evasion_counts_cooperative": False, "soft_border": False}
+    assert t.overrides["avoidance"] == {"evade_noncooperative": False, "evasion_counts_cooperative": False,
+                                        "soft_border": False}
     assert "recharging" not in t.overrides  # the perturbation scenario has no recharging section
     assert len(expand("perturbation", cases=["all"], runs=1)) == len(load_scenario("perturbation").cases)
 
@@ -109,8 +109,9 @@ def test_a_sweep_has_a_bounded_number_of_runs() -> None:
         expand("perturbation", cases=["i"], runs=200_000)
 
 
-@pytest.mark.parametrize("args, message", [(["--seed0", "-3"], "--seed0: expected an integer >= 0, got -3"),
-                                           (["--seed0", str(2**63)], "--seed0: the last seed")])
+@pytest.mark.parametrize("args, message", [(["--seed0", "-3"], "--seed0: expected an integer in [0, 9223372036854775807], "
+                                                               "got -3"),
+                                           (["--seed0", str(2**63)], "--seed0: expected an integer in [0, ")])
 def test_bad_seeds_are_one_line_before_anything(tmp_path, capsys, args, message) -> None:
     argv = ["sweep", "perturbation", "--case", "i", "--runs", "1", *args, "--out", str(tmp_path / "s"), "--quiet"]
     assert main(argv) == 2

@@ -47,6 +47,7 @@ class Obstacles:
 
 Entry = tuple[float, float, float]  # entry time (s), entry x (m) along the bottom edge, speed (m/s) upward
 FREE_AFTER = 1.0  # s: a member that crossed is parked at the next tick; a pool counts it busy this much longer
+_RATE_MAX = 1000.0  # obstacles per s: far beyond any pool of at most 10 000 (the pool check below)
 
 
 class Placer(Protocol):
@@ -68,13 +69,19 @@ class ObstacleStream(Behaviour):
 
     @classmethod
     def check(cls, config: Obstacles, teams: Sequence[TeamSpec], region: Polygon, checks: Checks) -> None:
-        checks.non_negative(config.rate, "obstacles.rate")
-        checks.positive(config.speed, "obstacles.speed")
-        checks.non_negative(config.start_time, "obstacles.start_time")
-        checks.non_negative(config.edge_margin, "obstacles.edge_margin")
+        checks.non_negative(config.rate, "obstacles.rate", most=_RATE_MAX, unit="/s")
+        checks.speed(config.speed, "obstacles.speed")
+        checks.duration(config.start_time, "obstacles.start_time")
+        checks.duration(config.stop_time, "obstacles.stop_time")
+        checks.length(config.edge_margin, "obstacles.edge_margin", zero=True)
         checks.require(config.stop_time >= config.start_time, "obstacles.stop_time",
                        f"expected >= obstacles.start_time = {config.start_time:g}, got {config.stop_time:g}")
         minx, miny, maxx, maxy = region.bounds
+        for team in cls.own(teams):  # they enter between the side margins: room for one at least
+            room = (maxx - minx) / 2 - team.radius
+            checks.require(config.edge_margin < room, "obstacles.edge_margin",
+                           f"expected less than {room:.4g} m (obstacles of radius {team.radius:g} m enter between "
+                           f"the margins, across the space's {maxx - minx:g} m), got {config.edge_margin:g}")
         if config.schedule is not None:
             cls._check_schedule(config, cls.own(teams), region, checks)
             return  # the random stream is off: its rate sizes no pool
@@ -101,6 +108,7 @@ class ObstacleStream(Behaviour):
             for k, (t, x, speed) in enumerate(entries):
                 key = f"obstacles.schedule.{name}[{k}]"
                 checks.require(t >= 0, key, f"expected an entry time >= 0 s, got {t:g}")
+                checks.duration(t, key)  # and within the scenario's limit on times
                 checks.require(x0 <= x <= x1, key, f"expected an entry x in [{x0:.4g}, {x1:.4g}] m (inside "
                                f"obstacles.edge_margin for radius {team.radius:g} m), got {x:g}")
                 checks.require(0 < speed <= config.speed, key,
