@@ -6,9 +6,10 @@ Baselines, over seeds 0..N-1 (default arguments, 40 s episodes):
 
 * ``covmj/Perturbation-v0``: the paper's cases (i)-(vi) replayed as fixed policies inside the env
   (``covmj.envs.baselines.PaperCase``) and a random policy: return, final H / lower bound, collisions.
-* ``covmj/Perturbation-v1`` (MuJoCo and kinematic): doing nothing, random actions and the paper's cases
-  (``reset(options={"case": c})``, no policy entries) from the seed's converged team: return, final H / bound,
-  advantage over the twin, smallest clearance, runs with contact. Then the spread test of the issue: for each
+* ``covmj/Perturbation-v1`` (MuJoCo and kinematic; and kinematic with the policy acting for all 40 s):
+  doing nothing, random actions and the paper's cases (``reset(options={"case": c})``, no policy entries) from
+  the seed's converged team: return, final H / bound, advantage over the twin, smallest clearance, runs with
+  contact. Then the spread test of the issue: for each
   fixed policy, the standard deviation of its return across starts against the difference between the
   do-nothing and the random mean returns, for v0 and for v1.
 
@@ -33,7 +34,7 @@ import gymnasium
 import numpy as np
 
 import covmj  # noqa: F401  (registers the ids)
-from covmj.envs.baselines import DoNothing, PaperCase, RandomPolicy, episode, paper_cases
+from covmj.envs.baselines import DoNothing, PaperCase, RandomPolicy, Squeeze, episode, paper_cases
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "envs.md"
 
@@ -60,13 +61,13 @@ def baselines_v0(seeds: int) -> tuple[str, dict[str, list[float]]]:
     return "\n".join(lines), returns
 
 
-def baselines_v1(seeds: int, physics: str) -> tuple[str, dict[str, list[float]]]:
-    env = gymnasium.make("covmj/Perturbation-v1", physics=physics)
+def baselines_v1(seeds: int, physics: str, **kwargs) -> tuple[str, dict[str, list[float]]]:
+    env = gymnasium.make("covmj/Perturbation-v1", physics=physics, **kwargs)
     lines = ["| policy  | return (mean ± sd) | final H / bound | advantage over twin | smallest clearance (m) | "
              "runs with contact |", "|---|---|---|---|---|---|"]
     returns = {}
     policies = [("nothing", DoNothing(env), None), ("random", RandomPolicy(env), None)]
-    policies += [(f"({c})", DoNothing(env), {"case": c}) for c in paper_cases()]
+    policies += [(f"({c})", DoNothing(env), {"case": c}) for c in paper_cases()] + [("squeeze", Squeeze(env), None)]
     for label, policy, options in policies:
         rows = [episode(env, policy, seed, options) for seed in range(seeds)]
         ret = [r["return"] for r in rows]
@@ -153,10 +154,14 @@ def main() -> None:
         tables["v0"], v0 = baselines_v0(args.seeds)
         tables["v1-mujoco"], v1m = baselines_v1(args.seeds, "mujoco")
         tables["v1-kinematic"], v1k = baselines_v1(args.seeds, "kinematic")
+        # The policy acting for the whole 40 s (perturb_seconds=40), no settling step: what random costs then.
+        tables["v1-throughout"], v1t = baselines_v1(args.seeds, "kinematic", perturb_seconds=40.0,
+                                                    max_episode_steps=40)
         tables["spread"] = "\n".join([
             "| env | \\|mean(nothing) − mean(random)\\| | sd of the return across starts, per policy | "
             "fixed policies within it |", "|---|---|---|---|",
-            spread("v0 (MuJoCo)", v0), spread("v1 (MuJoCo)", v1m), spread("v1 (kinematic)", v1k)])
+            spread("v0 (MuJoCo)", v0), spread("v1 (MuJoCo)", v1m), spread("v1 (kinematic)", v1k),
+            spread("v1 (kinematic, acting 40 s)", v1t)])
         print(tables["spread"])
     if args.update_docs:
         update_docs(tables)

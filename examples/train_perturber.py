@@ -37,7 +37,7 @@ import gymnasium
 import numpy as np
 
 import covmj  # noqa: F401  (registers the ids)
-from covmj.envs.baselines import DoNothing, RandomPolicy, episode, paper_cases
+from covmj.envs.baselines import DoNothing, RandomPolicy, Squeeze, episode, paper_cases
 
 ENV_ID = "covmj/Perturbation-v1"
 LOG_KEYS = ("coverage_ratio", "coverage_advantage", "collisions", "clearance")
@@ -68,6 +68,43 @@ def make_env(kwargs: dict, seeds: list[int], rank: int) -> Callable:
         return Monitor(TrainSeeds(env, seeds, rank), info_keywords=LOG_KEYS)
 
     return make
+
+
+def attention_policy(layout: Any) -> type:
+    """A PPO policy that can aim at a robot: the actor pools the robots' rows of the observation with weights it
+    learns to score (a softmax over robots), beside an MLP of the whole observation, so that an action can be a
+    linear function of one robot's position (the scripted ``Squeeze`` is such a choice). The critic is an MLP."""
+    import torch
+    from torch import nn
+    from stable_baselines3.common.policies import ActorCriticPolicy
+
+    robots, n, time_left = layout.robots, layout.n_robots, layout.time_left
+
+    class RobotAttention(nn.Module):
+        def __init__(self, obs_dim: int, hidden: int = 128) -> None:
+            super().__init__()
+            self.score = nn.Sequential(nn.Linear(5, 32), nn.Tanh(), nn.Linear(32, 1))
+            self.pi = nn.Sequential(nn.Linear(obs_dim, hidden), nn.Tanh(), nn.Linear(hidden, hidden), nn.Tanh())
+            self.vf = nn.Sequential(nn.Linear(obs_dim, hidden), nn.Tanh(), nn.Linear(hidden, hidden), nn.Tanh())
+            self.latent_dim_pi, self.latent_dim_vf = hidden + 4, hidden
+
+        def forward_actor(self, f: torch.Tensor) -> torch.Tensor:
+            rows = f[:, robots].reshape(-1, n, 4)
+            when = f[:, time_left:time_left + 1, None].expand(-1, n, 1)
+            weights = torch.softmax(self.score(torch.cat([rows, when], -1)).squeeze(-1), -1)
+            return torch.cat([self.pi(f), (weights[..., None] * rows).sum(1)], -1)
+
+        def forward_critic(self, f: torch.Tensor) -> torch.Tensor:
+            return self.vf(f)
+
+        def forward(self, f: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+            return self.forward_actor(f), self.forward_critic(f)
+
+    class AttentionPolicy(ActorCriticPolicy):
+        def _build_mlp_extractor(self) -> None:
+            self.mlp_extractor = RobotAttention(self.features_dim)
+
+    return AttentionPolicy
 
 
 def _prepare(job: tuple[dict, list[int]]) -> dict:
@@ -103,10 +140,18 @@ def train(args: argparse.Namespace, out: Path) -> tuple[Any, Any, dict]:
         print(f"  converged starts and twins of {len(seeds)} training seeds: {prepared:.1f} min", flush=True)
     makers = [make_env(env_args(args, "kinematic"), seeds, rank) for rank in range(args.envs)]
     vec = SubprocVecEnv(makers, start_method="fork") if args.workers > 1 else DummyVecEnv(makers)
-    venv = VecNormalize(vec, gamma=args.gamma)
-    model = PPO("MlpPolicy", venv, n_steps=args.n_steps, batch_size=args.batch_size, n_epochs=10,
+    # The attention policy reads robot positions as they are (already in [-1, 1]): no per-dimension rescaling.
+    venv = VecNormalize(vec, gamma=args.gamma, norm_obs=args.policy == "mlp")
+    if args.policy == "attention":
+        from covmj.envs.perturbation_v1 import PerturbationV1Task
+
+        layout = PerturbationV1Task(physics="kinematic").layout
+        policy, kwargs = attention_policy(layout), {}
+    else:
+        policy, kwargs = "MlpPolicy", {"net_arch": [128, 128]}
+    model = PPO(policy, venv, n_steps=args.n_steps, batch_size=args.batch_size, n_epochs=10,
                 learning_rate=args.learning_rate, gamma=args.gamma, gae_lambda=0.95, ent_coef=0.0, seed=args.seed,
-                policy_kwargs={"net_arch": [128, 128], "log_std_init": args.log_std_init}, verbose=0, device="cpu")
+                policy_kwargs={**kwargs, "log_std_init": args.log_std_init}, verbose=0, device="cpu")
     rows: list[dict] = []
     log = open(out / "learning.csv", "w", newline="")
     writer = csv.DictWriter(log, ["episode", "env_steps", "minutes", "return", *LOG_KEYS])
@@ -167,6 +212,7 @@ def _evaluate(job: tuple[dict, int]) -> list[dict]:
     env = gymnasium.make(ENV_ID, **kwargs)
     policies = [("trained", _TRAINED, None), ("nothing", DoNothing(env), None), ("random", RandomPolicy(env), None)]
     policies += [(f"({c})", DoNothing(env), {"case": c}) for c in paper_cases()]
+    policies += [("squeeze (scripted)", Squeeze(env), None)]  # a hand-written adversary, for reference
     rows = []
     for name, policy, options in policies:
         r = episode(env, policy, seed, options)
@@ -261,6 +307,8 @@ def compare(args: argparse.Namespace, rows: list[dict], learned: dict, out: Path
 
 
 def plot(rows: list[dict], out: Path, objective: str) -> None:
+    """The learning curve: per episode (dots) and a running mean (line) of the return, the final H/bound, the
+    smallest clearance and the collisions, against env steps."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -269,19 +317,22 @@ def plot(rows: list[dict], out: Path, objective: str) -> None:
     if not rows:
         return
     steps = np.array([r["env_steps"] for r in rows])
-    fig, axes = plt.subplots(1, 3, figsize=(12, 3.2))
-    for ax, key, label in zip(axes, ("return", "coverage_ratio", "clearance"),
-                              ("return", "final H / bound", "smallest clearance (m)")):
+    panels = (("return", "return"), ("coverage_ratio", "final H / bound"), ("clearance", "smallest clearance (m)"),
+              ("collisions", "collision onsets per episode"))
+    fig, axes = plt.subplots(1, 4, figsize=(15, 3.2))
+    for ax, (key, label) in zip(axes, panels):
         y = np.array([r[key] for r in rows])
         w = max(1, len(y) // 20)
         ax.plot(steps, y, ".", ms=2, alpha=0.3)
         if len(y) >= w:
             ax.plot(steps[w - 1:], np.convolve(y, np.ones(w) / w, "valid"), "-", lw=2)
         ax.set_xlabel("env steps")
-        ax.set_title(label)
-    collisions = np.array([r["collisions"] for r in rows])
-    axes[2].set_title(f"smallest clearance (m); episodes with contact: {int(np.sum(collisions > 0))}/{len(rows)}")
-    fig.suptitle(f"covmj/Perturbation-v1, objective {objective!r}, kinematic plant, PPO")
+        ax.set_title(label, fontsize=10)
+    if objective == "collision":
+        axes[2].set_yscale("log")
+    contact = sum(r["collisions"] > 0 for r in rows)
+    fig.suptitle(f"covmj/Perturbation-v1, objective {objective!r}, kinematic plant, PPO: {len(rows)} episodes, "
+                 f"{rows[-1]['minutes']:.1f} min, {contact} with contact", fontsize=11)
     fig.tight_layout()
     fig.savefig(out / "learning.png", dpi=110)
     plt.close(fig)
@@ -305,6 +356,8 @@ def film(args: argparse.Namespace, trained: Trained, out: Path) -> Path | None:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--objective", choices=("coverage", "collision"), default="coverage")
+    parser.add_argument("--policy", choices=("attention", "mlp"), default="attention",
+                        help="attention: the actor can aim at a robot (attention_policy); mlp: SB3's MlpPolicy")
     parser.add_argument("--minutes", type=float, default=18.0, help="training wall-time budget")
     parser.add_argument("--steps", type=int, default=1_000_000, help="training env steps at most")
     parser.add_argument("--train-seeds", type=int, default=200)

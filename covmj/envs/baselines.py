@@ -1,4 +1,5 @@
-"""Baseline policies: the paper's perturbation cases (i)-(vi) inside Perturbation-v0, and a random one.
+"""Baseline policies: the paper's perturbation cases (i)-(vi) inside Perturbation-v0, a random one, doing nothing,
+and (Perturbation-v1) a scripted adversary, ``Squeeze``.
 
 ``PaperCase(env, "iv")`` replays case (iv) of ``scenarios/perturbation.toml`` through the env's action:
 the case's sensing noise, and obstacles of the case's size entering at the case's rate from
@@ -115,6 +116,31 @@ class DoNothing:
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         return -np.ones(self.size, dtype=np.float32)
+
+
+class Squeeze:
+    """A scripted adversary for Perturbation-v1: every decision step a large obstacle enters right below the robot
+    nearest a side border (and, among those, the lower one), in its lane, so that it can dodge only toward the
+    border. The robots' avoidance then pins it between the obstacle and the border.
+
+    The robot scored lowest by ``(1 - |x|) + bias * (y + 1)`` (positions in the observation's [-1, 1] frame:
+    distance to the nearer side border plus ``bias`` times the height above the bottom edge) is the target.
+    """
+
+    def __init__(self, env: Any, seed: int = 0, bias: float = 0.5) -> None:
+        self.task = env.unwrapped.task
+        self.bias = float(bias)
+
+    def reset(self, seed: int = 0) -> None:
+        pass
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        t = self.task
+        robots = np.asarray(obs[t.layout.robots]).reshape(-1, 4)
+        score = (1 - np.abs(robots[:, 0])) + self.bias * (robots[:, 1] + 1)
+        x = float(t.frame.centre[0] + robots[int(np.argmin(score)), 0] * t.frame.half[0])  # m
+        x0, x1 = t.entry_x(-1.0, t.r_large), t.entry_x(1.0, t.r_large)
+        return np.array([1.0, np.clip(2 * (x - x0) / (x1 - x0) - 1, -1, 1), 1.0], dtype=np.float32)
 
 
 def episode(env: Any, policy: Any, seed: int, options: dict | None = None) -> dict[str, float]:

@@ -12,10 +12,10 @@ Two objectives, one env (``objective``):
 * ``"coverage"`` (the paper's question): ``reward_coverage`` is the step's change of the advantage
   ``A = twin H/bound - H/bound``, so the return is the final advantage: > 0 when the perturbed team ends at a
   lower coverage cost than the unperturbed one; ``reward_collisions`` = -``collision_penalty`` per onset.
-* ``"collision"`` (the adversarial reading): ``reward_clearance`` is the step's change of
-  ``(twin clearance - clearance) / clearance_scale`` (the robots' smallest clearance so far, at least 0), so the
-  return is how much closer to contact the team came than unperturbed; ``reward_collisions`` =
-  +``collision_reward`` per onset.
+* ``"collision"`` (the adversarial reading): ``reward_clearance`` is ``ln(twin's / own smallest clearance during
+  the step)`` (the robots' gap to anybody, each at least ``clearance_floor``): how many times closer to contact the
+  robots came than unperturbed in that step, so every close call earns, when it happens (halving a gap earns
+  0.69, from 40 cm or from 2 cm); ``reward_collisions`` = +``collision_reward`` per onset.
 
 Collisions, clearance and the advantage are in ``info`` either way. ``physics`` is ``"mujoco"`` or
 ``"kinematic"`` (the paper's physics, ~3x cheaper a tick here). Documentation: ``docs/envs.md``.
@@ -44,7 +44,7 @@ STARTS = ("converged", "deployment")
 NAME = "perturbation-v1"
 _ENTRY_GAP = 0.5  # of the smaller radius, kept between an entering obstacle and every other scheduled one
 _RATIO_LIMIT = 1000.0  # H / bound and the advantage are clipped here (finite Box bounds)
-_CLEARANCE_LIMIT = 50.0  # clearance / clearance_scale is clipped here in the observation
+_CLEARANCE_LIMIT = 50.0  # clearance / robot radius is clipped here in the observation
 
 
 @dataclass(frozen=True)
@@ -55,7 +55,7 @@ class Layout:
     obstacles: slice  # (pool, 4): x, y, radius / large radius, active mask (zeros while parked)
     ratio: int  # H / lower bound
     advantage: int  # twin H / bound - H / bound now
-    clearance: int  # the robots' smallest clearance so far / clearance_scale
+    clearance: int  # the robots' smallest clearance so far / the robots' radius
     time_left: int  # fraction of the episode left, 1 -> 0
     noise: int  # sensing-noise level, NOISE_RANGE -> [0, 1]
     size: int
@@ -90,7 +90,7 @@ class PerturbationV1Task:
                  perturb_seconds: float | None = None, decision_period: float = 1.0, robots: str = "epuck_holonomic",
                  sensing_noise: float = 0.01, start: str = "converged", case: str | None = None, size_levels: int = 2,
                  pool_size: int | None = None, collision_penalty: float = 1.0, collision_reward: float = 1.0,
-                 clearance_scale: float | None = None) -> None:
+                 clearance_floor: float = 0.001) -> None:
         if objective not in OBJECTIVES:
             raise ValueError(f"objective: expected one of {OBJECTIVES}, got {objective!r}")
         if physics not in PLANTS:
@@ -142,9 +142,8 @@ class PerturbationV1Task:
         robot_team = next(t for t in base.teams if t.name == ROBOT_TEAM)
         self.n_robots = robot_team.count
         self.robot_radius = agent_radius(robot_team) if robots == robot_team.model else None
-        if clearance_scale is None:
-            clearance_scale = small  # the robots' (and small obstacles') radius
-        self.clearance_scale = _common.positive(clearance_scale, "clearance_scale")
+        self.clearance_floor = _common.positive(clearance_floor, "clearance_floor")
+        self.clearance_unit = small  # the robots' (and small obstacles') radius: the observation's clearance unit
         self.base_table = episodes.bundled_table("perturbation")
         self.edge_margin = float(base.obstacles.edge_margin)
         self.frame = _common.Frame(self.region_bounds)
@@ -293,12 +292,12 @@ class PerturbationV1Task:
         cost, bound = sim.coverage_cost()
         self.ratio = float(cost / bound)
         self.advantage = float(self.twin.ratio[0] - self.ratio)  # 0: the same start
-        self.closeness = self._closeness(self.watch.least, 0)
         return self.observation()
 
-    def _closeness(self, clearance: float, k: int) -> float:
-        """(twin clearance - clearance) / clearance_scale at step k, each clearance at least 0."""
-        return (max(float(self.twin.clearance[k]), 0.0) - max(clearance, 0.0)) / self.clearance_scale
+    def closeness(self, twin: float, own: float) -> float:
+        """ln(twin / own clearance), each at least ``clearance_floor``: how many e-folds closer to contact."""
+        floor = self.clearance_floor
+        return math.log(max(float(twin), floor) / max(float(own), floor))
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, dict[str, Any], bool]:
         """Apply ``action`` for one decision step; return observation, reward, info, truncated."""
@@ -309,29 +308,31 @@ class PerturbationV1Task:
             entered = self._enter(a[1], a[2])
             rejected = not entered
         events_before = len(sim.events)
+        self.watch.begin_step()
         for _ in range(self.step_ticks[min(self.k, self.steps - 1)]):
             if sim.done:
                 break
             sim.step()
         self.k += 1
         rec = sim.last_record
-        ratio_before, advantage_before, closeness_before = self.ratio, self.advantage, self.closeness
+        ratio_before, advantage_before = self.ratio, self.advantage
         k = min(self.k, len(self.twin.ratio) - 1)
         self.ratio = float(rec.cost / rec.bound)
         self.advantage = float(self.twin.ratio[k] - self.ratio)
-        self.closeness = self._closeness(self.watch.least, k)
+        closeness = self.closeness(self.twin.step_clearance[k], self.watch.step_least)
         onsets = len(sim.events) - events_before
         if self.objective == "coverage":
             terms = {"reward_coverage": self.advantage - advantage_before,
                      "reward_collisions": -self.collision_penalty * onsets}
         else:
-            terms = {"reward_clearance": self.closeness - closeness_before,
+            terms = {"reward_clearance": closeness,
                      "reward_collisions": self.collision_reward * onsets}
         info = {**terms, "coverage_ratio": self.ratio, "coverage_cost": float(rec.cost),
                 "twin_coverage_ratio": float(self.twin.ratio[k]), "coverage_advantage": self.advantage,
                 "coverage_ratio_change": self.ratio - ratio_before,
-                "clearance": float(self.watch.least), "clearance_now": float(self.watch.now),
-                "twin_clearance": float(self.twin.clearance[k]), "time": sim.time,
+                "clearance": float(self.watch.least), "clearance_step": float(self.watch.step_least),
+                "twin_clearance": float(self.twin.clearance[k]), "twin_clearance_step": float(self.twin.step_clearance[k]),
+                "closeness": closeness, "time": sim.time,
                 "sensing_noise": float(self.episode.noise), "obstacles_active": int(sum(s.active.sum() for s in self.streams)),
                 "obstacle_entered": entered, "obstacle_rejected": rejected, "collisions_step": onsets,
                 "collisions": len(sim.events), "collisions_by_kind": sim.collision_counts(),
@@ -394,7 +395,7 @@ class PerturbationV1Task:
         out[L.obstacles] = obstacles.reshape(-1)
         out[L.ratio] = self.ratio
         out[L.advantage] = self.advantage
-        out[L.clearance] = max(self.watch.least, 0.0) / self.clearance_scale
+        out[L.clearance] = max(self.watch.least, 0.0) / self.clearance_unit
         out[L.time_left] = max(0.0, 1.0 - sim.time / self.episode_seconds)
         lo, hi = NOISE_RANGE
         out[L.noise] = (self.episode.noise - lo) / (hi - lo)
@@ -444,7 +445,7 @@ class PerturbationV1Env(_common.TaskEnv, gymnasium.Env):
     | pool_size         | -    | None (enough)     | obstacles per radius                                            |
     | collision_penalty | -    | 1.0               | "coverage": reward lost per collision onset                     |
     | collision_reward  | -    | 1.0               | "collision": reward per collision onset                         |
-    | clearance_scale   | m    | 0.037             | "collision": clearance unit of the reward (a robot's radius)    |
+    | clearance_floor   | m    | 0.001             | "collision": gaps below it (and contact) count as this one      |
     | render_mode       | -    | None              | "rgb_array" (the frame now) or "rgb_array_list" (every frame)   |
     | render_fps        | 1/s  | 10                | frames per simulated second (whole ticks per frame)             |
     """
@@ -455,7 +456,7 @@ class PerturbationV1Env(_common.TaskEnv, gymnasium.Env):
                  perturb_seconds: float | None = None, decision_period: float = 1.0, robots: str = "epuck_holonomic",
                  sensing_noise: float = 0.01, start: str = "converged", case: str | None = None, size_levels: int = 2,
                  pool_size: int | None = None, collision_penalty: float = 1.0, collision_reward: float = 1.0,
-                 clearance_scale: float | None = None, render_mode: str | None = None, render_fps: float = 10.0,
+                 clearance_floor: float = 0.001, render_mode: str | None = None, render_fps: float = 10.0,
                  width: int = 640, height: int = 360) -> None:
         self._remember(locals())
         self.render_mode = _common.check_render_mode(render_mode, ("rgb_array", "rgb_array_list"))
@@ -463,7 +464,7 @@ class PerturbationV1Env(_common.TaskEnv, gymnasium.Env):
                                        perturb_seconds=perturb_seconds, decision_period=decision_period, robots=robots, sensing_noise=sensing_noise,
                                        start=start, case=case, size_levels=size_levels, pool_size=pool_size,
                                        collision_penalty=collision_penalty, collision_reward=collision_reward,
-                                       clearance_scale=clearance_scale)
+                                       clearance_floor=clearance_floor)
         self._video = _common.EnvVideo(render_fps, self.task.ctrl_dt, width, height)
         self.metadata = {**self.metadata, "render_fps": self._video.fps}
         low, high = self.task.observation_bounds()

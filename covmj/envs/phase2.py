@@ -39,12 +39,14 @@ class Twin:
 
     ratio: np.ndarray  # (K + 1,) H / bound
     clearance: np.ndarray  # (K + 1,) the robots' smallest clearance so far (m), sampled every control tick
+    step_clearance: np.ndarray  # (K + 1,) their smallest clearance during step k (k = 0: at the start)
     collisions: np.ndarray  # (K + 1,) collision onsets so far
 
 
 class RobotClearance:
     """A ``Simulation`` listener: the smallest footprint gap (m) between a robot and any other agent, over the
-    control ticks so far (sampled at each tick's end; parked obstacles are 50 m away and never count)."""
+    control ticks so far (``least``) and since the last ``begin_step()`` (``step_least``), sampled at each tick's
+    end (parked obstacles are 50 m away and never count)."""
 
     def __init__(self, robots: np.ndarray, radii: np.ndarray, poses: np.ndarray) -> None:
         self.robots = np.asarray(robots)
@@ -53,7 +55,10 @@ class RobotClearance:
         self._self = np.zeros((len(self.robots), n), dtype=bool)
         self._self[np.arange(len(self.robots)), self.robots] = True
         self.now = self.gap(poses)
-        self.least = self.now
+        self.least = self.step_least = self.now
+
+    def begin_step(self) -> None:
+        self.step_least = np.inf
 
     def gap(self, poses: np.ndarray) -> float:
         xy = np.asarray(poses)[:, :2]
@@ -65,6 +70,7 @@ class RobotClearance:
     def __call__(self, record: Any) -> None:
         self.now = self.gap(record.poses)
         self.least = min(self.least, self.now)
+        self.step_least = min(self.step_least, self.now)
 
 
 def key_of(table: Mapping[str, Any], *extra: Any) -> str:
@@ -108,8 +114,9 @@ def twin(table: Mapping[str, Any], seed: int, physics: str, robot_team: str, ste
         watch = RobotClearance(robots, sim.plant.agents.radii, sim.poses())
         sim.listeners.append(watch)
         cost, bound = sim.coverage_cost()
-        ratio, clearance, collisions = [cost / bound], [watch.least], [0]
+        ratio, clearance, step_clearance, collisions = [cost / bound], [watch.least], [watch.least], [0]
         for ticks in step_ticks:
+            watch.begin_step()
             for _ in range(ticks):
                 if sim.done:
                     break
@@ -117,7 +124,9 @@ def twin(table: Mapping[str, Any], seed: int, physics: str, robot_team: str, ste
             rec = sim.last_record
             ratio.append(rec.cost / rec.bound)
             clearance.append(watch.least)
+            step_clearance.append(watch.step_least)
             collisions.append(len(sim.events))
-        return Twin(ratio=np.array(ratio), clearance=np.array(clearance), collisions=np.array(collisions))
+        return Twin(ratio=np.array(ratio), clearance=np.array(clearance), step_clearance=np.array(step_clearance),
+                    collisions=np.array(collisions))
 
     return cached(key_of(table, seed, physics, list(step_ticks), "twin"), make)

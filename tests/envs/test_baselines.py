@@ -39,3 +39,18 @@ def test_episode_runs_a_policy_to_truncation() -> None:
     assert out["steps"] == 2 and np.isfinite(out["return"]) and out["final_ratio"] > 1.0
     with pytest.raises(ValueError, match="case: expected one of"):
         PaperCase(env, "vii")
+
+
+def test_squeeze_sends_a_large_obstacle_under_the_robot_nearest_a_side_border() -> None:
+    from covmj.envs.baselines import Squeeze
+    from covmj.envs.perturbation_v1 import PerturbationV1Env
+
+    env = PerturbationV1Env(physics="kinematic", episode_seconds=2.0)
+    obs, _ = env.reset(seed=0)
+    action = Squeeze(env)(obs)
+    task = env.unwrapped.task
+    robots = task.sim.positions()[task.robot_agents]
+    target = robots[np.argmin(np.minimum(robots[:, 0], 2 - robots[:, 0]) + 0.5 * robots[:, 1])]
+    assert action[0] > 0 and action[2] == 1.0
+    x = task.entry_x(float(action[1]), task.r_large)
+    assert x == pytest.approx(np.clip(target[0], task.entry_x(-1, task.r_large), task.entry_x(1, task.r_large)))

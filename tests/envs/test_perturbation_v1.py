@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import math
 import pickle
 from pathlib import Path
 
@@ -79,20 +80,23 @@ def test_doing_nothing_is_the_twin_and_earns_exactly_nothing(objective: str) -> 
 def test_the_reward_is_its_terms_and_adds_up_to_the_final_advantage(objective: str) -> None:
     env = _env(objective=objective, episode_seconds=8.0)
     env.reset(seed=2)
-    total, truncated = 0.0, False
+    total, closeness, truncated = 0.0, 0.0, False
     actions = [ENTER_LARGE_MIDDLE, -ENTER_LARGE_MIDDLE] * 4
     for a in actions:
         _, reward, terminated, truncated, info = env.step(a)
         terms = {k: v for k, v in info.items() if k.startswith("reward_")}
         assert len(terms) == 2 and reward == pytest.approx(sum(terms.values()), abs=1e-12)
         assert not terminated and info["collisions"] == sum(info["collisions_by_kind"].values())
+        assert info["closeness"] == pytest.approx(math.log(max(info["twin_clearance_step"], 0.001) /
+                                                           max(info["clearance_step"], 0.001)))
+        assert info["clearance"] <= info["clearance_step"]
         total += reward
+        closeness += info["closeness"]
     assert truncated and info["time"] == pytest.approx(8.0)
     if objective == "coverage":
         assert total == pytest.approx(info["coverage_advantage"] - 1.0 * info["collisions"], abs=1e-12)
         assert info["coverage_advantage"] == pytest.approx(info["twin_coverage_ratio"] - info["coverage_ratio"])
     else:
-        closeness = (max(info["twin_clearance"], 0) - max(info["clearance"], 0)) / env.task.clearance_scale
         assert total == pytest.approx(closeness + info["collisions"], abs=1e-12)
         assert info["clearance"] < info["twin_clearance"]  # obstacles came closer than robots to each other
 
@@ -235,7 +239,7 @@ BAD = [
     ({"episode_seconds": 1.01}, "episode_seconds: expected a whole number of control ticks"),
     ({"perturb_seconds": 50.0}, "perturb_seconds: expected at most episode_seconds = 40 s"),
     ({"sensing_noise": 0.2}, "sensing_noise: expected a level in"),
-    ({"clearance_scale": 0}, "clearance_scale: expected a number > 0"),
+    ({"clearance_floor": 0}, "clearance_floor: expected a number > 0"),
     ({"render_fps": 7}, "render_fps: expected 1 / (a whole number of control ticks"),
     ({"render_mode": "human"}, "render_mode: expected None or one of"),
 ]

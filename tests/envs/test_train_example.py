@@ -28,6 +28,7 @@ def test_train_perturber_smoke(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) 
     assert len(rows) >= 256 // 8 - 2 and {"coverage_ratio", "collisions", "clearance"} <= set(rows[0])
     with open(tmp_path / "evaluation.csv") as f:
         policies = {r["policy"] for r in csv.DictReader(f)}
-    assert policies == {"trained", "nothing", "random", "(i)", "(ii)", "(iii)", "(iv)", "(v)", "(vi)"}
+    assert policies == {"trained", "nothing", "random", "(i)", "(ii)", "(iii)", "(iv)", "(v)", "(vi)",
+                        "squeeze (scripted)"}
     assert "paired" in (tmp_path / "comparison.md").read_text()
     assert (tmp_path / "model.zip").is_file() and (tmp_path / "learning.png").is_file()
