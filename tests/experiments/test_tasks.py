@@ -30,7 +30,7 @@ def test_one_task_per_case_preset_avoidance_values_and_seed() -> None:
     t = next(t for t in tasks if t.preset == "paper" and t.params["sensing.noise"] == 0.02)
     assert t.overrides["sensing"] == {"noise": 0.02}
     assert t.overrides["avoidance"] == {"evade_noncooperative": False, "evasion_counts_cooperative": False,
-                                        "soft_border": False}
+                                        "soft_border": False, "safety_margin": 0.0, "inflate_by_noise": False}
     assert "recharging" not in t.overrides  # the perturbation scenario has no recharging section
     assert len(expand("perturbation", cases=["all"], runs=1)) == len(load_scenario("perturbation").cases)
 
@@ -118,3 +118,26 @@ def test_bad_seeds_are_one_line_before_anything(tmp_path, capsys, args, message)
     err = capsys.readouterr().err
     assert err.startswith(f"covmj: error: {message}") and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "s").exists()
+
+
+def test_the_paper_preset_is_the_paper_s_method_and_names_what_stays_covmj_s() -> None:
+    # r' = r + ε (no margin, no noise), α = 0.5 in sweeping without give-way, eq. (2) deployment.
+    sweeping = load_scenario("sweeping", **presets.for_scenario("paper", load_scenario("sweeping")))
+    assert sweeping.sweeping.give_way is False and sweeping.sweeping.deploy_by_law is True
+    assert sweeping.avoidance.safety_margin == 0.0 and sweeping.avoidance.inflate_by_noise is False
+    assert sweeping.coverage.law == "gradient"
+    assert "deviations" not in presets.load("paper")
+    deviations = presets.deviations("paper")
+    assert deviations and all(isinstance(v, str) and v for v in deviations.values())
+    assert presets.deviations("covmj") == {}
+
+
+def test_every_deviation_of_the_paper_preset_names_a_scenario_key() -> None:
+    import dataclasses
+
+    from covmj.scenario.schema import all_sections
+
+    tables = {**all_sections(), "coverage": type(load_scenario("recharging").coverage)}
+    for key in presets.deviations("paper"):
+        section, name = key.split(".")
+        assert name in {f.name for f in dataclasses.fields(tables[section])}, key

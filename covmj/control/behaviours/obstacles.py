@@ -41,12 +41,16 @@ class Obstacles:
     start_time: float = 0.0  # s
     stop_time: float = 20.0  # s; injection stops then
     edge_margin: float = 0.1  # m kept from the side borders at entry
+    after_convergence_of: str = ""  # a coverage team: start_time and stop_time count from when it first converged
+    # (phase 2, as the paper frames §4.4; nothing enters if it never does); "": from the run's start
     # team name -> entries (t s, x m, speed m/s); given, it replaces the random stream (rate, start/stop unused)
     schedule: Mapping[str, tuple[tuple[float, float, float], ...]] | None = None
 
 
 Entry = tuple[float, float, float]  # entry time (s), entry x (m) along the bottom edge, speed (m/s) upward
 FREE_AFTER = 1.0  # s: a member that crossed is parked at the next tick; a pool counts it busy this much longer
+
+
 _RATE_MAX = 1000.0  # obstacles per s: far beyond any pool of at most 10 000 (the pool check below)
 
 
@@ -68,6 +72,10 @@ class ObstacleStream(Behaviour):
     starts_parked = True
 
     @classmethod
+    def requires(cls, config: Obstacles) -> tuple[str, ...]:
+        return (config.after_convergence_of,) if config.after_convergence_of else ()
+
+    @classmethod
     def check(cls, config: Obstacles, teams: Sequence[TeamSpec], region: Polygon, checks: Checks) -> None:
         checks.non_negative(config.rate, "obstacles.rate", most=_RATE_MAX, unit="/s")
         checks.speed(config.speed, "obstacles.speed")
@@ -83,6 +91,8 @@ class ObstacleStream(Behaviour):
                            f"expected less than {room:.4g} m (obstacles of radius {team.radius:g} m enter between "
                            f"the margins, across the space's {maxx - minx:g} m), got {config.edge_margin:g}")
         if config.schedule is not None:
+            checks.require(not config.after_convergence_of, "obstacles.after_convergence_of",
+                           "expected no team with obstacles.schedule (a schedule's entry times are the run's)")
             cls._check_schedule(config, cls.own(teams), region, checks)
             return  # the random stream is off: its rate sizes no pool
         for team in cls.own(teams):
@@ -92,6 +102,10 @@ class ObstacleStream(Behaviour):
             checks.require(team.count >= needed, f"teams[{team.index}].count",
                            f"a pool of {team.count} obstacles is too small for rate {config.rate:g}/s and a "
                            f"{crossing_time:.0f} s crossing; expected >= {needed}")
+        if config.after_convergence_of:
+            clock = [t for t in teams if t.name == config.after_convergence_of]
+            checks.require(bool(clock) and clock[0].covers, "obstacles.after_convergence_of",
+                           f"expected the name of a coverage team or \"\", got {config.after_convergence_of!r}")
 
     @classmethod
     def _check_schedule(cls, config: Obstacles, own: Sequence[TeamSpec], region: Polygon, checks: Checks) -> None:
@@ -136,11 +150,15 @@ class ObstacleStream(Behaviour):
 
     @classmethod
     def build(cls, setup: Setup) -> "ObstacleStream":
-        return cls(setup.name, setup.agents, setup.radius, setup.config, setup.region, setup.poses[setup.agents, :2])
+        clock = setup.teams[setup.config.after_convergence_of] if setup.config.after_convergence_of else None
+        return cls(setup.name, setup.agents, setup.radius, setup.config, setup.region, setup.poses[setup.agents, :2],
+                   clock)
 
     def __init__(self, name: str, agents: np.ndarray, radius: float, params: Obstacles, region: Polygon,
-                 parking: np.ndarray) -> None:
+                 parking: np.ndarray, clock: Behaviour | None = None) -> None:
         super().__init__(name, agents)
+        self.clock = clock  # the team whose convergence starts the stream (None: the run's start does)
+        self.origin: float | None = 0.0 if clock is None else None  # when the stream's times count from
         self.radius = radius
         self.params = params
         self.parking = np.asarray(parking, dtype=float)
@@ -225,8 +243,12 @@ class ObstacleStream(Behaviour):
             self.injected += 1
 
     def preferred(self, tick: Tick) -> np.ndarray:
-        if self.params.rate > 0 and not self.scheduled:
-            while tick.t >= self.next_time - 1e-9 and self.next_time < self.params.stop_time - 1e-9:
+        if self.origin is None and self.clock is not None and self.clock.converged_at is not None:
+            self.origin = self.clock.converged_at
+            self.next_time += self.origin
+        if self.params.rate > 0 and not self.scheduled and self.origin is not None:
+            stop = self.origin + self.params.stop_time
+            while tick.t >= self.next_time - 1e-9 and self.next_time < stop - 1e-9:
                 self._inject(tick)
                 self.next_time += 1.0 / self.params.rate
         v = np.zeros((len(self.agents), 2))
@@ -238,6 +260,8 @@ class ObstacleStream(Behaviour):
 
     def metrics(self, run: RunSeries) -> dict:
         out: dict = {"obstacles_injected": self.injected}
+        if self.clock is not None:
+            out["injection_started_at"] = None if self.origin is None else self.origin + self.params.start_time
         if run.coverage_agents is not None and len(run.t):  # a run that failed at its first tick has no series
             out["settling"] = self._settling(run)
         return out
@@ -245,7 +269,10 @@ class ObstacleStream(Behaviour):
     def _settling(self, run: RunSeries) -> dict:
         """How the coverage team settles once injection stops (a schedule's: its last entry): cost ratio, speed."""
         t = run.t
-        stop = (self.entries[-1][0] if self.entries else 0.0) if self.scheduled else self.params.stop_time
+        if self.scheduled:
+            stop = self.entries[-1][0] if self.entries else 0.0
+        else:
+            stop = (self.origin if self.origin is not None else math.inf) + self.params.stop_time
         mask = t >= stop
         speed = np.linalg.norm(run.v_safe[:, run.coverage_agents], axis=2).mean(axis=1)
         ratio = run.cost / run.bound
