@@ -6,7 +6,8 @@ Baselines, over seeds 0..N-1 (default arguments, 40 s episodes):
 
 * ``covmj/Perturbation-v0``: the paper's cases (i)-(vi) replayed as fixed policies inside the env
   (``covmj.envs.baselines.PaperCase``) and a random policy: return, final H / lower bound, collisions.
-* ``covmj/Perturbation-v1`` (MuJoCo and kinematic; and kinematic with the policy acting for all 40 s):
+* ``covmj/Perturbation-v1`` (MuJoCo and kinematic; kinematic with the policy acting for all 40 s; kinematic
+  with ``objective="collision"``):
   doing nothing, random actions and the paper's cases (``reset(options={"case": c})``, no policy entries) from
   the seed's converged team: return, final H / bound, advantage over the twin, smallest clearance, runs with
   contact. Then the spread test of the issue: for each
@@ -89,7 +90,7 @@ def spread(name: str, returns: dict[str, list[float]]) -> str:
     fixed = [p for p in returns if p != "random"]  # random's own draws add to its spread
     worst = max(fixed, key=lambda p: _sd(returns[p]))
     return (f"| {name} | {gap:.4f} | {cells} | {'yes' if _sd(returns[worst]) <= gap else 'no'} "
-            f"(largest, {worst}: {_sd(returns[worst]):.4f}) |")
+            f"(largest, {worst}: {_sd(returns[worst]):.4f}, {_sd(returns[worst]) / gap:.2g} × the gap) |")
 
 
 def speed(episodes: int = 3) -> str:
@@ -108,7 +109,7 @@ def speed(episodes: int = 3) -> str:
         for seed in range(100, 100 + episodes):
             env.reset(seed=seed)
         warm = (time.process_time() - start) / episodes
-        cpu = wall = 0.0
+        cpu = wall = simulated = 0.0
         steps = 0
         for seed in range(100, 100 + episodes):
             obs, _ = env.reset(seed=seed)
@@ -116,13 +117,13 @@ def speed(episodes: int = 3) -> str:
             c, w = time.process_time(), time.perf_counter()
             truncated = False
             while not truncated:
-                obs, _, _, truncated, _ = env.step(policy(obs))
+                obs, _, _, truncated, info = env.step(policy(obs))
                 steps += 1
             cpu += time.process_time() - c
             wall += time.perf_counter() - w
-        period = env.unwrapped.task.decision_period
+            simulated += info["time"]  # v1's last step is the whole settling (20 s), not one decision period
         label = f"{env_id.split('/')[1]} ({physics or 'mujoco'})"
-        lines.append(f"| {label} | {steps / cpu:.1f} | {steps / wall:.1f} | {steps * period / cpu:.1f} | "
+        lines.append(f"| {label} | {steps / cpu:.1f} | {steps / wall:.1f} | {simulated / cpu:.1f} | "
                      f"{statistics.mean(cold):.2f} | {warm:.3f} |")
         print(lines[-1], flush=True)
         env.close()
@@ -157,11 +158,13 @@ def main() -> None:
         # The policy acting for the whole 40 s (perturb_seconds=40), no settling step: what random costs then.
         tables["v1-throughout"], v1t = baselines_v1(args.seeds, "kinematic", perturb_seconds=40.0,
                                                     max_episode_steps=40)
+        # The adversarial objective: the return is the closest call's log closeness against the twin.
+        tables["v1-collision"], v1c = baselines_v1(args.seeds, "kinematic", objective="collision")
         tables["spread"] = "\n".join([
             "| env | \\|mean(nothing) − mean(random)\\| | sd of the return across starts, per policy | "
             "fixed policies within it |", "|---|---|---|---|",
             spread("v0 (MuJoCo)", v0), spread("v1 (MuJoCo)", v1m), spread("v1 (kinematic)", v1k),
-            spread("v1 (kinematic, acting 40 s)", v1t)])
+            spread("v1 (kinematic, acting 40 s)", v1t), spread("v1 (kinematic), objective collision", v1c)])
         print(tables["spread"])
     if args.update_docs:
         update_docs(tables)

@@ -1,19 +1,24 @@
 """Train a perturber on covmj/Perturbation-v1 (kinematic plant), evaluate it under MuJoCo on held-out seeds.
 
-    pip install 'covmj[rl]'          # stable-baselines3 (and torch; a CPU build is enough)
-    MUJOCO_GL=egl python examples/train_perturber.py --out runs/perturber          # ~30 min on 2 cores
-    python examples/train_perturber.py --smoke --out /tmp/smoke                     # a few hundred steps
+    MUJOCO_GL=egl python examples/train_perturber.py --objective collision --out runs/perturber   # ~25 min, 2 cores
+    python examples/train_perturber.py --smoke --out /tmp/smoke                                   # seconds
+    pip install 'covmj[rl]'; python examples/train_perturber.py --algo ppo ...   # stable-baselines3 PPO instead
 
 What it does, in order (every number lands in ``--out``):
 
-1. PPO (stable-baselines3, ``VecNormalize``) on ``covmj/Perturbation-v1`` with ``physics="kinematic"`` (the
-   paper's physics, the cheap plant), episodes reset on the training seeds ``0 .. train_seeds - 1``, until
-   ``--minutes`` of wall time or ``--steps`` env steps. ``learning.csv``: one row per episode (env steps,
-   minutes, return, final H/bound, advantage over the twin, collisions, smallest clearance); ``learning.png``.
-2. The trained policy (deterministic), do-nothing, random and the paper's cases (i)-(vi) (``reset(options=
-   {"case": ...})`` with no policy entries) on the held-out seeds ``1000 ..``, under MuJoCo and under the
-   kinematic plant: ``evaluation.csv`` (a row per policy, plant and seed) and ``comparison.md`` (paired
-   differences on the same seeds: mean, 95 % t-interval, paired t-test and Wilcoxon p; the kinematic-to-MuJoCo
+1. Training on ``covmj/Perturbation-v1`` with ``physics="kinematic"`` (the paper's physics, the cheap plant),
+   episodes from the training seeds ``0 .. train_seeds - 1``, until ``--minutes`` of wall time or ``--steps`` env
+   steps. ``--algo cmaes`` (default; no extra needed): CMA-ES searches the seven numbers of a
+   ``covmj.envs.baselines.Lane`` policy (which robot to aim at, how far beside its lane, how large, when), from
+   all zeros, maximising the env's own episode return on the same few training seeds per generation; ``--algo
+   ppo``: stable-baselines3 PPO (``VecNormalize``) with an attention or an MLP policy. ``learning.csv``: one
+   row per training episode (env steps, minutes, return, final H/bound, advantage over the twin, collisions,
+   smallest clearance); ``learning.png``.
+2. The trained policy (deterministic), do-nothing, random, the paper's cases (i)-(vi) (``reset(options=
+   {"case": ...})`` with no policy entries) and the scripted ``Squeeze`` on the held-out seeds ``1000 ..``,
+   under MuJoCo and under the kinematic plant: ``evaluation.csv`` (a row per policy, plant and seed) and
+   ``comparison.md`` (paired differences on the same seeds: mean, 95 % t-interval, paired t-test and Wilcoxon
+   p; runs with contact, with exact Clopper-Pearson intervals and McNemar's exact test; the kinematic-to-MuJoCo
    gap of the trained policy).
 3. One held-out episode of the trained policy under MuJoCo as a run folder ``episode/`` (``covmj render`` draws
    it, ``covmj run episode/scenario.toml`` runs it again) and its video ``episode/video.mp4`` (needs an OpenGL
@@ -25,7 +30,6 @@ from __future__ import annotations
 import argparse
 import csv
 import json
-import math
 import multiprocessing
 import os
 import sys
@@ -37,7 +41,7 @@ import gymnasium
 import numpy as np
 
 import covmj  # noqa: F401  (registers the ids)
-from covmj.envs.baselines import DoNothing, RandomPolicy, Squeeze, episode, paper_cases
+from covmj.envs.baselines import DoNothing, Lane, RandomPolicy, Squeeze, episode, paper_cases
 
 ENV_ID = "covmj/Perturbation-v1"
 LOG_KEYS = ("coverage_ratio", "coverage_advantage", "collisions", "clearance")
@@ -127,17 +131,23 @@ def prepare(args: argparse.Namespace, physics: str, seeds: list[int]) -> None:
             phase2.CACHE.update(entries)
 
 
-def train(args: argparse.Namespace, out: Path) -> tuple[Any, Any, dict]:
-    from stable_baselines3 import PPO
-    from stable_baselines3.common.callbacks import BaseCallback
-    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNormalize
-
+def prepare_training(args: argparse.Namespace) -> tuple[list[int], float, float]:
+    """The training seeds, their converged starts and twins prepared; the clock's start and the minutes it took."""
     seeds = list(range(args.train_seeds))
     start = time.perf_counter()
     prepare(args, "kinematic", seeds)
     prepared = (time.perf_counter() - start) / 60
     if not args.quiet:
         print(f"  converged starts and twins of {len(seeds)} training seeds: {prepared:.1f} min", flush=True)
+    return seeds, start, prepared
+
+
+def train(args: argparse.Namespace, out: Path) -> tuple[Any, Any, dict]:
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNormalize
+
+    seeds, start, prepared = prepare_training(args)
     makers = [make_env(env_args(args, "kinematic"), seeds, rank) for rank in range(args.envs)]
     vec = SubprocVecEnv(makers, start_method="fork") if args.workers > 1 else DummyVecEnv(makers)
     # The attention policy reads robot positions as they are (already in [-1, 1]): no per-dimension rescaling.
@@ -184,8 +194,77 @@ def train(args: argparse.Namespace, out: Path) -> tuple[Any, Any, dict]:
     model.save(out / "model.zip")
     venv.save(str(out / "vecnormalize.pkl"))
     venv.close()
-    return model, venv, {"env_steps": int(model.num_timesteps), "episodes": len(rows), "minutes": round(minutes, 2),
+    return model, venv, {"algo": "ppo", "env_steps": int(model.num_timesteps), "episodes": len(rows), "minutes": round(minutes, 2),
                          "prepare_minutes": round(prepared, 2), "rows": rows}
+
+
+_ENV: Any = None  # a training worker's env (made once per process, in _start_worker)
+
+
+def _start_worker(kwargs: dict) -> None:
+    global _ENV
+    _ENV = gymnasium.make(ENV_ID, **kwargs)
+
+
+def _episode(job: tuple[np.ndarray, int]) -> dict:
+    """One training episode of a ``Lane`` policy ``theta`` on a seed (in a worker process)."""
+    theta, seed = job
+    r = episode(_ENV, Lane(_ENV, theta), seed)
+    return {"steps": r["steps"], "return": r["return"], "coverage_ratio": r["final_ratio"],
+            **{k: r[k] for k in ("coverage_advantage", "collisions", "clearance")}}
+
+
+def train_lane(args: argparse.Namespace, out: Path) -> tuple[Lane, dict]:
+    """CMA-ES over ``Lane``'s seven numbers, from all zeros: each generation evaluates every candidate on the same
+    ``--seeds-per-generation`` training seeds (common random numbers: the candidates are ranked on equal terms)
+    and moves toward the higher mean return; the trained policy is the search's mean when the budget ends."""
+    from cmaes import CMA
+
+    seeds, start, prepared = prepare_training(args)
+    bound = np.full((len(Lane.PARAMS), 2), [-args.theta_bound, args.theta_bound])
+    search = CMA(mean=np.zeros(len(Lane.PARAMS)), sigma=args.sigma, bounds=bound, seed=args.seed,
+                 population_size=args.population)
+    rng = np.random.default_rng(args.seed)
+    rows: list[dict] = []
+    steps, generation = 0, 0
+    log = open(out / "learning.csv", "w", newline="")
+    writer = csv.DictWriter(log, ["episode", "generation", "env_steps", "minutes", "return", *LOG_KEYS])
+    writer.writeheader()
+    context = multiprocessing.get_context("fork")
+    with context.Pool(args.workers, _start_worker, (env_args(args, "kinematic"),)) as pool:
+        while (time.perf_counter() - start) < args.minutes * 60 and steps < args.steps:
+            generation += 1
+            batch = [int(s) for s in rng.choice(seeds, min(args.seeds_per_generation, len(seeds)), replace=False)]
+            thetas = [search.ask() for _ in range(search.population_size)]
+            results = pool.map(_episode, [(theta, seed) for theta in thetas for seed in batch])
+            told = []
+            for k, theta in enumerate(thetas):
+                mine = results[k * len(batch):(k + 1) * len(batch)]
+                told.append((theta, -float(np.mean([r["return"] for r in mine]))))  # CMA minimises
+                for r in mine:
+                    steps += r["steps"]
+                    row = {"episode": len(rows) + 1, "generation": generation, "env_steps": steps,
+                           "minutes": round((time.perf_counter() - start) / 60, 3),
+                           "return": round(float(r["return"]), 6), **{k2: round(float(r[k2]), 6) for k2 in LOG_KEYS}}
+                    rows.append(row)
+                    writer.writerow(row)
+            log.flush()
+            search.tell(told)
+            if not args.quiet:
+                recent = rows[-len(results):]
+                print(f"  gen {generation:3d} {steps:>7} steps {rows[-1]['minutes']:6.1f} min  return "
+                      f"{np.mean([r['return'] for r in recent]):+8.3f}  clearance "
+                      f"{np.mean([r['clearance'] for r in recent]):+.4f}  contact "
+                      f"{np.mean([r['collisions'] > 0 for r in recent]):.2f}  mean theta "
+                      f"{np.array2string(search.mean, precision=2, suppress_small=True)}", flush=True)
+    log.close()
+    theta = np.asarray(search.mean, dtype=float)
+    policy = Lane(gymnasium.make(ENV_ID, **env_args(args, "kinematic")), theta)
+    (out / "policy.json").write_text(json.dumps(dict(zip(Lane.PARAMS, map(float, theta))), indent=2) + "\n")
+    minutes = (time.perf_counter() - start) / 60
+    return policy, {"algo": "cmaes", "env_steps": steps, "episodes": len(rows), "generations": generation,
+                    "minutes": round(minutes, 2), "prepare_minutes": round(prepared, 2),
+                    "theta": dict(zip(Lane.PARAMS, map(float, theta))), "rows": rows}
 
 
 class Trained:
@@ -223,7 +302,7 @@ def _evaluate(job: tuple[dict, int]) -> list[dict]:
     return rows
 
 
-def evaluate(args: argparse.Namespace, trained: Trained, out: Path) -> list[dict]:
+def evaluate(args: argparse.Namespace, trained: Any, out: Path) -> list[dict]:
     global _TRAINED
     _TRAINED = trained
     jobs = [(env_args(args, physics), seed) for physics in args.eval_physics
@@ -241,64 +320,78 @@ def evaluate(args: argparse.Namespace, trained: Trained, out: Path) -> list[dict
     return rows
 
 
-def paired(a: np.ndarray, b: np.ndarray) -> dict:
-    """Paired comparison of a - b over the same seeds: mean, 95 % t-interval, t-test and Wilcoxon p (two-sided)."""
+def mcnemar_p(a: np.ndarray, b: np.ndarray) -> float:
+    """McNemar's exact test of two matched yes/no outcomes (a run with contact or not, same seeds): two-sided
+    binomial p of the discordant pairs; 1 when there are none."""
     from scipy import stats
 
-    d = np.asarray(a, dtype=float) - np.asarray(b, dtype=float)
-    n = len(d)
-    mean = float(d.mean())
-    if n < 2 or np.all(d == 0):  # one seed tests nothing; identical runs differ by nothing
-        p = math.nan if n < 2 else 1.0
-        return {"n": n, "mean": mean, "low": mean, "high": mean, "t_p": p, "wilcoxon_p": p}
-    se = float(d.std(ddof=1) / math.sqrt(n))
-    half = float(stats.t.ppf(0.975, n - 1) * se)
-    return {"n": n, "mean": mean, "low": mean - half, "high": mean + half,
-            "t_p": float(stats.ttest_rel(a, b).pvalue), "wilcoxon_p": float(stats.wilcoxon(d).pvalue)}
+    only_a, only_b = int(np.sum(a & ~b)), int(np.sum(b & ~a))
+    return 1.0 if only_a + only_b == 0 else float(stats.binomtest(only_a, only_a + only_b, 0.5).pvalue)
+
+
+def target_met(objective: str, policy: str, clearance: Any, contact_p: float, more_contact: bool, ratio: Any) -> bool:
+    """Whether the trained policy beats ``policy`` as the objective's target asks (paired, p < 0.05): coverage,
+    a lower final H/bound than do-nothing and every paper case; collision, a lower smallest clearance or more
+    runs with contact than random and case (vi)."""
+    if objective == "coverage":
+        wanted = policy == "nothing" or policy.startswith("(")
+        return not wanted or (ratio.diff.mean < 0 and ratio.t_p < 0.05)
+    if policy not in ("random", "(vi)"):
+        return True
+    return (clearance.diff.mean < 0 and clearance.t_p < 0.05) or (more_contact and contact_p < 0.05)
 
 
 def compare(args: argparse.Namespace, rows: list[dict], learned: dict, out: Path) -> str:
+    from covmj.experiments.stats import clopper_pearson, format_p, paired
+
     metric = "final_ratio" if args.objective == "coverage" else "clearance"
     lines = [f"# Trained perturber ({args.objective}) against the baselines, paired on held-out seeds",
-             "", f"Training: {learned['env_steps']} env steps ({learned['episodes']} episodes) in "
-             f"{learned['minutes']:.1f} min wall on the kinematic plant; seeds {args.train_seeds} for training, "
-             f"1000-{999 + args.eval_seeds} held out.", ""]
+             "", f"Training ({learned['algo']}): {learned['env_steps']} env steps ({learned['episodes']} episodes) in "
+             f"{learned['minutes']:.1f} min wall on the kinematic plant; seeds 0-{args.train_seeds - 1} for "
+             f"training, 1000-{999 + args.eval_seeds} held out. Each row: n = {args.eval_seeds} held-out seeds, "
+             f"one episode each; differences are trained - policy on the same seed (paired t-test and Wilcoxon "
+             f"signed-rank p, two-sided); runs with contact: exact Clopper-Pearson 95 % interval, McNemar's exact "
+             f"test against the trained policy's runs.", ""]
     verdicts = {}
     for physics in args.eval_physics:
-        by = {}
+        by: dict = {}
         for r in rows:
             if r["physics"] == physics:
                 by.setdefault(r["policy"], {})[r["seed"]] = r
         seeds = sorted(by["trained"])
-        col = lambda p, k=metric: np.array([by[p][s][k] for s in seeds])  # noqa: E731
-        lines += [f"## {physics}", "", f"| policy | final H/bound | advantage over twin | clearance (m) | runs with "
-                  f"contact | trained - policy ({metric}) | 95 % interval | t-test p | Wilcoxon p |",
-                  "|---|---|---|---|---|---|---|---|---|"]
+        col = lambda p, k: np.array([by[p][s][k] for s in seeds], dtype=float)  # noqa: E731
+        lines += [f"## {physics}", "", "| policy | final H/bound | advantage over twin | smallest clearance (m) | "
+                  f"runs with contact [95 %] | trained - policy ({metric}) [95 %] | t-test p | Wilcoxon p | "
+                  "McNemar p (contact) |", "|---|---|---|---|---|---|---|---|---|"]
         ok = True
+        mine = col("trained", "collisions") > 0
         for p in by:
             ratio, adv, clear = col(p, "final_ratio"), col(p, "advantage"), col(p, "clearance")
-            contact = int(np.sum(col(p, "collisions") > 0))
+            contact = col(p, "collisions") > 0
+            runs = clopper_pearson(int(contact.sum()), len(seeds))
             cells = ["", "", "", ""]
             if p != "trained":
-                c = paired(col("trained"), col(p))
-                cells = [f"{c['mean']:+.5f}", f"[{c['low']:+.5f}, {c['high']:+.5f}]", f"{c['t_p']:.3g}",
-                         f"{c['wilcoxon_p']:.3g}"]
-                if p == "nothing" or p.startswith("(") and (args.objective == "coverage" or p == "(vi)") \
-                        or p == "random" and args.objective == "collision":
-                    ok = ok and c["mean"] < 0 and c["t_p"] < 0.05
+                c_ratio, c_clear = paired(col("trained", "final_ratio"), ratio), paired(col("trained", "clearance"), clear)
+                c = c_ratio if metric == "final_ratio" else c_clear
+                contact_p = mcnemar_p(mine, contact)
+                cells = [f"{c.diff.mean:+.5f} [{c.diff.low:+.5f}, {c.diff.high:+.5f}]", format_p(c.t_p),
+                         format_p(c.p), format_p(contact_p)]
+                ok = ok and target_met(args.objective, p, c_clear, contact_p, mine.sum() > contact.sum(), c_ratio)
             lines.append(f"| {p} | {ratio.mean():.4f} ± {ratio.std(ddof=1) if len(ratio) > 1 else 0:.4f} | "
-                         f"{adv.mean():+.5f} | {clear.mean():.4f} | {contact}/{len(seeds)} | " + " | ".join(cells) + " |")
-        verdicts[physics] = ok
-        lines += ["", f"Target met under {physics}: {'yes' if ok else 'no'} (trained below "
-                  f"{'do-nothing and every paper case' if args.objective == 'coverage' else 'random and case (vi)'}"
-                  f" in {metric}, paired t-test p < 0.05).", ""]
+                         f"{adv.mean():+.5f} | {clear.mean():.4f} | {int(contact.sum())}/{len(seeds)} "
+                         f"[{runs.low:.2f}, {runs.high:.2f}] | " + " | ".join(cells) + " |")
+        verdicts[physics] = bool(ok)
+        wanted = ("below do-nothing and every paper case in final H/bound" if args.objective == "coverage" else
+                  "below random and case (vi) in smallest clearance, or more runs with contact")
+        lines += ["", f"Target met under {physics}: {'yes' if ok else 'no'} (trained {wanted}, p < 0.05).", ""]
     if {"kinematic", "mujoco"} <= set(args.eval_physics):
-        k = np.array([r["advantage"] for r in rows if r["physics"] == "kinematic" and r["policy"] == "trained"])
-        m = np.array([r["advantage"] for r in rows if r["physics"] == "mujoco" and r["policy"] == "trained"])
+        key = "advantage" if args.objective == "coverage" else "clearance"
+        k = np.array([r[key] for r in rows if r["physics"] == "kinematic" and r["policy"] == "trained"])
+        m = np.array([r[key] for r in rows if r["physics"] == "mujoco" and r["policy"] == "trained"])
         c = paired(m, k)
-        lines += [f"Kinematic-to-MuJoCo gap of the trained policy's advantage: {k.mean():+.5f} (kinematic) -> "
-                  f"{m.mean():+.5f} (MuJoCo), paired difference {c['mean']:+.5f} [{c['low']:+.5f}, {c['high']:+.5f}], "
-                  f"t-test p {c['t_p']:.3g}.", ""]
+        lines += [f"Kinematic-to-MuJoCo gap of the trained policy's {key}: {k.mean():+.5f} (kinematic) -> "
+                  f"{m.mean():+.5f} (MuJoCo), paired difference {c.diff.mean:+.5f} [{c.diff.low:+.5f}, "
+                  f"{c.diff.high:+.5f}], t-test p {format_p(c.t_p)}.", ""]
     text = "\n".join(lines)
     (out / "comparison.md").write_text(text + "\n")
     (out / "verdict.json").write_text(json.dumps({"objective": args.objective, "target_met": verdicts,
@@ -306,7 +399,7 @@ def compare(args: argparse.Namespace, rows: list[dict], learned: dict, out: Path
     return text
 
 
-def plot(rows: list[dict], out: Path, objective: str) -> None:
+def plot(rows: list[dict], out: Path, objective: str, algo: str) -> None:
     """The learning curve: per episode (dots) and a running mean (line) of the return, the final H/bound, the
     smallest clearance and the collisions, against env steps."""
     import matplotlib
@@ -329,16 +422,16 @@ def plot(rows: list[dict], out: Path, objective: str) -> None:
         ax.set_xlabel("env steps")
         ax.set_title(label, fontsize=10)
     if objective == "collision":
-        axes[2].set_yscale("log")
+        axes[2].set_yscale("symlog", linthresh=1e-3)  # contact is a negative gap (overlap depth)
     contact = sum(r["collisions"] > 0 for r in rows)
-    fig.suptitle(f"covmj/Perturbation-v1, objective {objective!r}, kinematic plant, PPO: {len(rows)} episodes, "
+    fig.suptitle(f"covmj/Perturbation-v1, objective {objective!r}, kinematic plant, {algo}: {len(rows)} episodes, "
                  f"{rows[-1]['minutes']:.1f} min, {contact} with contact", fontsize=11)
     fig.tight_layout()
     fig.savefig(out / "learning.png", dpi=110)
     plt.close(fig)
 
 
-def film(args: argparse.Namespace, trained: Trained, out: Path) -> Path | None:
+def film(args: argparse.Namespace, trained: Any, out: Path) -> Path | None:
     env = gymnasium.make(ENV_ID, **env_args(args, "mujoco"))
     episode(env, trained, 1000)
     folder = env.unwrapped.write_run(out / "episode")
@@ -356,8 +449,8 @@ def film(args: argparse.Namespace, trained: Trained, out: Path) -> Path | None:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--objective", choices=("coverage", "collision"), default="coverage")
-    parser.add_argument("--policy", choices=("attention", "mlp"), default="attention",
-                        help="attention: the actor can aim at a robot (attention_policy); mlp: SB3's MlpPolicy")
+    parser.add_argument("--algo", choices=("cmaes", "ppo"), default="cmaes",
+                        help="cmaes: CMA-ES over a Lane policy's seven numbers; ppo: stable-baselines3 (covmj[rl])")
     parser.add_argument("--minutes", type=float, default=18.0, help="training wall-time budget")
     parser.add_argument("--steps", type=int, default=1_000_000, help="training env steps at most")
     parser.add_argument("--train-seeds", type=int, default=200)
@@ -366,13 +459,21 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--episode-seconds", type=float, default=40.0)
     parser.add_argument("--perturb-seconds", type=float, default=20.0, help="the policy acts until then")
     parser.add_argument("--workers", type=int, default=2, help="processes (training envs, preparation, evaluation)")
-    parser.add_argument("--envs", type=int, default=2, help="training envs (one process each with --workers > 1)")
-    parser.add_argument("--n-steps", type=int, default=512)
-    parser.add_argument("--batch-size", type=int, default=256)
-    parser.add_argument("--learning-rate", type=float, default=3e-4)
-    parser.add_argument("--gamma", type=float, default=1.0, help="1: the return is the final advantage exactly")
-    parser.add_argument("--log-std-init", type=float, default=-0.5, help="initial log std of the Gaussian policy")
     parser.add_argument("--seed", type=int, default=0)
+    cma = parser.add_argument_group("cmaes")
+    cma.add_argument("--population", type=int, default=8, help="candidates per generation")
+    cma.add_argument("--seeds-per-generation", type=int, default=4, help="training seeds each candidate runs")
+    cma.add_argument("--sigma", type=float, default=1.0, help="the search's initial step size")
+    cma.add_argument("--theta-bound", type=float, default=3.0, help="each of the seven numbers in [-b, b]")
+    ppo = parser.add_argument_group("ppo")
+    ppo.add_argument("--policy", choices=("attention", "mlp"), default="attention",
+                     help="attention: the actor can aim at a robot (attention_policy); mlp: SB3's MlpPolicy")
+    ppo.add_argument("--envs", type=int, default=2, help="training envs (one process each with --workers > 1)")
+    ppo.add_argument("--n-steps", type=int, default=512)
+    ppo.add_argument("--batch-size", type=int, default=256)
+    ppo.add_argument("--learning-rate", type=float, default=3e-4)
+    ppo.add_argument("--gamma", type=float, default=1.0, help="1: the return is the final advantage exactly")
+    ppo.add_argument("--log-std-init", type=float, default=-0.5, help="initial log std of the Gaussian policy")
     parser.add_argument("--no-video", action="store_true")
     parser.add_argument("--smoke", action="store_true", help="a few hundred steps, short episodes, one eval seed")
     parser.add_argument("--quiet", action="store_true")
@@ -381,23 +482,27 @@ def main(argv: list[str] | None = None) -> int:
     if args.smoke:
         args.steps, args.train_seeds, args.eval_seeds, args.episode_seconds, args.perturb_seconds = 256, 2, 1, 8.0, 4.0
         args.envs, args.n_steps, args.batch_size, args.eval_physics, args.no_video = 2, 64, 64, ["kinematic"], True
-        args.workers = 1
-    try:
-        import stable_baselines3  # noqa: F401
-    except ImportError:
-        print("train_perturber.py needs stable-baselines3: pip install 'covmj[rl]'", file=sys.stderr)
-        return 2
-    import torch
+        args.workers, args.population, args.seeds_per_generation = 1, 4, 2
+    if args.algo == "ppo":
+        try:
+            import stable_baselines3  # noqa: F401
+        except ImportError:
+            print("train_perturber.py --algo ppo needs stable-baselines3: pip install 'covmj[rl]'", file=sys.stderr)
+            return 2
+        import torch
 
-    torch.set_num_threads(1)  # the envs use the cores
+        torch.set_num_threads(1)  # the envs use the cores
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
-    print(f"training on {ENV_ID} (kinematic, objective {args.objective!r}) for {args.minutes:g} min "
+    print(f"training on {ENV_ID} (kinematic, objective {args.objective!r}, {args.algo}) for {args.minutes:g} min "
           f"or {args.steps} steps; load average {os.getloadavg()[0]:.1f}", flush=True)
-    model, venv, learned = train(args, out)
-    plot(learned["rows"], out, args.objective)
-    trained = Trained(model, venv)
+    if args.algo == "ppo":
+        model, venv, learned = train(args, out)
+        trained: Any = Trained(model, venv)
+    else:
+        trained, learned = train_lane(args, out)
+    plot(learned["rows"], out, args.objective, args.algo)
     print(f"trained: {learned['env_steps']} steps in {learned['minutes']:.1f} min; evaluating on "
           f"{args.eval_seeds} held-out seeds under {', '.join(args.eval_physics)}", flush=True)
     rows = evaluate(args, trained, out)

@@ -1,5 +1,5 @@
 """Baseline policies: the paper's perturbation cases (i)-(vi) inside Perturbation-v0, a random one, doing nothing,
-and (Perturbation-v1) a scripted adversary, ``Squeeze``.
+and (Perturbation-v1) ``Lane``, a policy of seven numbers, and ``Squeeze``, a scripted adversary among them.
 
 ``PaperCase(env, "iv")`` replays case (iv) of ``scenarios/perturbation.toml`` through the env's action:
 the case's sensing noise, and obstacles of the case's size entering at the case's rate from
@@ -13,7 +13,7 @@ an env episode is the case's perturbation process, not a bitwise replay of ``cov
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
@@ -118,29 +118,57 @@ class DoNothing:
         return -np.ones(self.size, dtype=np.float32)
 
 
-class Squeeze:
-    """A scripted adversary for Perturbation-v1: every decision step a large obstacle enters right below the robot
-    nearest a side border (and, among those, the lower one), in its lane, so that it can dodge only toward the
-    border. The robots' avoidance then pins it between the obstacle and the border.
+class Lane:
+    """A Perturbation-v1 policy of seven numbers ``theta`` (``Lane.PARAMS``): each decision step it picks one robot
+    and may enter an obstacle in that robot's lane, below it, so that the robot must dodge sideways.
+
+    Positions and velocities are the observation's (the mission space mapped onto [-1, 1], velocities over the
+    top speed). The target is the robot of lowest score ``border (1 - |x|) + height (y + 1) + speed |v|``; the
+    entry x is its x moved ``offset`` large radii toward the centre (> 0: its way out is toward the border it is
+    nearest); ``size`` is the action's size in [-1, 1]; an obstacle enters when ``enter + late (1 - time left)``
+    is positive. ``examples/train_perturber.py`` learns ``theta`` with CMA-ES; ``Squeeze`` is one hand-set
+    ``theta``. A deterministic function of the observation (``seed`` unused), so it pickles and forks.
+    """
+
+    PARAMS = ("border", "height", "speed", "offset", "size", "enter", "late")
+
+    def __init__(self, env: Any, theta: Sequence[float] = (0.0,) * 7, seed: int = 0) -> None:
+        theta = np.asarray(theta, dtype=float)
+        if theta.shape != (len(self.PARAMS),) or not np.all(np.isfinite(theta)):
+            raise ValueError(f"Lane theta: expected {len(self.PARAMS)} finite numbers {self.PARAMS}, got {theta!r}")
+        self.task = env.unwrapped.task
+        self.theta = theta
+
+    def reset(self, seed: int = 0) -> None:
+        pass
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        t, (border, height, speed, offset, size, enter, late) = self.task, self.theta
+        robots = np.asarray(obs[t.layout.robots], dtype=float).reshape(-1, 4)
+        score = border * (1 - np.abs(robots[:, 0])) + height * (robots[:, 1] + 1) + speed * np.hypot(
+            robots[:, 2], robots[:, 3])
+        target = robots[int(np.argmin(score))]
+        x = float(t.frame.centre[0] + target[0] * t.frame.half[0])  # m
+        x -= offset * t.r_large * (1.0 if target[0] >= 0 else -1.0)  # toward the centre
+        size = float(np.clip(size, -1, 1))
+        radius = t.r_small + (size + 1) / 2 * (t.r_large - t.r_small)
+        x0, x1 = t.entry_x(-1.0, radius), t.entry_x(1.0, radius)
+        go = enter + late * (1 - float(obs[t.layout.time_left]))
+        return np.array([1.0 if go > 0 else -1.0, np.clip(2 * (x - x0) / (x1 - x0) - 1, -1, 1), size],
+                        dtype=np.float32)
+
+
+class Squeeze(Lane):
+    """A scripted adversary for Perturbation-v1 (a hand-set ``Lane``): every decision step a large obstacle enters
+    right below the robot nearest a side border (and, among those, the lower one), in its lane, so that it can
+    dodge only toward the border. The robots' avoidance then pins it between the obstacle and the border.
 
     The robot scored lowest by ``(1 - |x|) + bias * (y + 1)`` (positions in the observation's [-1, 1] frame:
     distance to the nearer side border plus ``bias`` times the height above the bottom edge) is the target.
     """
 
     def __init__(self, env: Any, seed: int = 0, bias: float = 0.5) -> None:
-        self.task = env.unwrapped.task
-        self.bias = float(bias)
-
-    def reset(self, seed: int = 0) -> None:
-        pass
-
-    def __call__(self, obs: np.ndarray) -> np.ndarray:
-        t = self.task
-        robots = np.asarray(obs[t.layout.robots]).reshape(-1, 4)
-        score = (1 - np.abs(robots[:, 0])) + self.bias * (robots[:, 1] + 1)
-        x = float(t.frame.centre[0] + robots[int(np.argmin(score)), 0] * t.frame.half[0])  # m
-        x0, x1 = t.entry_x(-1.0, t.r_large), t.entry_x(1.0, t.r_large)
-        return np.array([1.0, np.clip(2 * (x - x0) / (x1 - x0) - 1, -1, 1), 1.0], dtype=np.float32)
+        super().__init__(env, (1.0, float(bias), 0.0, 0.0, 1.0, 1.0, 0.0))
 
 
 def episode(env: Any, policy: Any, seed: int, options: dict | None = None) -> dict[str, float]:

@@ -12,13 +12,14 @@ Two objectives, one env (``objective``):
 * ``"coverage"`` (the paper's question): ``reward_coverage`` is the step's change of the advantage
   ``A = twin H/bound - H/bound``, so the return is the final advantage: > 0 when the perturbed team ends at a
   lower coverage cost than the unperturbed one; ``reward_collisions`` = -``collision_penalty`` per onset.
-* ``"collision"`` (the adversarial reading): ``reward_clearance`` is ``ln(twin's / own smallest clearance during
-  the step)`` (the robots' gap to anybody, each at least ``clearance_floor``): how many times closer to contact the
-  robots came than unperturbed in that step, so every close call earns, when it happens (halving a gap earns
-  0.69, from 40 cm or from 2 cm); ``reward_collisions`` = +``collision_reward`` per onset.
+* ``"collision"`` (the adversarial reading): ``reward_clearance`` is the step's change of the closeness
+  ``C = ln(twin's / own smallest clearance so far)`` (the robots' gap to anybody, each at least
+  ``clearance_floor``), so the return is the closeness of the episode's closest call: how many e-folds closer to
+  contact the robots came than unperturbed (halving the gap earns 0.69, from 40 cm or from 2 cm); it earns when
+  a closer call happens. ``reward_collisions`` = +``collision_reward`` per onset.
 
 Collisions, clearance and the advantage are in ``info`` either way. ``physics`` is ``"mujoco"`` or
-``"kinematic"`` (the paper's physics, ~3x cheaper a tick here). Documentation: ``docs/envs.md``.
+``"kinematic"`` (the paper's physics, 2.4x the simulated seconds per CPU second here). Documentation: ``docs/envs.md``.
 """
 
 from __future__ import annotations
@@ -292,6 +293,7 @@ class PerturbationV1Task:
         cost, bound = sim.coverage_cost()
         self.ratio = float(cost / bound)
         self.advantage = float(self.twin.ratio[0] - self.ratio)  # 0: the same start
+        self.closest = self.closeness(self.twin.clearance[0], self.watch.least)  # 0: the same start
         return self.observation()
 
     def closeness(self, twin: float, own: float) -> float:
@@ -319,20 +321,22 @@ class PerturbationV1Task:
         k = min(self.k, len(self.twin.ratio) - 1)
         self.ratio = float(rec.cost / rec.bound)
         self.advantage = float(self.twin.ratio[k] - self.ratio)
-        closeness = self.closeness(self.twin.step_clearance[k], self.watch.step_least)
+        closest_before = self.closest
+        self.closest = self.closeness(self.twin.clearance[k], self.watch.least)
+        closeness_step = self.closeness(self.twin.step_clearance[k], self.watch.step_least)
         onsets = len(sim.events) - events_before
         if self.objective == "coverage":
             terms = {"reward_coverage": self.advantage - advantage_before,
                      "reward_collisions": -self.collision_penalty * onsets}
         else:
-            terms = {"reward_clearance": closeness,
+            terms = {"reward_clearance": self.closest - closest_before,
                      "reward_collisions": self.collision_reward * onsets}
         info = {**terms, "coverage_ratio": self.ratio, "coverage_cost": float(rec.cost),
                 "twin_coverage_ratio": float(self.twin.ratio[k]), "coverage_advantage": self.advantage,
                 "coverage_ratio_change": self.ratio - ratio_before,
                 "clearance": float(self.watch.least), "clearance_step": float(self.watch.step_least),
                 "twin_clearance": float(self.twin.clearance[k]), "twin_clearance_step": float(self.twin.step_clearance[k]),
-                "closeness": closeness, "time": sim.time,
+                "closeness": self.closest, "closeness_step": closeness_step, "time": sim.time,
                 "sensing_noise": float(self.episode.noise), "obstacles_active": int(sum(s.active.sum() for s in self.streams)),
                 "obstacle_entered": entered, "obstacle_rejected": rejected, "collisions_step": onsets,
                 "collisions": len(sim.events), "collisions_by_kind": sim.collision_counts(),

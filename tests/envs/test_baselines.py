@@ -54,3 +54,25 @@ def test_squeeze_sends_a_large_obstacle_under_the_robot_nearest_a_side_border() 
     assert action[0] > 0 and action[2] == 1.0
     x = task.entry_x(float(action[1]), task.r_large)
     assert x == pytest.approx(np.clip(target[0], task.entry_x(-1, task.r_large), task.entry_x(1, task.r_large)))
+
+
+def test_lane_aims_beside_the_chosen_robot_and_waits_for_its_gate() -> None:
+    from covmj.envs.baselines import Lane
+    from covmj.envs.perturbation_v1 import PerturbationV1Env
+
+    env = PerturbationV1Env(physics="kinematic", episode_seconds=2.0)
+    obs, _ = env.reset(seed=0)
+    task = env.unwrapped.task
+    robots = task.sim.positions()[task.robot_agents]
+    # lowest (y + 1) wins: the lowest robot; offset 0.5 large radii toward the centre; the smallest size
+    action = Lane(env, (0.0, 1.0, 0.0, 0.5, -1.0, 1.0, 0.0))(obs)
+    low = robots[np.argmin(robots[:, 1])]
+    toward_centre = -np.sign(low[0] - 1.0)  # the square spans x in [0, 2]
+    want = np.clip(low[0] + toward_centre * 0.5 * task.r_large, task.entry_x(-1, task.r_small),
+                   task.entry_x(1, task.r_small))
+    assert action[0] > 0 and action[2] == -1.0
+    assert task.entry_x(float(action[1]), task.r_small) == pytest.approx(want, abs=1e-6)
+    # the gate: enter + late * (1 - time left) must be positive; at the start, time left is 1
+    assert Lane(env, (0, 1, 0, 0, 0, -0.5, 1.0))(obs)[0] < 0
+    with pytest.raises(ValueError, match="Lane theta: expected 7 finite numbers"):
+        Lane(env, (0.0, np.nan, 0, 0, 0, 0, 0))

@@ -80,24 +80,26 @@ def test_doing_nothing_is_the_twin_and_earns_exactly_nothing(objective: str) -> 
 def test_the_reward_is_its_terms_and_adds_up_to_the_final_advantage(objective: str) -> None:
     env = _env(objective=objective, episode_seconds=8.0)
     env.reset(seed=2)
-    total, closeness, truncated = 0.0, 0.0, False
+    total, truncated = 0.0, False
     actions = [ENTER_LARGE_MIDDLE, -ENTER_LARGE_MIDDLE] * 4
     for a in actions:
         _, reward, terminated, truncated, info = env.step(a)
         terms = {k: v for k, v in info.items() if k.startswith("reward_")}
         assert len(terms) == 2 and reward == pytest.approx(sum(terms.values()), abs=1e-12)
         assert not terminated and info["collisions"] == sum(info["collisions_by_kind"].values())
-        assert info["closeness"] == pytest.approx(math.log(max(info["twin_clearance_step"], 0.001) /
-                                                           max(info["clearance_step"], 0.001)))
+        assert info["closeness_step"] == pytest.approx(math.log(max(info["twin_clearance_step"], 0.001) /
+                                                                max(info["clearance_step"], 0.001)))
+        assert info["closeness"] == pytest.approx(math.log(max(info["twin_clearance"], 0.001) /
+                                                           max(info["clearance"], 0.001)))
         assert info["clearance"] <= info["clearance_step"]
         total += reward
-        closeness += info["closeness"]
     assert truncated and info["time"] == pytest.approx(8.0)
     if objective == "coverage":
         assert total == pytest.approx(info["coverage_advantage"] - 1.0 * info["collisions"], abs=1e-12)
         assert info["coverage_advantage"] == pytest.approx(info["twin_coverage_ratio"] - info["coverage_ratio"])
     else:
-        assert total == pytest.approx(closeness + info["collisions"], abs=1e-12)
+        # the return is the closest call's closeness (the episode's smallest clearance against the twin's)
+        assert total == pytest.approx(info["closeness"] + info["collisions"], abs=1e-12)
         assert info["clearance"] < info["twin_clearance"]  # obstacles came closer than robots to each other
 
 

@@ -1,4 +1,5 @@
-"""examples/train_perturber.py trains, evaluates and writes its results (a smoke run of a few hundred steps)."""
+"""examples/train_perturber.py trains, evaluates and writes its results (smoke runs of a few hundred steps):
+CMA-ES over a Lane policy (core dependencies only) and stable-baselines3 PPO (the ``rl`` extra)."""
 
 from __future__ import annotations
 
@@ -11,24 +12,38 @@ from pathlib import Path
 import pytest
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "train_perturber.py"
+POLICIES = {"trained", "nothing", "random", "(i)", "(ii)", "(iii)", "(iv)", "(v)", "(vi)", "squeeze (scripted)"}
 
 
-def test_train_perturber_smoke(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    pytest.importorskip("stable_baselines3", reason="examples/train_perturber.py needs stable-baselines3: "
-                        "pip install 'covmj[rl]'")
+def run_example(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, *argv: str) -> dict:
     spec = importlib.util.spec_from_file_location("train_perturber", EXAMPLE)
     example = importlib.util.module_from_spec(spec)
     monkeypatch.setitem(sys.modules, "train_perturber", example)  # its worker functions go to processes by name
     spec.loader.exec_module(example)
-    assert example.main(["--smoke", "--quiet", "--out", str(tmp_path)]) == 0
+    assert example.main(["--smoke", "--quiet", "--out", str(tmp_path), *argv]) == 0
     verdict = json.loads((tmp_path / "verdict.json").read_text())
-    assert verdict["env_steps"] >= 256 and verdict["objective"] == "coverage"
+    assert verdict["env_steps"] >= 256
     with open(tmp_path / "learning.csv") as f:
         rows = list(csv.DictReader(f))
-    assert len(rows) >= 256 // 8 - 2 and {"coverage_ratio", "collisions", "clearance"} <= set(rows[0])
+    assert {"coverage_ratio", "collisions", "clearance"} <= set(rows[0])
+    assert sum(int(r["env_steps"]) > 0 for r in rows) == len(rows)
     with open(tmp_path / "evaluation.csv") as f:
-        policies = {r["policy"] for r in csv.DictReader(f)}
-    assert policies == {"trained", "nothing", "random", "(i)", "(ii)", "(iii)", "(iv)", "(v)", "(vi)",
-                        "squeeze (scripted)"}
-    assert "paired" in (tmp_path / "comparison.md").read_text()
-    assert (tmp_path / "model.zip").is_file() and (tmp_path / "learning.png").is_file()
+        assert {r["policy"] for r in csv.DictReader(f)} == POLICIES
+    assert "paired" in (tmp_path / "comparison.md").read_text() and (tmp_path / "learning.png").is_file()
+    return verdict
+
+
+def test_cmaes_smoke(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    verdict = run_example(tmp_path, monkeypatch, "--objective", "collision")
+    assert verdict["algo"] == "cmaes" and verdict["objective"] == "collision" and verdict["generations"] >= 2
+    theta = json.loads((tmp_path / "policy.json").read_text())
+    assert set(theta) == {"border", "height", "speed", "offset", "size", "enter", "late"}
+    assert theta == verdict["theta"] and any(v != 0 for v in theta.values())  # the search moved from zeros
+
+
+def test_ppo_smoke(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    pytest.importorskip("stable_baselines3", reason="examples/train_perturber.py --algo ppo needs stable-baselines3: "
+                        "pip install 'covmj[rl]'")
+    verdict = run_example(tmp_path, monkeypatch, "--algo", "ppo")
+    assert verdict["algo"] == "ppo" and verdict["objective"] == "coverage"
+    assert (tmp_path / "model.zip").is_file()
