@@ -599,7 +599,7 @@ def test_the_python_doors_refuse_what_they_would_misread(tmp_path: Path) -> None
     with pytest.raises(ScenarioError, match=r"^scenario: expected a scenario file or the name of a bundled one, "
                                             r"got None$"):
         load_scenario(None)
-    with pytest.raises(ValueError, match=r"^extra: expected one of video\.mp4, got '\.\./x'$"):
+    with pytest.raises(ValueError, match=r"^extra: expected one of video\.mp4, scenario\.toml, got '\.\./x'$"):
         Result(summary={}, series={}).write(tmp_path / "r", extra={"../x": tmp_path / "missing"})
     assert list(tmp_path.iterdir()) == []
     with pytest.raises(ValueError, match=r"^series seed: expected plain numbers or strings"):

@@ -1,4 +1,5 @@
-"""Baseline policies: the paper's perturbation cases (i)-(vi) inside Perturbation-v0, and a random one.
+"""Baseline policies: the paper's perturbation cases (i)-(vi) inside Perturbation-v0, a random one, doing nothing,
+and (Perturbation-v1) ``Lane``, a policy of seven numbers, and ``Squeeze``, a scripted adversary among them.
 
 ``PaperCase(env, "iv")`` replays case (iv) of ``scenarios/perturbation.toml`` through the env's action:
 the case's sensing noise, and obstacles of the case's size entering at the case's rate from
@@ -12,7 +13,7 @@ an env episode is the case's perturbation process, not a bitwise replay of ``cov
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
@@ -104,9 +105,76 @@ class RandomPolicy:
         return self.space.sample()
 
 
-def episode(env: Any, policy: Any, seed: int) -> dict[str, float]:
-    """Run one episode; return its return, final H / bound, collisions and steps."""
-    obs, _ = env.reset(seed=seed)
+class DoNothing:
+    """No obstacle ever enters (and, in Perturbation-v0, the lowest noise): the unperturbed episode."""
+
+    def __init__(self, env: Any, seed: int = 0) -> None:
+        self.size = env.action_space.shape[0]
+
+    def reset(self, seed: int = 0) -> None:
+        pass
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        return -np.ones(self.size, dtype=np.float32)
+
+
+class Lane:
+    """A Perturbation-v1 policy of seven numbers ``theta`` (``Lane.PARAMS``): each decision step it picks one robot
+    and may enter an obstacle in that robot's lane, below it, so that the robot must dodge sideways.
+
+    Positions and velocities are the observation's (the mission space mapped onto [-1, 1], velocities over the
+    top speed). The target is the robot of lowest score ``border (1 - |x|) + height (y + 1) + speed |v|``; the
+    entry x is its x moved ``offset`` large radii toward the centre (> 0: its way out is toward the border it is
+    nearest); ``size`` is the action's size in [-1, 1]; an obstacle enters when ``enter + late (1 - time left)``
+    is positive. ``examples/train_perturber.py`` learns ``theta`` with CMA-ES; ``Squeeze`` is one hand-set
+    ``theta``. A deterministic function of the observation (``seed`` unused), so it pickles and forks.
+    """
+
+    PARAMS = ("border", "height", "speed", "offset", "size", "enter", "late")
+
+    def __init__(self, env: Any, theta: Sequence[float] = (0.0,) * 7, seed: int = 0) -> None:
+        theta = np.asarray(theta, dtype=float)
+        if theta.shape != (len(self.PARAMS),) or not np.all(np.isfinite(theta)):
+            raise ValueError(f"Lane theta: expected {len(self.PARAMS)} finite numbers {self.PARAMS}, got {theta!r}")
+        self.task = env.unwrapped.task
+        self.theta = theta
+
+    def reset(self, seed: int = 0) -> None:
+        pass
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        t, (border, height, speed, offset, size, enter, late) = self.task, self.theta
+        robots = np.asarray(obs[t.layout.robots], dtype=float).reshape(-1, 4)
+        score = border * (1 - np.abs(robots[:, 0])) + height * (robots[:, 1] + 1) + speed * np.hypot(
+            robots[:, 2], robots[:, 3])
+        target = robots[int(np.argmin(score))]
+        x = float(t.frame.centre[0] + target[0] * t.frame.half[0])  # m
+        x -= offset * t.r_large * (1.0 if target[0] >= 0 else -1.0)  # toward the centre
+        size = float(np.clip(size, -1, 1))
+        radius = t.r_small + (size + 1) / 2 * (t.r_large - t.r_small)
+        x0, x1 = t.entry_x(-1.0, radius), t.entry_x(1.0, radius)
+        go = enter + late * (1 - float(obs[t.layout.time_left]))
+        return np.array([1.0 if go > 0 else -1.0, np.clip(2 * (x - x0) / (x1 - x0) - 1, -1, 1), size],
+                        dtype=np.float32)
+
+
+class Squeeze(Lane):
+    """A scripted adversary for Perturbation-v1 (a hand-set ``Lane``): every decision step a large obstacle enters
+    right below the robot nearest a side border (and, among those, the lower one), in its lane, so that it can
+    dodge only toward the border. The robots' avoidance then pins it between the obstacle and the border.
+
+    The robot scored lowest by ``(1 - |x|) + bias * (y + 1)`` (positions in the observation's [-1, 1] frame:
+    distance to the nearer side border plus ``bias`` times the height above the bottom edge) is the target.
+    """
+
+    def __init__(self, env: Any, seed: int = 0, bias: float = 0.5) -> None:
+        super().__init__(env, (1.0, float(bias), 0.0, 0.0, 1.0, 1.0, 0.0))
+
+
+def episode(env: Any, policy: Any, seed: int, options: dict | None = None) -> dict[str, float]:
+    """Run one episode (``options`` go to ``reset``); return its return, final H / bound, collisions, steps and,
+    from Perturbation-v1, the final advantage over the twin and the smallest clearance."""
+    obs, _ = env.reset(seed=seed, options=options)
     policy.reset(seed)
     total, steps, info = 0.0, 0, {}
     while True:
@@ -115,5 +183,9 @@ def episode(env: Any, policy: Any, seed: int) -> dict[str, float]:
         steps += 1
         if terminated or truncated:
             break
-    return {"return": total, "final_ratio": float(info["coverage_ratio"]), "collisions": float(info["collisions"]),
-            "steps": steps}
+    out = {"return": total, "final_ratio": float(info["coverage_ratio"]), "collisions": float(info["collisions"]),
+           "steps": steps}
+    for key in ("coverage_advantage", "clearance", "twin_coverage_ratio"):
+        if key in info:
+            out[key] = float(info[key])
+    return out

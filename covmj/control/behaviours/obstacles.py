@@ -122,6 +122,7 @@ class ObstacleStream(Behaviour):
             for k, (t, x, speed) in enumerate(entries):
                 key = f"obstacles.schedule.{name}[{k}]"
                 checks.require(t >= 0, key, f"expected an entry time >= 0 s, got {t:g}")
+                checks.duration(t, key)  # and within the scenario's limit on times
                 checks.require(x0 <= x <= x1, key, f"expected an entry x in [{x0:.4g}, {x1:.4g}] m (inside "
                                f"obstacles.edge_margin for radius {team.radius:g} m), got {x:g}")
                 checks.require(0 < speed <= config.speed, key,
