@@ -6,8 +6,9 @@ Main entry points::
     result = covmj.run(scenario, seed=0, avoidance=True)  # -> covmj.recorder.Result
     result.summary["collisions"]["total"]
 
-Importing covmj has no side effects: it never sets ``MUJOCO_GL``. For headless video set
-``MUJOCO_GL=egl`` (or ``osmesa``) in your environment before mujoco is first imported. The physics
+Importing covmj has no side effects: it never sets ``MUJOCO_GL``. A video with ``MUJOCO_GL`` unset on a
+machine without a display renders through EGL (what ``MUJOCO_GL=egl`` picks); elsewhere set ``MUJOCO_GL``
+(``egl``, ``osmesa``, ``glfw``) in your environment before mujoco is first imported. The physics
 half (``run``, ``Simulation``, ``World``) is imported lazily, so the controller layer
 (``covmj.control.coverage``, ``covmj.control.orca``, ...) can be used without loading MuJoCo.
 """

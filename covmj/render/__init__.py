@@ -4,7 +4,7 @@
 ``RenderError`` (``frames``), ``VideoOptions``, ``MAX_FPS`` and ``CAMERAS`` (``options``) are importable
 from here, each loaded on first use: the options and the pure parts import without MuJoCo. What a video
 shows of each team comes from its behaviour (``covmj.control.behaviours.view``); nothing here names one.
-Set ``MUJOCO_GL`` before rendering.
+Set ``MUJOCO_GL`` before rendering (unset without a display: EGL, ``frames._headless_default``).
 """
 
 from __future__ import annotations

@@ -44,13 +44,28 @@ def _first_sentence(text: str, most: int = 300) -> str:
     return sentence if len(sentence) <= most else sentence[:most].rsplit(" ", 1)[0] + " ..."
 
 
+def _headless_default() -> bool:
+    """Whether to render through EGL although ``MUJOCO_GL`` is unset: no display to open a window on (MuJoCo's
+    own default, GLFW, cannot start then) and PyOpenGL not yet bound to another platform in this process."""
+    if os.environ.get("MUJOCO_GL") or os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"):
+        return False
+    return os.environ.get("PYOPENGL_PLATFORM", "egl").lower() == "egl" and (
+        "OpenGL" not in sys.modules or "mujoco.egl" in sys.modules)
+
+
 def _gl_context(width: int, height: int, model: mujoco.MjModel) -> tuple[Any, mujoco.MjrContext]:
-    backend = os.environ.get("MUJOCO_GL", "unset")
+    headless = _headless_default()
+    backend = os.environ.get("MUJOCO_GL", "unset") + (", no display: tried EGL" if headless else "")
     cause, hook = None, sys.unraisablehook
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # glfw warns on stderr before failing; the error says it all
-            context = mujoco.GLContext(width, height)
+            if headless:  # what MUJOCO_GL=egl would pick; a video needs no setting on a headless machine
+                from mujoco.egl import GLContext as HeadlessContext
+
+                context = HeadlessContext(width, height)
+            else:
+                context = mujoco.GLContext(width, height)
             context.make_current()
             mjr = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100)
     except Exception as err:  # each backend fails its own way (FatalError, NullFunctionError, RuntimeError...)

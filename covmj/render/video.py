@@ -14,8 +14,9 @@ its behaviour: its ``View`` (colours, legend, floor patches) and its drawings re
 is drawn (``covmj.render.recorded``).
 
 Rendering needs an OpenGL context: set ``MUJOCO_GL`` (``egl`` headless, ``osmesa`` software, ``glfw`` with
-a display) before the first ``import mujoco`` of the process. covmj never sets it for you; without a
-working backend ``RenderError`` says so in one line.
+a display) before the first ``import mujoco`` of the process. covmj never sets it for you; left unset on a
+machine without a display, frames are rendered through EGL (MuJoCo's own default, GLFW, needs a window); without
+a working backend ``RenderError`` says so in one line.
 """
 
 from __future__ import annotations

@@ -217,6 +217,18 @@ def test_a_kinematic_run_re_renders_as_it_was_drawn_live_and_its_caption_says_so
     assert shown.startswith("perturbation case vi (kinematic)")
 
 
+def test_without_mujoco_gl_and_without_a_display_a_video_renders_through_egl(egl, tmp_path: Path) -> None:
+    env = {k: v for k, v in _env().items() if k not in ("MUJOCO_GL", "DISPLAY", "WAYLAND_DISPLAY",
+                                                         "PYOPENGL_PLATFORM")}
+    p = subprocess.run([sys.executable, "-m", "covmj", "run", "recharging", "--duration", "1", "--quiet", "--video",
+                        "--out", str(tmp_path)], capture_output=True, text=True, timeout=600, env=env, cwd=ROOT)
+    assert p.returncode == 0, p.stderr[-1000:]
+    import imageio.v3 as iio
+
+    frames = iio.imread(tmp_path / "video.mp4")
+    assert frames.ndim == 4 and frames.shape[0] > 1 and frames.std() > 1.0  # drawn frames, not blank
+
+
 @pytest.mark.parametrize("backend", ["glfw", "no-such-gl"])
 def test_no_opengl_backend_is_one_line_naming_mujoco_gl(tmp_path: Path, backend: str) -> None:
     # glfw without a display cannot start; an unknown name makes ``import mujoco`` itself refuse.
