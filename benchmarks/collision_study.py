@@ -143,7 +143,7 @@ def report(rows: list[dict[str, Any]], window: float = 2.0) -> str:
         seeds = sorted(r["seed"] for r in rs)
         kinds, causes = Counter(), Counter()
         for r in rs:
-            kinds.update(r["by_kind"])
+            kinds.update({k: v for k, v in r["by_kind"].items() if v})  # those that occur
             causes.update({k: v for k, v in r["by_cause"].items() if v})
         contact = sum(r["total"] > 0 for r in rs)
         rr = sum(r["by_kind"].get("robot-robot", 0) > 0 for r in rs)
