@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from covmj import atomic
-from covmj.experiments import runs, store
+from covmj.experiments import archive, store
 from covmj.experiments.sweep import run_sweep
 from covmj.experiments.tasks import expand
 
@@ -158,14 +158,13 @@ def test_a_diverged_run_is_not_a_complete_one(tmp_path: Path, instant) -> None:
     path = store.run_dir(tmp_path, tasks[0].id) / "summary.json"
     summary = json.loads(path.read_text())
     path.write_text(json.dumps({**summary, "status": "diverged", "error": "the physics diverged at t = 0.4 s"}))
-    groups, failed = runs.load(tmp_path)
-    assert sum(len(g.runs) for g in groups) == 2
-    assert [(f["task"]["id"], f["error"]) for f in failed] == [(tasks[0].id,
-                                                                 "diverged: the physics diverged at t = 0.4 s")]
     run_sweep(tasks, tmp_path, instant(), quiet=True)
     with open(tmp_path / "runs.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     assert [(r["status"], r["error"]) for r in rows][0] == ("diverged", "the physics diverged at t = 0.4 s")
+    groups, failed = archive.load(tmp_path)  # what the report reads: the diverged run is not among the complete
+    assert sum(len(g.runs) for g in groups) == 2
+    assert [(f["id"], f["status"]) for f in failed] == [(tasks[0].id, "diverged")]
 
 
 def test_an_edited_scenario_is_not_mixed_into_its_earlier_runs(tmp_path: Path, instant) -> None:
