@@ -10,8 +10,6 @@ draws the episode and ``covmj run DIR/scenario.toml`` runs it again.
 from __future__ import annotations
 
 import copy
-import json
-import math
 import sys
 import tempfile
 from pathlib import Path
@@ -20,13 +18,14 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from covmj.scenario import Scenario, ScenarioError, resolve_path, scenario_from_dict
+from covmj.scenario.writing import toml_text
 
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover
     import tomli as tomllib
 
-__all__ = ["bundled_table", "episode_table", "scenario_of", "toml_text", "write_run"]
+__all__ = ["bundled_table", "episode_table", "scenario_of", "write_run"]
 
 
 def bundled_table(name: str = "perturbation") -> dict[str, Any]:
@@ -76,60 +75,6 @@ def scenario_of(table: Mapping[str, Any], where: str) -> Scenario:
         return scenario_from_dict(table, where=where)
     except ScenarioError as err:
         raise ValueError(str(err)) from None
-
-
-# ------------------------------------------------------------------ TOML out (the few types a scenario holds)
-def toml_text(table: Mapping[str, Any], header: str = "") -> str:
-    """``table`` as TOML: scalars, arrays, tables and arrays of tables; floats exactly (``repr``)."""
-    lines = [f"# {line}" for line in header.splitlines()]
-    _table(lines, (), table)
-    return "\n".join(lines).lstrip("\n") + "\n"
-
-
-def _table(lines: list[str], path: tuple[str, ...], table: Mapping[str, Any]) -> None:
-    scalars = {k: v for k, v in table.items() if not _is_table(v) and not _is_table_array(v)}
-    if path and (scalars or not any(_is_table(v) or _is_table_array(v) for v in table.values())):
-        lines += ["", f"[{'.'.join(map(_key, path))}]"]
-    lines += [f"{_key(k)} = {_value(v)}" for k, v in scalars.items()]
-    for k, v in table.items():
-        if _is_table(v):
-            _table(lines, (*path, k), v)
-    for k, v in table.items():
-        if _is_table_array(v):
-            for item in v:
-                lines += ["", f"[[{'.'.join(map(_key, (*path, k)))}]]"]
-                lines += [f"{_key(kk)} = {_value(vv)}" for kk, vv in item.items()]
-
-
-def _is_table(v: Any) -> bool:
-    return isinstance(v, Mapping)
-
-
-def _is_table_array(v: Any) -> bool:
-    return isinstance(v, list) and bool(v) and all(isinstance(x, Mapping) for x in v)
-
-
-def _key(k: str) -> str:
-    return k if k and all(c.isalnum() or c in "_-" for c in k) else json.dumps(k)
-
-
-def _value(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, (int, np.integer)):
-        return str(int(v))
-    if isinstance(v, (float, np.floating)):
-        v = float(v)
-        if not math.isfinite(v):
-            raise ValueError(f"toml: expected finite numbers, got {v!r}")
-        return repr(v)
-    if isinstance(v, str):
-        return json.dumps(v, ensure_ascii=False)  # JSON's escapes are TOML's basic-string escapes
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_value(x) for x in v) + "]"
-    if isinstance(v, Mapping):
-        return "{" + ", ".join(f"{_key(k)} = {_value(x)}" for k, x in v.items()) + "}"
-    raise TypeError(f"toml: cannot write {type(v).__name__}")
 
 
 def write_run(result: Any, table: Mapping[str, Any], out_dir: str | Path, header: str = "") -> Path:
