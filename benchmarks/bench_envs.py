@@ -1,6 +1,7 @@
 """The Perturbation envs: baselines' returns over seeds, and env steps per second, v0 beside v1 under both plants.
 
-    python benchmarks/bench_envs.py [--seeds N] [--skip-baselines] [--skip-speed] [--update-docs]
+    python benchmarks/bench_envs.py [--seeds N] [--draws K] [--skip-baselines] [--skip-speed] [--skip-shares]
+                                    [--update-docs]
 
 Baselines, over seeds 0..N-1 (default arguments, 40 s episodes):
 
@@ -13,6 +14,9 @@ Baselines, over seeds 0..N-1 (default arguments, 40 s episodes):
   contact. Then the spread test of the issue: for each
   fixed policy, the standard deviation of its return across starts against the difference between the
   do-nothing and the random mean returns, for v0 and for v1.
+* The start's share of that spread (v1, kinematic): random actions and the paper's obstacle processes
+  (``PaperCase``, several draws of the entry places on each converged team), each episode's return split
+  into the spread within a start (the draws) and between starts (one-way random-effects ANOVA).
 
 Speed, in one run on one core: env steps per second (CPU seconds, ``time.process_time``, robust to a shared
 machine, and wall seconds) of Perturbation-v0 (MuJoCo) and Perturbation-v1 under MuJoCo and the kinematic
@@ -93,6 +97,40 @@ def spread(name: str, returns: dict[str, list[float]]) -> str:
             f"(largest, {worst}: {_sd(returns[worst]):.4f}, {_sd(returns[worst]) / gap:.2g} × the gap) |")
 
 
+def start_share(seeds: int, draws: int) -> str:
+    """How much of a policy's return spread is the start: ``draws`` episodes per converged team (random: the action
+    draws; a paper case: the entry places), seeds 0..``seeds``-1, kinematic, coverage objective. Within a start:
+    the pooled sd over its draws; between starts: the random-effects sd of the start means, sqrt(max(0, var of
+    the means - within variance / draws))."""
+    env = gymnasium.make("covmj/Perturbation-v1", physics="kinematic")
+    gap: float | None = None
+    lines = ["| policy | sd of the return, all episodes | within a start (its draws) | between starts (the start's "
+             "share) | the start's share within the gap |", "|---|---|---|---|---|"]
+    policies = [("random", RandomPolicy(env))] + [(f"({c})", PaperCase(env, c)) for c in ("iii", "iv", "v", "vi")]
+    nothing = [episode(env, DoNothing(env), seed)["return"] for seed in range(seeds)]
+    for label, policy in policies:
+        returns = np.empty((seeds, draws))
+        for seed in range(seeds):
+            for k in range(draws):
+                obs, _ = env.reset(seed=seed)
+                policy.reset(1000 * k + seed)
+                total, truncated = 0.0, False
+                while not truncated:
+                    obs, reward, _, truncated, _ = env.step(policy(obs))
+                    total += reward
+                returns[seed, k] = total
+        if label == "random":
+            gap = abs(float(np.mean(nothing)) - float(returns.mean()))
+        within = float(np.sqrt(returns.var(axis=1, ddof=1).mean()))
+        between = float(np.sqrt(max(0.0, returns.mean(axis=1).var(ddof=1) - within**2 / draws)))
+        lines.append(f"| {label} | {returns.std(ddof=1):.4f} | {within:.4f} | {between:.4f} | "
+                     f"{'yes' if between <= gap else 'no'} ({between / gap:.2g} × the gap {gap:.4f}) |")
+        print(lines[-1], flush=True)
+    env.close()
+    return "\n".join(lines) + (f"\n\n(n = {seeds} starts (seeds 0–{seeds - 1}) × {draws} draws per policy; the gap: "
+                               f"do-nothing's mean return against random's over all its episodes.)")
+
+
 def speed(episodes: int = 3) -> str:
     lines = ["| env (plant) | env steps / CPU s | env steps / wall s | simulated s / CPU s | reset, new seed (CPU s) "
              "| reset, cached seed (CPU s) |", "|---|---|---|---|---|---|"]
@@ -146,6 +184,8 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=10)
     parser.add_argument("--skip-baselines", action="store_true")
     parser.add_argument("--skip-speed", action="store_true")
+    parser.add_argument("--skip-shares", action="store_true", help="skip the start's share of the spread")
+    parser.add_argument("--draws", type=int, default=6, help="draws per start for the start's share")
     parser.add_argument("--update-docs", action="store_true", help="write the tables into docs/envs.md")
     args = parser.parse_args()
     tables = {}
@@ -166,6 +206,8 @@ def main() -> None:
             spread("v0 (MuJoCo)", v0), spread("v1 (MuJoCo)", v1m), spread("v1 (kinematic)", v1k),
             spread("v1 (kinematic, acting 40 s)", v1t), spread("v1 (kinematic), objective collision", v1c)])
         print(tables["spread"])
+    if not args.skip_shares:
+        tables["start-share"] = start_share(args.seeds, args.draws)
     if args.update_docs:
         update_docs(tables)
 

@@ -1,6 +1,8 @@
 """Train a perturber on covmj/Perturbation-v1 (kinematic plant), evaluate it under MuJoCo on held-out seeds.
 
     MUJOCO_GL=egl python examples/train_perturber.py --objective collision --out runs/perturber   # ~25 min, 2 cores
+    MUJOCO_GL=egl python examples/train_perturber.py --objective coverage --rehearse 4 --minutes 10 \
+        --eval-seed-start 2000 --out runs/perturber-coverage                                      # ~23 min
     python examples/train_perturber.py --smoke --out /tmp/smoke                                   # seconds
     pip install 'covmj[rl]'; python examples/train_perturber.py --algo ppo ...   # stable-baselines3 PPO instead
 
@@ -15,14 +17,17 @@ What it does, in order (every number lands in ``--out``):
    row per training episode (env steps, minutes, return, final H/bound, advantage over the twin, collisions,
    smallest clearance); ``learning.png``.
 2. The trained policy (deterministic), do-nothing, random, the paper's cases (i)-(vi) (``reset(options=
-   {"case": ...})`` with no policy entries) and the scripted ``Squeeze`` on the held-out seeds ``1000 ..``,
-   under MuJoCo and under the kinematic plant: ``evaluation.csv`` (a row per policy, plant and seed) and
-   ``comparison.md`` (paired differences on the same seeds: mean, 95 % t-interval, paired t-test and Wilcoxon
-   p; runs with contact, with exact Clopper-Pearson intervals and McNemar's exact test; the kinematic-to-MuJoCo
-   gap of the trained policy).
-3. One held-out episode of the trained policy under MuJoCo as a run folder ``episode/`` (``covmj render`` draws
-   it, ``covmj run episode/scenario.toml`` runs it again) and its video ``episode/video.mp4`` (needs an OpenGL
-   backend: ``MUJOCO_GL=egl``).
+   {"case": ...})`` with no policy entries) and the scripted ``Squeeze`` on the held-out seeds
+   ``--eval-seed-start ..`` (1000 ..), under MuJoCo and under the kinematic plant; with ``--rehearse D`` also the
+   ``rehearsal`` perturber (``covmj.envs.rehearsal.Rehearsal``: at the start of each episode it rehearses the
+   trained policy and D draws of each of the paper's obstacle processes (iii)-(vi) on a kinematic copy of the
+   env from the observed start, ``--rehearsals`` times each, and plays the best), which is then the perturber
+   judged. ``evaluation.csv`` (a row per policy, plant and seed) and ``comparison.md`` (paired differences on the
+   same seeds: mean, 95 % t-interval, paired t-test and Wilcoxon p; runs with contact, with exact
+   Clopper-Pearson intervals and McNemar's exact test; the kinematic-to-MuJoCo gap of the judged perturber).
+3. One held-out episode of the judged perturber under MuJoCo as a run folder ``episode/`` (``covmj render``
+   draws it, ``covmj run episode/scenario.toml`` runs it again) and its video ``episode/video.mp4`` (needs an
+   OpenGL backend: ``MUJOCO_GL=egl``).
 """
 
 from __future__ import annotations
@@ -34,6 +39,7 @@ import multiprocessing
 import os
 import sys
 import time
+from functools import partial
 from pathlib import Path
 from typing import Any, Callable
 
@@ -42,6 +48,7 @@ import numpy as np
 
 import covmj  # noqa: F401  (registers the ids)
 from covmj.envs.baselines import DoNothing, Lane, RandomPolicy, Squeeze, episode, paper_cases
+from covmj.envs.rehearsal import Rehearsal
 
 ENV_ID = "covmj/Perturbation-v1"
 LOG_KEYS = ("coverage_ratio", "coverage_advantage", "collisions", "clearance")
@@ -282,6 +289,21 @@ class Trained:
 
 
 _TRAINED: Any = None  # the policy the evaluation workers inherit (forked)
+_REHEARSE: tuple[int, int] = (0, 3)  # --rehearse, --rehearsals (forked with the workers)
+REHEARSED = "rehearsal"
+
+
+def rehearsal(env: Any, trained: Any, draws: int, rehearsals: int) -> Rehearsal:
+    """The rehearsing perturber: the trained policy (a ``Lane``'s numbers) and ``draws`` programs of each of the
+    paper's obstacle processes, rehearsed on a kinematic copy of ``env``."""
+    lane = isinstance(trained, Lane)
+    return Rehearsal.paper_programs(env, draws, extra=[partial(Lane, theta=trained.theta)] if lane else [],
+                                    extra_names=["trained"] if lane else [], rehearsals=rehearsals)
+
+
+def judged(args: argparse.Namespace) -> str:
+    """The perturber the target is judged on: the rehearsal when there is one, else the trained policy."""
+    return REHEARSED if args.rehearse else "trained"
 
 
 def _evaluate(job: tuple[dict, int]) -> list[dict]:
@@ -289,24 +311,29 @@ def _evaluate(job: tuple[dict, int]) -> list[dict]:
     kwargs, seed = job
     physics = kwargs["physics"]
     env = gymnasium.make(ENV_ID, **kwargs)
-    policies = [("trained", _TRAINED, None), ("nothing", DoNothing(env), None), ("random", RandomPolicy(env), None)]
+    draws, rehearsals = _REHEARSE
+    policies = [(REHEARSED, rehearsal(env, _TRAINED, draws, rehearsals), None)] if draws else []
+    policies += [("trained", _TRAINED, None), ("nothing", DoNothing(env), None), ("random", RandomPolicy(env), None)]
     policies += [(f"({c})", DoNothing(env), {"case": c}) for c in paper_cases()]
     policies += [("squeeze (scripted)", Squeeze(env), None)]  # a hand-written adversary, for reference
     rows = []
     for name, policy, options in policies:
         r = episode(env, policy, seed, options)
+        played = isinstance(policy, Rehearsal)  # what it chose, and the mean return it rehearsed for it
         rows.append({"physics": physics, "seed": seed, "policy": name, "return": r["return"],
                      "final_ratio": r["final_ratio"], "advantage": r["coverage_advantage"],
-                     "collisions": r["collisions"], "clearance": r["clearance"]})
+                     "collisions": r["collisions"], "clearance": r["clearance"],
+                     "played": policy.chosen_name if played else "",
+                     "rehearsed": (0.0 if policy.chosen is None else float(policy.scores[policy.chosen].mean()))
+                     if played else ""})
     env.close()
     return rows
 
 
 def evaluate(args: argparse.Namespace, trained: Any, out: Path) -> list[dict]:
-    global _TRAINED
-    _TRAINED = trained
-    jobs = [(env_args(args, physics), seed) for physics in args.eval_physics
-            for seed in range(1000, 1000 + args.eval_seeds)]
+    global _TRAINED, _REHEARSE
+    _TRAINED, _REHEARSE = trained, (args.rehearse, args.rehearsals)
+    jobs = [(env_args(args, physics), seed) for physics in args.eval_physics for seed in eval_seeds(args)]
     rows: list[dict] = []
     with multiprocessing.get_context("fork").Pool(args.workers) as pool:
         for k, done in enumerate(pool.imap(_evaluate, jobs)):
@@ -341,37 +368,45 @@ def target_met(objective: str, policy: str, clearance: Any, contact_p: float, mo
     return (clearance.diff.mean < 0 and clearance.t_p < 0.05) or (more_contact and contact_p < 0.05)
 
 
+def eval_seeds(args: argparse.Namespace) -> range:
+    return range(args.eval_seed_start, args.eval_seed_start + args.eval_seeds)
+
+
 def compare(args: argparse.Namespace, rows: list[dict], learned: dict, out: Path) -> str:
     from covmj.experiments.stats import clopper_pearson, format_p, paired
 
     metric = "final_ratio" if args.objective == "coverage" else "clearance"
-    lines = [f"# Trained perturber ({args.objective}) against the baselines, paired on held-out seeds",
+    me, held = judged(args), eval_seeds(args)
+    how = (f" The judged perturber is `{REHEARSED}`: each episode it rehearses the trained policy and "
+           f"{args.rehearse} draw(s) of each of the paper's obstacle processes (iii)-(vi), each {args.rehearsals} time(s), on a "
+           f"kinematic copy of the env from the observed start and plays the best." if args.rehearse else "")
+    lines = [f"# Perturber ({args.objective}) against the baselines, paired on held-out seeds",
              "", f"Training ({learned['algo']}): {learned['env_steps']} env steps ({learned['episodes']} episodes) in "
              f"{learned['minutes']:.1f} min wall on the kinematic plant; seeds 0-{args.train_seeds - 1} for "
-             f"training, 1000-{999 + args.eval_seeds} held out. Each row: n = {args.eval_seeds} held-out seeds, "
-             f"one episode each; differences are trained - policy on the same seed (paired t-test and Wilcoxon "
+             f"training, {held.start}-{held.stop - 1} held out.{how} Each row: n = {len(held)} held-out seeds, "
+             f"one episode each; differences are {me} - policy on the same seed (paired t-test and Wilcoxon "
              f"signed-rank p, two-sided); runs with contact: exact Clopper-Pearson 95 % interval, McNemar's exact "
-             f"test against the trained policy's runs.", ""]
+             f"test against {me}'s runs.", ""]
     verdicts = {}
     for physics in args.eval_physics:
         by: dict = {}
         for r in rows:
             if r["physics"] == physics:
                 by.setdefault(r["policy"], {})[r["seed"]] = r
-        seeds = sorted(by["trained"])
+        seeds = sorted(by[me])
         col = lambda p, k: np.array([by[p][s][k] for s in seeds], dtype=float)  # noqa: E731
         lines += [f"## {physics}", "", "| policy | final H/bound | advantage over twin | smallest clearance (m) | "
-                  f"runs with contact [95 %] | trained - policy ({metric}) [95 %] | t-test p | Wilcoxon p | "
+                  f"runs with contact [95 %] | {me} - policy ({metric}) [95 %] | t-test p | Wilcoxon p | "
                   "McNemar p (contact) |", "|---|---|---|---|---|---|---|---|---|"]
         ok = True
-        mine = col("trained", "collisions") > 0
+        mine = col(me, "collisions") > 0
         for p in by:
             ratio, adv, clear = col(p, "final_ratio"), col(p, "advantage"), col(p, "clearance")
             contact = col(p, "collisions") > 0
             runs = clopper_pearson(int(contact.sum()), len(seeds))
             cells = ["", "", "", ""]
-            if p != "trained":
-                c_ratio, c_clear = paired(col("trained", "final_ratio"), ratio), paired(col("trained", "clearance"), clear)
+            if p != me:
+                c_ratio, c_clear = paired(col(me, "final_ratio"), ratio), paired(col(me, "clearance"), clear)
                 c = c_ratio if metric == "final_ratio" else c_clear
                 contact_p = mcnemar_p(mine, contact)
                 cells = [f"{c.diff.mean:+.5f} [{c.diff.low:+.5f}, {c.diff.high:+.5f}]", format_p(c.t_p),
@@ -383,13 +418,15 @@ def compare(args: argparse.Namespace, rows: list[dict], learned: dict, out: Path
         verdicts[physics] = bool(ok)
         wanted = ("below do-nothing and every paper case in final H/bound" if args.objective == "coverage" else
                   "below random and case (vi) in smallest clearance, or more runs with contact")
-        lines += ["", f"Target met under {physics}: {'yes' if ok else 'no'} (trained {wanted}, p < 0.05).", ""]
+        lines += ["", f"Target met under {physics}: {'yes' if ok else 'no'} ({me} {wanted}, p < 0.05).", ""]
+        if args.rehearse:
+            lines += [rehearsal_summary([by[REHEARSED][s] for s in seeds], physics), ""]
     if {"kinematic", "mujoco"} <= set(args.eval_physics):
         key = "advantage" if args.objective == "coverage" else "clearance"
-        k = np.array([r[key] for r in rows if r["physics"] == "kinematic" and r["policy"] == "trained"])
-        m = np.array([r[key] for r in rows if r["physics"] == "mujoco" and r["policy"] == "trained"])
+        k = np.array([r[key] for r in rows if r["physics"] == "kinematic" and r["policy"] == me])
+        m = np.array([r[key] for r in rows if r["physics"] == "mujoco" and r["policy"] == me])
         c = paired(m, k)
-        lines += [f"Kinematic-to-MuJoCo gap of the trained policy's {key}: {k.mean():+.5f} (kinematic) -> "
+        lines += [f"Kinematic-to-MuJoCo gap of {me}'s {key}: {k.mean():+.5f} (kinematic) -> "
                   f"{m.mean():+.5f} (MuJoCo), paired difference {c.diff.mean:+.5f} [{c.diff.low:+.5f}, "
                   f"{c.diff.high:+.5f}], t-test p {format_p(c.t_p)}.", ""]
     text = "\n".join(lines)
@@ -397,6 +434,22 @@ def compare(args: argparse.Namespace, rows: list[dict], learned: dict, out: Path
     (out / "verdict.json").write_text(json.dumps({"objective": args.objective, "target_met": verdicts,
                                                   **{k: v for k, v in learned.items() if k != "rows"}}, indent=2))
     return text
+
+
+def rehearsal_summary(rows: list[dict], physics: str) -> str:
+    """What the rehearsal played on the held-out seeds (by kind: the trained policy, a paper case's draws, nothing)
+    and its rehearsed (kinematic model) against its realised return, paired."""
+    from covmj.experiments.stats import format_p, paired
+
+    kinds: dict[str, int] = {}
+    for r in rows:
+        kind = r["played"].split(" #")[0]
+        kinds[kind] = kinds.get(kind, 0) + 1
+    played = ", ".join(f"{kind} on {n}" for kind, n in sorted(kinds.items(), key=lambda kv: -kv[1]))
+    c = paired(np.array([r["return"] for r in rows]), np.array([r["rehearsed"] for r in rows], dtype=float))
+    return (f"Under {physics} the rehearsal played: {played} (of {len(rows)} seeds). Its return, realised - "
+            f"rehearsed on the model: {c.diff.mean:+.5f} [{c.diff.low:+.5f}, {c.diff.high:+.5f}], t-test p "
+            f"{format_p(c.t_p)} (rehearsed mean {c.mean_b:+.5f}).")
 
 
 def plot(rows: list[dict], out: Path, objective: str, algo: str) -> None:
@@ -433,7 +486,8 @@ def plot(rows: list[dict], out: Path, objective: str, algo: str) -> None:
 
 def film(args: argparse.Namespace, trained: Any, out: Path) -> Path | None:
     env = gymnasium.make(ENV_ID, **env_args(args, "mujoco"))
-    episode(env, trained, 1000)
+    policy = rehearsal(env, trained, args.rehearse, args.rehearsals) if args.rehearse else trained
+    episode(env, policy, args.eval_seed_start)
     folder = env.unwrapped.write_run(out / "episode")
     env.close()
     try:
@@ -454,7 +508,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--minutes", type=float, default=18.0, help="training wall-time budget")
     parser.add_argument("--steps", type=int, default=1_000_000, help="training env steps at most")
     parser.add_argument("--train-seeds", type=int, default=200)
-    parser.add_argument("--eval-seeds", type=int, default=20)
+    parser.add_argument("--eval-seeds", type=int, default=20, help="held-out seeds")
+    parser.add_argument("--eval-seed-start", type=int, default=1000, help="the first held-out seed")
+    parser.add_argument("--rehearse", type=int, default=0, metavar="D",
+                        help="also judge a perturber that rehearses the trained policy and D programs of each of the "
+                             "paper's obstacle processes on a kinematic copy of the env, then plays the best (0: no)")
+    parser.add_argument("--rehearsals", type=int, default=3, help="rehearsals per candidate (--rehearse)")
     parser.add_argument("--eval-physics", nargs="+", default=["mujoco", "kinematic"])
     parser.add_argument("--episode-seconds", type=float, default=40.0)
     parser.add_argument("--perturb-seconds", type=float, default=20.0, help="the policy acts until then")
@@ -479,7 +538,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--quiet", action="store_true")
     parser.add_argument("--out", type=Path, default=Path("runs/perturber"))
     args = parser.parse_args(argv)
+    if args.rehearse < 0 or args.rehearsals < 1:
+        parser.error(f"--rehearse: expected D >= 0 and --rehearsals >= 1, got {args.rehearse} and {args.rehearsals}")
     if args.smoke:
+        args.rehearsals = 1
         args.steps, args.train_seeds, args.eval_seeds, args.episode_seconds, args.perturb_seconds = 256, 2, 1, 8.0, 4.0
         args.envs, args.n_steps, args.batch_size, args.eval_physics, args.no_video = 2, 64, 64, ["kinematic"], True
         args.workers, args.population, args.seeds_per_generation = 1, 4, 2

@@ -1,5 +1,6 @@
-"""Baseline policies: the paper's perturbation cases (i)-(vi) inside Perturbation-v0, a random one, doing nothing,
-and (Perturbation-v1) ``Lane``, a policy of seven numbers, and ``Squeeze``, a scripted adversary among them.
+"""Baseline policies: the paper's perturbation cases (i)-(vi) inside Perturbation-v0 (and their obstacle processes
+inside v1), a random one, doing nothing, and (Perturbation-v1) ``Lane``, a policy of seven numbers, and
+``Squeeze``, a scripted adversary among them.
 
 ``PaperCase(env, "iv")`` replays case (iv) of ``scenarios/perturbation.toml`` through the env's action:
 the case's sensing noise, and obstacles of the case's size entering at the case's rate from
@@ -7,7 +8,9 @@ the case's sensing noise, and obstacles of the case's size entering at the case'
 learned experimenter has something to beat. The cases' numbers are read from the scenario file.
 Entries happen at decision steps, so a rate whose period is not a multiple of ``decision_period``
 is rounded to the next step; the entry x comes from the policy's generator, not the simulation's, so
-an env episode is the case's perturbation process, not a bitwise replay of ``covmj run``.
+an env episode is the case's perturbation process, not a bitwise replay of ``covmj run``. In Perturbation-v1
+(whose noise is the episode's, not an action) it sends the case's obstacles only: one draw of the process that
+``reset(options={"case": ...})`` draws from the seed (``covmj.envs.rehearsal`` rehearses several such draws).
 """
 
 from __future__ import annotations
@@ -68,7 +71,7 @@ class PaperCase:
         action = np.zeros(t.action_size, dtype=np.float32)
         action[0] = -1.0
         action[2] = np.clip(size, -1, 1)
-        if t.control_noise:
+        if getattr(t, "control_noise", False):  # Perturbation-v0's noise action (v1's noise is the episode's)
             action[3] = np.clip(2 * (p.noise - lo) / (hi - lo) - 1, -1, 1)
         if p.rate > 0 and now >= self.next_time - 1e-6 and self.next_time < p.stop_time - 1e-9:
             action[0], action[1] = 1.0, self._free_entry(obs, p.radius)
@@ -77,16 +80,21 @@ class PaperCase:
         return action
 
     def _free_entry(self, obs: np.ndarray, radius: float) -> float:
-        """A random entry (in [-1, 1]) clear of the obstacles still entering, as the scenario's stream draws it."""
+        """A random entry (in [-1, 1]) clear of the others, as the scenario's stream draws it: in Perturbation-v0
+        clear of the obstacles still entering (the observation's), in v1 of every entry scheduled (its
+        ``case_schedule`` rule, ``entry_fits``)."""
         t = self.task
-        ob = obs[t.layout.obstacles].reshape(-1, 4)
-        active = ob[:, 3] > 0
-        xy = ob[active, :2] * t.frame.half + t.frame.centre
-        radii = ob[active, 2] * t.r_large
+        if hasattr(t, "entry_fits"):
+            clear: Callable[[float], bool] = lambda u: t.entry_fits(u, radius)  # noqa: E731
+        else:
+            ob = obs[t.layout.obstacles].reshape(-1, 4)
+            active = ob[:, 3] > 0
+            xy, radii = ob[active, :2] * t.frame.half + t.frame.centre, ob[active, 2] * t.r_large
+            clear = lambda u: t.entry_clear(t.entry_x(u, radius), radius, xy, radii)  # noqa: E731
         u = 0.0
         for _ in range(1000):
             u = float(self.rng.uniform(-1, 1))
-            if t.entry_clear(t.entry_x(u, radius), radius, xy, radii):
+            if clear(u):
                 break
         return u
 

@@ -350,6 +350,15 @@ class PerturbationV1Task:
         x0, x1 = minx + self.edge_margin + radius, maxx - self.edge_margin - radius
         return x0 + (float(where) + 1) / 2 * (x1 - x0)
 
+    def entry_fits(self, where: float, radius: float) -> bool:
+        """Whether an obstacle entering now at ``where`` (in [-1, 1]) would be taken at the radius level closest to
+        ``radius`` itself (``step`` would otherwise try another level, or refuse it)."""
+        level = int(np.argmin(np.abs(self.radii - radius)))
+        r = self.radii[level]
+        rows, levels = self._rows()
+        return self._fits(np.array([self.sim.time, self.entry_x(where, r), self.speed, r]), rows,
+                          np.asarray(levels) == level)
+
     def _rows(self) -> tuple[np.ndarray, list[int]]:
         """Every entry scheduled so far (rows t, x, speed, radius) and each row's pool level."""
         rows, levels = [], []

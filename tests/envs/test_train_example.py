@@ -28,7 +28,7 @@ def run_example(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, *argv: str) -> 
     assert {"coverage_ratio", "collisions", "clearance"} <= set(rows[0])
     assert sum(int(r["env_steps"]) > 0 for r in rows) == len(rows)
     with open(tmp_path / "evaluation.csv") as f:
-        assert {r["policy"] for r in csv.DictReader(f)} == POLICIES
+        assert {r["policy"] for r in csv.DictReader(f)} == POLICIES | ({"rehearsal"} if "--rehearse" in argv else set())
     assert "paired" in (tmp_path / "comparison.md").read_text() and (tmp_path / "learning.png").is_file()
     return verdict
 
@@ -47,3 +47,13 @@ def test_ppo_smoke(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     verdict = run_example(tmp_path, monkeypatch, "--algo", "ppo")
     assert verdict["algo"] == "ppo" and verdict["objective"] == "coverage"
     assert (tmp_path / "model.zip").is_file()
+
+
+def test_cmaes_smoke_with_the_rehearsing_perturber(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    run_example(tmp_path, monkeypatch, "--objective", "coverage", "--rehearse", "1")
+    with open(tmp_path / "evaluation.csv") as f:
+        mine = [r for r in csv.DictReader(f) if r["policy"] == "rehearsal"]
+    names = {"nothing", "trained"} | {f"({c}) #{k}" for k, c in enumerate(("iii", "iv", "v", "vi"), start=1)}
+    assert len(mine) == 1 and mine[0]["played"] in names  # the trained policy, one draw of (iii)-(vi), or nothing
+    text = (tmp_path / "comparison.md").read_text()
+    assert "differences are rehearsal - policy" in text and "the rehearsal played:" in text
