@@ -100,7 +100,20 @@ def tessellate(points: np.ndarray, reg: ConvexPolygon, ridges: bool = True) -> C
     else:
         clipped = None if ridges else _clipped_voronoi(sites, reg)
         if clipped is None:
-            verts, ustart, local_ridges, lengths = _mirror_voronoi(sites, reg)
+            mirrored = _mirror_voronoi(sites, reg)
+            if mirrored is None or not _partitions(mirrored[0], mirrored[1], reg):
+                # qhull at its precision: sites ~1e-8 apart along a line (clamped onto one edge, then pulled in)
+                # get one cell between two of them, or mirrors across nearly parallel edges leave a cell
+                # unbounded. Half-plane clipping is exact there; the pairs whose cells touch become ridges
+                # whose lengths neighbor_sets measures on the cells.
+                exact = _clipped_voronoi(sites, reg)
+                if exact is None and mirrored is None:
+                    raise RuntimeError("voronoi: qhull returned an unbounded cell for an interior generator")
+                if exact is not None:
+                    verts, ustart = exact
+                    local_ridges = _touching_pairs(verts, ustart, 1e-9 * reg.diameter)
+                    mirrored = verts, ustart, local_ridges, np.full(len(local_ridges), np.nan)
+            verts, ustart, local_ridges, lengths = mirrored
             ridges = uniq[local_ridges]
         else:
             (verts, ustart), ridges, lengths = clipped, np.empty((0, 2), dtype=int), np.empty(0)
@@ -143,6 +156,26 @@ def tessellate(points: np.ndarray, reg: ConvexPolygon, ridges: bool = True) -> C
 
 
 _ALL_PAIRS = 32  # up to this many sites, each cell is clipped by all the others (u² clips of a few vertices)
+
+
+def _partitions(verts: np.ndarray, start: np.ndarray, reg: ConvexPolygon) -> bool:
+    """Whether the cells' areas add up to the region's (to 1e-9): overlapping cells would add up to more."""
+    x, y = verts[:, 0], verts[:, 1]
+    ids = np.repeat(np.arange(len(start) - 1), np.diff(start))
+    nxt = np.arange(len(verts)) + 1
+    nxt[start[1:] - 1] = start[:-1]  # each cell's last vertex closes onto its first
+    total = 0.5 * float(np.sum(np.bincount(ids, x * y[nxt] - x[nxt] * y, minlength=len(start) - 1)))
+    return abs(total - reg.area) <= 1e-9 * reg.area
+
+
+def _touching_pairs(verts: np.ndarray, start: np.ndarray, tol: float) -> np.ndarray:
+    """Pairs (i < j) of cells whose bounding boxes meet within ``tol``: the candidates for a shared edge."""
+    cells = range(len(start) - 1)
+    lo = np.array([verts[start[k]:start[k + 1]].min(axis=0) for k in cells]) - tol
+    hi = np.array([verts[start[k]:start[k + 1]].max(axis=0) for k in cells]) + tol
+    meet = np.all((lo[:, None, :] <= hi[None, :, :]) & (lo[None, :, :] <= hi[:, None, :]), axis=2)
+    i, j = np.nonzero(np.triu(meet, 1))
+    return np.column_stack([i, j]).astype(int)
 
 
 @lru_cache(maxsize=64)
@@ -194,8 +227,10 @@ def plain_moments(points: np.ndarray, reg: ConvexPolygon) -> tuple[Cells, np.nda
     return Cells(verts, start, np.empty((0, 2), dtype=int), np.empty(0)), masses, cents, costs
 
 
-def _mirror_voronoi(sites: np.ndarray, reg: ConvexPolygon) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Cells V_i ∩ Q of distinct interior sites by the mirror trick, as ragged arrays, plus ridges.
+def _mirror_voronoi(sites: np.ndarray, reg: ConvexPolygon) -> tuple[np.ndarray, np.ndarray, np.ndarray,
+                                                                    np.ndarray] | None:
+    """Cells V_i ∩ Q of distinct interior sites by the mirror trick, as ragged arrays, plus ridges; None when
+    qhull leaves a cell unbounded even with every mirror (the caller clips half-planes instead).
 
     Mirrors only matter for cells that reach the border, so to keep qhull's input small a site is first
     reflected only across edges closer than a few typical cell sizes; a cell that then comes out
@@ -226,8 +261,8 @@ def _mirror_voronoi(sites: np.ndarray, reg: ConvexPolygon) -> tuple[np.ndarray, 
         if not np.any(bad):
             break
         need[bad] = True
-    else:  # pragma: no cover - qhull precision failure with every mirror present
-        raise RuntimeError("voronoi: qhull returned an unbounded cell for an interior generator")
+    else:  # qhull precision failure with every mirror present (e.g. nearly parallel edges)
+        return None
     # A bisector with a mirror of a generator pulled close to the border is the edge line only up to
     # rounding (~1e-16 / distance); project vertices that came out marginally outside back onto Q.
     for _ in range(2):

@@ -422,11 +422,26 @@ def test_property_valid_input_gives_a_partition(data):
     region, pts = data
     st_ = cv.coverage_state(pts, region, with_neighbors=True)
     assert np.all(np.isfinite(st_.masses)) and np.all(np.isfinite(st_.centroids)) and np.isfinite(st_.cost)
-    assert abs(st_.masses.sum() - region.area) <= 1e-9 * region.area
-    assert st_.cost >= 0.0
     reg = convex_polygon(region)
+    # covmj's region merges vertices closer than 1e-9 of its span (a 1e-9 sliver of it can go): the cells
+    # partition that region, to 1e-9 of its area
+    span = float(np.max(np.ptp(np.asarray(region.exterior.coords), axis=0)))
+    assert abs(reg.area - region.area) <= 1e-9 * span**2
+    assert abs(st_.masses.sum() - reg.area) <= 1e-9 * reg.area
+    assert st_.cost >= 0.0
     assert np.all(reg.signed_distances(st_.centroids) >= -1e-9 * reg.diameter)
     assert all(i not in nb for i, nb in enumerate(st_.neighbors))
+
+
+def test_sites_a_hair_apart_on_one_edge_still_partition_the_region():
+    """Hypothesis found it: three points outside a triangle clamp onto one edge 3e-8 apart (distinct sites, not a
+    coincident group); qhull's mirror Voronoi gave two of them one cell (masses summing to 1.0245 of the area)."""
+    region = Polygon([(0, -1), (-2, 0), (0, 0)])
+    pts = np.array([[-2.2, -1.1], [-2.2, -1.09999986], [-2.2, -1.09999993]])
+    st_ = cv.coverage_state(pts, region, with_neighbors=True)
+    assert abs(st_.masses.sum() - region.area) <= 1e-9 * region.area
+    assert np.allclose(st_.masses, cv.coverage_state(pts, region).masses, rtol=0, atol=1e-12)  # the clipped path
+    assert st_.neighbors == [{2}, {2}, {0, 1}]  # the middle one's sliver separates the other two
 
 
 @settings(max_examples=30, deadline=None)
