@@ -2,8 +2,8 @@
 
 From a converged team the paper's perturbations are basin hops: the team settles into another centroidal
 Voronoi configuration, lower or higher than the one it left, and *which* one depends on the program's every
-entry and on the team — the same stream of obstacles on the same team, drawn six ways, ends anywhere from 1.063
-to 1.098 H / bound (docs/envs.md). No feedback rule of the observation can see that far ahead; an experimenter
+entry and on the team — case (iv)'s process drawn six ways on the same team (seed 1) ends anywhere from 1.064 to
+1.081 H / bound (``examples/basins.py``, docs/envs.md). No feedback rule of the observation can see that far ahead; an experimenter
 who can try a program on a model first can. ``Rehearsal`` does that, at an episode's first decision:
 
 1. It reads the robots' positions (and the episode's noise) from the observation: nothing else, not the
