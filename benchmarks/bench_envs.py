@@ -109,16 +109,8 @@ def start_share(seeds: int, draws: int) -> str:
     policies = [("random", RandomPolicy(env))] + [(f"({c})", PaperCase(env, c)) for c in ("iii", "iv", "v", "vi")]
     nothing = [episode(env, DoNothing(env), seed)["return"] for seed in range(seeds)]
     for label, policy in policies:
-        returns = np.empty((seeds, draws))
-        for seed in range(seeds):
-            for k in range(draws):
-                obs, _ = env.reset(seed=seed)
-                policy.reset(1000 * k + seed)
-                total, truncated = 0.0, False
-                while not truncated:
-                    obs, reward, _, truncated, _ = env.step(policy(obs))
-                    total += reward
-                returns[seed, k] = total
+        returns = np.array([[episode(env, policy, seed, policy_seed=1000 * k + seed)["return"] for k in range(draws)]
+                            for seed in range(seeds)])
         if label == "random":
             gap = abs(float(np.mean(nothing)) - float(returns.mean()))
         within = float(np.sqrt(returns.var(axis=1, ddof=1).mean()))

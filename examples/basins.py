@@ -21,7 +21,7 @@ import sys
 import numpy as np
 
 from covmj.control.coverage import coverage_state, lloyd_step, lower_bound
-from covmj.envs.baselines import PaperCase
+from covmj.envs.baselines import PaperCase, episode
 from covmj.envs.perturbation_v1 import PerturbationV1Env
 
 
@@ -49,17 +49,8 @@ def draws(seeds: int, n: int, case: str) -> list[tuple[int, float, list[float]]]
     policy = PaperCase(env, case)
     out = []
     for seed in range(seeds):
-        finals, twin = [], float("nan")
-        for k in range(n):
-            obs, _ = env.reset(seed=seed)
-            policy.reset(k)  # draw k of the entry places
-            while True:
-                obs, _, _, truncated, info = env.step(policy(obs))
-                if truncated:
-                    break
-            finals.append(float(info["coverage_ratio"]))
-            twin = float(info["twin_coverage_ratio"])
-        out.append((seed, twin, finals))
+        runs = [episode(env, policy, seed, policy_seed=k) for k in range(n)]  # draw k of the entry places
+        out.append((seed, runs[0]["twin_coverage_ratio"], [r["final_ratio"] for r in runs]))
     return out
 
 

@@ -179,11 +179,13 @@ class Squeeze(Lane):
         super().__init__(env, (1.0, float(bias), 0.0, 0.0, 1.0, 1.0, 0.0))
 
 
-def episode(env: Any, policy: Any, seed: int, options: dict | None = None) -> dict[str, float]:
-    """Run one episode (``options`` go to ``reset``); return its return, final H / bound, collisions, steps and,
-    from Perturbation-v1, the final advantage over the twin and the smallest clearance."""
+def episode(env: Any, policy: Any, seed: int, options: dict | None = None,
+            policy_seed: int | None = None) -> dict[str, float]:
+    """Run one episode (``options`` go to ``reset``; the policy is reset to ``policy_seed``, default the episode's
+    ``seed``); return its return, final H / bound, collisions, steps and, from Perturbation-v1, the final
+    advantage over the twin and the smallest clearance."""
     obs, _ = env.reset(seed=seed, options=options)
-    policy.reset(seed)
+    policy.reset(seed if policy_seed is None else policy_seed)
     total, steps, info = 0.0, 0, {}
     while True:
         obs, reward, terminated, truncated, info = env.step(policy(obs))

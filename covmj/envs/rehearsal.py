@@ -30,7 +30,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from covmj.envs.baselines import DoNothing, PaperCase, paper_cases
+from covmj.envs.baselines import DoNothing, PaperCase, episode, paper_cases
 from covmj.envs.perturbation import NOISE_RANGE
 
 PROGRAM_CASES = ("iii", "iv", "v", "vi")  # the paper's obstacle cases: (i) is doing nothing, (ii)'s noise is no action
@@ -129,12 +129,4 @@ class Rehearsal:
 
     def _rehearse(self, k: int, seed: int, options: dict) -> float:
         """Candidate ``k``'s return on the model from ``options``' start, under the model's ``seed``."""
-        policy = self.rehearsed[k]
-        obs, _ = self.model.reset(seed=seed, options=options)
-        policy.reset(k)
-        total = 0.0
-        while True:
-            obs, reward, terminated, truncated, _ = self.model.step(policy(obs))
-            total += reward
-            if terminated or truncated:
-                return total
+        return episode(self.model, self.rehearsed[k], seed, options, policy_seed=k)["return"]
