@@ -100,20 +100,7 @@ def tessellate(points: np.ndarray, reg: ConvexPolygon, ridges: bool = True) -> C
     else:
         clipped = None if ridges else _clipped_voronoi(sites, reg)
         if clipped is None:
-            mirrored = _mirror_voronoi(sites, reg)
-            if mirrored is None or not _partitions(mirrored[0], mirrored[1], reg):
-                # qhull at its precision: sites ~1e-8 apart along a line (clamped onto one edge, then pulled in)
-                # get one cell between two of them, or mirrors across nearly parallel edges leave a cell
-                # unbounded. Half-plane clipping is exact there; the pairs whose cells touch become ridges
-                # whose lengths neighbor_sets measures on the cells.
-                exact = _clipped_voronoi(sites, reg)
-                if exact is None and mirrored is None:
-                    raise RuntimeError("voronoi: qhull returned an unbounded cell for an interior generator")
-                if exact is not None:
-                    verts, ustart = exact
-                    local_ridges = _touching_pairs(verts, ustart, 1e-9 * reg.diameter)
-                    mirrored = verts, ustart, local_ridges, np.full(len(local_ridges), np.nan)
-            verts, ustart, local_ridges, lengths = mirrored
+            verts, ustart, local_ridges, lengths = _cells_and_ridges(sites, reg)
             ridges = uniq[local_ridges]
         else:
             (verts, ustart), ridges, lengths = clipped, np.empty((0, 2), dtype=int), np.empty(0)
@@ -158,24 +145,31 @@ def tessellate(points: np.ndarray, reg: ConvexPolygon, ridges: bool = True) -> C
 _ALL_PAIRS = 32  # up to this many sites, each cell is clipped by all the others (u² clips of a few vertices)
 
 
-def _partitions(verts: np.ndarray, start: np.ndarray, reg: ConvexPolygon) -> bool:
-    """Whether the cells' areas add up to the region's (to 1e-9): overlapping cells would add up to more."""
-    x, y = verts[:, 0], verts[:, 1]
-    ids = np.repeat(np.arange(len(start) - 1), np.diff(start))
-    nxt = np.arange(len(verts)) + 1
-    nxt[start[1:] - 1] = start[:-1]  # each cell's last vertex closes onto its first
-    total = 0.5 * float(np.sum(np.bincount(ids, x * y[nxt] - x[nxt] * y, minlength=len(start) - 1)))
-    return abs(total - reg.area) <= 1e-9 * reg.area
+def _cells_and_ridges(sites: np.ndarray, reg: ConvexPolygon) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Cells of distinct interior sites with their ridges: the mirror trick, unless qhull is at its precision.
 
-
-def _touching_pairs(verts: np.ndarray, start: np.ndarray, tol: float) -> np.ndarray:
-    """Pairs (i < j) of cells whose bounding boxes meet within ``tol``: the candidates for a shared edge."""
-    cells = range(len(start) - 1)
-    lo = np.array([verts[start[k]:start[k + 1]].min(axis=0) for k in cells]) - tol
-    hi = np.array([verts[start[k]:start[k + 1]].max(axis=0) for k in cells]) + tol
+    Sites ~1e-8 apart along a line (clamped onto one edge, then pulled in) can get one cell between two of
+    them (the cells then add up to more than the region), and mirrors across nearly parallel edges can leave a
+    cell unbounded. Half-plane clipping is exact there; the pairs whose cells' boxes touch become ridges with
+    NaN lengths, which ``neighbor_sets`` measures on the cells.
+    """
+    mirrored = _mirror_voronoi(sites, reg)
+    if mirrored is not None:
+        masses = _exact_moments(Cells(*mirrored), sites)[0]
+        if abs(masses.sum() - reg.area) <= 1e-9 * reg.area:
+            return mirrored
+    exact = _clipped_voronoi(sites, reg)
+    if exact is None:
+        if mirrored is None:
+            raise RuntimeError("voronoi: qhull returned an unbounded cell for an interior generator")
+        return mirrored
+    verts, start = exact
+    tol = 1e-9 * reg.diameter
+    lo = np.minimum.reduceat(verts, start[:-1]) - tol  # each cell's bounding box
+    hi = np.maximum.reduceat(verts, start[:-1]) + tol
     meet = np.all((lo[:, None, :] <= hi[None, :, :]) & (lo[None, :, :] <= hi[:, None, :]), axis=2)
-    i, j = np.nonzero(np.triu(meet, 1))
-    return np.column_stack([i, j]).astype(int)
+    pairs = np.argwhere(np.triu(meet, 1))
+    return verts, start, pairs, np.full(len(pairs), np.nan)
 
 
 @lru_cache(maxsize=64)
