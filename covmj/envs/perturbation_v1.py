@@ -353,11 +353,7 @@ class PerturbationV1Task:
     def entry_fits(self, where: float, radius: float) -> bool:
         """Whether an obstacle entering now at ``where`` (in [-1, 1]) would be taken at the radius level closest to
         ``radius`` itself (``step`` would otherwise try another level, or refuse it)."""
-        level = int(np.argmin(np.abs(self.radii - radius)))
-        r = self.radii[level]
-        rows, levels = self._rows()
-        return self._fits(np.array([self.sim.time, self.entry_x(where, r), self.speed, r]), rows,
-                          np.asarray(levels) == level)
+        return self._entry_row(where, int(np.argmin(np.abs(self.radii - radius))), *self._rows()) is not None
 
     def _rows(self) -> tuple[np.ndarray, list[int]]:
         """Every entry scheduled so far (rows t, x, speed, radius) and each row's pool level."""
@@ -379,14 +375,19 @@ class PerturbationV1Task:
         ends = pool[:, 0] + crossing_time(pool[:, 3], pool[:, 2], miny, maxy) + FREE_AFTER
         return on_their_way(pool[:, 0], ends) <= self.pool_size
 
+    def _entry_row(self, where: float, level: int, rows: np.ndarray, levels: list[int]) -> np.ndarray | None:
+        """The entry (t, x, speed, radius) now at ``where`` on radius level ``level``, None if it does not fit."""
+        r = self.radii[level]
+        row = np.array([self.sim.time, self.entry_x(where, r), self.speed, r])
+        return row if self._fits(row, rows, np.asarray(levels) == level) else None
+
     def _enter(self, where: float, size: float) -> bool:
         """Schedule an entry now at the closest radius level that takes it (another if that one cannot)."""
         wanted = self.r_small + (size + 1) / 2 * (self.r_large - self.r_small)
         rows, levels = self._rows()
         for level in np.argsort(np.abs(self.radii - wanted), kind="stable"):
-            r = self.radii[level]
-            row = np.array([self.sim.time, self.entry_x(where, r), self.speed, r])
-            if self._fits(row, rows, np.asarray(levels) == level):
+            row = self._entry_row(where, int(level), rows, levels)
+            if row is not None:
                 self.streams[level].add_entry(self.sim.time, row[1], self.speed)
                 return True
         return False
