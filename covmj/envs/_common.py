@@ -166,8 +166,13 @@ class TaskEnv:
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)  # type: ignore[misc]  (gymnasium.Env's: seeds np_random)
         sim_seed = self._episode_seed(seed)
-        out = self._begin(sim_seed, options)
+        out = self._open(sim_seed, options)
         self._episode, self._actions = (sim_seed, copy.deepcopy(options)), []
+        return out
+
+    def _open(self, seed: int, options: Mapping[str, Any] | None) -> tuple[np.ndarray, dict]:
+        """The task's reset, then the video (v1 envs, when rendering) filming the episode's simulation."""
+        out = self._begin(seed, options)
         if self.render_mode is not None and isinstance(self._video, EnvVideo):
             self._video.attach(self.task.sim)
         return out
@@ -200,9 +205,7 @@ class TaskEnv:
             self.spec = state["spec"]
         if state["episode"] is not None:
             seed, options = state["episode"]
-            self._begin(seed, copy.deepcopy(options))
-            if self.render_mode is not None and isinstance(self._video, EnvVideo):
-                self._video.attach(self.task.sim)
+            self._open(seed, copy.deepcopy(options))
             for action in state["actions"]:
                 self._advance(action)
             self._episode, self._actions = (seed, options), list(state["actions"])

@@ -159,10 +159,14 @@ class CoverageEnv(_common.TaskEnv, gymnasium.Env):
                                  decision_period=decision_period, avoidance=avoidance,
                                  collision_penalty=collision_penalty, overrides=overrides)
         self.metadata = {**self.metadata, "render_fps": 1.0 / self.task.decision_period}
-        low, high = self.task.observation_bounds()
-        self.observation_space = spaces.Box(low, high, dtype=np.float64)
-        self.action_space = spaces.Box(-1.0, 1.0, shape=(self.task.count, 2), dtype=np.float64)
+        self._spaces(np.float64)
         self._video = TopCamera(width, height)
+
+    def _spaces(self, dtype: Any) -> None:
+        """The task's observation bounds and a (team size, 2) action box in ``dtype`` (v0: float64, v1: float32)."""
+        low, high = self.task.observation_bounds()
+        self.observation_space = spaces.Box(low.astype(dtype), high.astype(dtype), dtype=dtype)
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(self.task.count, 2), dtype=dtype)
 
     def _begin(self, seed: int, options: dict | None) -> tuple[np.ndarray, dict]:
         obs = self.task.reset(seed)
@@ -198,7 +202,5 @@ class CoverageV1Env(CoverageEnv):
                                  collision_penalty=collision_penalty, overrides=overrides, physics=physics)
         self._video = _common.EnvVideo(render_fps, self.task.scenario.physics.ctrl_dt, width, height)
         self.metadata = {**self.metadata, "render_fps": self._video.fps}
-        low, high = self.task.observation_bounds()
-        self.observation_space = spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
-        self.action_space = spaces.Box(-1.0, 1.0, shape=(self.task.count, 2), dtype=np.float32)
+        self._spaces(np.float32)
 
