@@ -3,6 +3,9 @@
     MUJOCO_GL=egl python examples/train_perturber.py --objective collision --out runs/perturber   # ~25 min, 2 cores
     MUJOCO_GL=egl python examples/train_perturber.py --objective coverage --rehearse 4 --minutes 10 \
         --eval-seed-start 2000 --out runs/perturber-coverage                                      # ~23 min
+    MUJOCO_GL=egl python examples/train_perturber.py --objective coverage --family hopper \
+        --episode-seconds 160 --perturb-seconds 130 --steps 67072 --minutes 30 --train-seeds 100 \
+        --eval-seed-start 4000 --out runs/hopper                                                  # ~24 min
     python examples/train_perturber.py --smoke --out /tmp/smoke                                   # seconds
     pip install 'covmj[rl]'; python examples/train_perturber.py --algo ppo ...   # stable-baselines3 PPO instead
 
@@ -11,8 +14,10 @@ What it does, in order (every number lands in ``--out``):
 1. Training on ``covmj/Perturbation-v1`` with ``physics="kinematic"`` (the paper's physics, the cheap plant),
    episodes from the training seeds ``0 .. train_seeds - 1``, until ``--minutes`` of wall time or ``--steps`` env
    steps. ``--algo cmaes`` (default; no extra needed): CMA-ES searches the seven numbers of a
-   ``covmj.envs.baselines.Lane`` policy (which robot to aim at, how far beside its lane, how large, when), from
-   all zeros, maximising the env's own episode return on the same few training seeds per generation; ``--algo
+   ``covmj.envs.baselines.Lane`` policy (which robot to aim at, how far beside its lane, how large, when) or,
+   with ``--family hopper``, the six of a ``Hopper`` (shake the settled team again while its H/bound is above a
+   threshold: how high, how settled, how hard, until when), from all zeros, maximising the env's own episode
+   return on the same few training seeds per generation; ``--algo
    ppo``: stable-baselines3 PPO (``VecNormalize``) with an attention or an MLP policy. ``learning.csv``: one
    row per training episode (env steps, minutes, return, final H/bound, advantage over the twin, collisions,
    smallest clearance); ``learning.png``.
@@ -47,10 +52,11 @@ import gymnasium
 import numpy as np
 
 import covmj  # noqa: F401  (registers the ids)
-from covmj.envs.baselines import DoNothing, Lane, RandomPolicy, Squeeze, episode, paper_cases
+from covmj.envs.baselines import DoNothing, Hopper, Lane, PaperCase, RandomPolicy, Squeeze, episode, paper_cases
 from covmj.envs.rehearsal import Rehearsal
 
 ENV_ID = "covmj/Perturbation-v1"
+FAMILIES = {"lane": Lane, "hopper": Hopper}  # the policies of a few numbers CMA-ES searches (--family)
 LOG_KEYS = ("coverage_ratio", "coverage_advantage", "collisions", "clearance")
 
 
@@ -213,23 +219,25 @@ def _start_worker(kwargs: dict) -> None:
     _ENV = gymnasium.make(ENV_ID, **kwargs)
 
 
-def _episode(job: tuple[np.ndarray, int]) -> dict:
-    """One training episode of a ``Lane`` policy ``theta`` on a seed (in a worker process)."""
-    theta, seed = job
-    r = episode(_ENV, Lane(_ENV, theta), seed)
+def _episode(job: tuple[str, np.ndarray, int]) -> dict:
+    """One training episode of a ``family`` policy ``theta`` on a seed (in a worker process)."""
+    family, theta, seed = job
+    r = episode(_ENV, FAMILIES[family](_ENV, theta), seed)
     return {"steps": r["steps"], "return": r["return"], "coverage_ratio": r["final_ratio"],
             **{k: r[k] for k in ("coverage_advantage", "collisions", "clearance")}}
 
 
-def train_lane(args: argparse.Namespace, out: Path) -> tuple[Lane, dict]:
-    """CMA-ES over ``Lane``'s seven numbers, from all zeros: each generation evaluates every candidate on the same
-    ``--seeds-per-generation`` training seeds (common random numbers: the candidates are ranked on equal terms)
-    and moves toward the higher mean return; the trained policy is the search's mean when the budget ends."""
+def train_search(args: argparse.Namespace, out: Path) -> tuple[Any, dict]:
+    """CMA-ES over the numbers of a ``--family`` policy (``Lane``'s seven, ``Hopper``'s six), from all zeros: each
+    generation evaluates every candidate on the same ``--seeds-per-generation`` training seeds (common random
+    numbers: the candidates are ranked on equal terms) and moves toward the higher mean return; the trained
+    policy is the search's mean when the budget ends."""
     from cmaes import CMA
 
+    family = FAMILIES[args.family]
     seeds, start, prepared = prepare_training(args)
-    bound = np.full((len(Lane.PARAMS), 2), [-args.theta_bound, args.theta_bound])
-    search = CMA(mean=np.zeros(len(Lane.PARAMS)), sigma=args.sigma, bounds=bound, seed=args.seed,
+    bound = np.full((len(family.PARAMS), 2), [-args.theta_bound, args.theta_bound])
+    search = CMA(mean=np.zeros(len(family.PARAMS)), sigma=args.sigma, bounds=bound, seed=args.seed,
                  population_size=args.population)
     rng = np.random.default_rng(args.seed)
     rows: list[dict] = []
@@ -243,7 +251,7 @@ def train_lane(args: argparse.Namespace, out: Path) -> tuple[Lane, dict]:
             generation += 1
             batch = [int(s) for s in rng.choice(seeds, min(args.seeds_per_generation, len(seeds)), replace=False)]
             thetas = [search.ask() for _ in range(search.population_size)]
-            results = pool.map(_episode, [(theta, seed) for theta in thetas for seed in batch])
+            results = pool.map(_episode, [(args.family, theta, seed) for theta in thetas for seed in batch])
             told = []
             for k, theta in enumerate(thetas):
                 mine = results[k * len(batch):(k + 1) * len(batch)]
@@ -266,12 +274,13 @@ def train_lane(args: argparse.Namespace, out: Path) -> tuple[Lane, dict]:
                       f"{np.array2string(search.mean, precision=2, suppress_small=True)}", flush=True)
     log.close()
     theta = np.asarray(search.mean, dtype=float)
-    policy = Lane(gymnasium.make(ENV_ID, **env_args(args, "kinematic")), theta)
-    (out / "policy.json").write_text(json.dumps(dict(zip(Lane.PARAMS, map(float, theta))), indent=2) + "\n")
+    policy = family(gymnasium.make(ENV_ID, **env_args(args, "kinematic")), theta)
+    named = {"family": args.family, **dict(zip(family.PARAMS, map(float, theta)))}
+    (out / "policy.json").write_text(json.dumps(named, indent=2) + "\n")
     minutes = (time.perf_counter() - start) / 60
-    return policy, {"algo": "cmaes", "env_steps": steps, "episodes": len(rows), "generations": generation,
-                    "minutes": round(minutes, 2), "prepare_minutes": round(prepared, 2),
-                    "theta": dict(zip(Lane.PARAMS, map(float, theta))), "rows": rows}
+    return policy, {"algo": "cmaes", "family": args.family, "env_steps": steps, "episodes": len(rows),
+                    "generations": generation, "minutes": round(minutes, 2), "prepare_minutes": round(prepared, 2),
+                    "theta": named, "rows": rows}
 
 
 class Trained:
@@ -294,11 +303,18 @@ REHEARSED = "rehearsal"
 
 
 def rehearsal(env: Any, trained: Any, draws: int, rehearsals: int) -> Rehearsal:
-    """The rehearsing perturber: the trained policy (a ``Lane``'s numbers) and ``draws`` programs of each of the
-    paper's obstacle processes, rehearsed on a kinematic copy of ``env``."""
-    lane = isinstance(trained, Lane)
-    return Rehearsal.paper_programs(env, draws, extra=[partial(Lane, theta=trained.theta)] if lane else [],
-                                    extra_names=["trained"] if lane else [], rehearsals=rehearsals)
+    """The rehearsing perturber: the trained policy (a ``Lane``'s or ``Hopper``'s numbers) and ``draws`` programs
+    of each of the paper's obstacle processes, rehearsed on a kinematic copy of ``env``."""
+    searched = isinstance(trained, tuple(FAMILIES.values()))
+    extra = [partial(type(trained), theta=trained.theta)] if searched else []
+    return Rehearsal.paper_programs(env, draws, extra=extra, extra_names=["trained"] if searched else [],
+                                    rehearsals=rehearsals)
+
+
+def acting_in(env: Any, trained: Any) -> Any:
+    """The trained policy made for ``env``: a ``Hopper`` asks the task of the env it was made with where an entry
+    fits, so the one trained (made with a training env) is made again, with its numbers, for each env it plays."""
+    return type(trained)(env, trained.theta) if isinstance(trained, tuple(FAMILIES.values())) else trained
 
 
 def judged(args: argparse.Namespace) -> str:
@@ -313,8 +329,12 @@ def _evaluate(job: tuple[dict, int]) -> list[dict]:
     env = gymnasium.make(ENV_ID, **kwargs)
     draws, rehearsals = _REHEARSE
     policies = [(REHEARSED, rehearsal(env, _TRAINED, draws, rehearsals), None)] if draws else []
-    policies += [("trained", _TRAINED, None), ("nothing", DoNothing(env), None), ("random", RandomPolicy(env), None)]
+    policies += [("trained", acting_in(env, _TRAINED), None), ("nothing", DoNothing(env), None),
+                 ("random", RandomPolicy(env), None)]
     policies += [(f"({c})", DoNothing(env), {"case": c}) for c in paper_cases()]
+    window = kwargs["perturb_seconds"]  # a longer window than the cases' 20 s: each process also kept up for all of it
+    policies += [(f"({c}) for {window:g} s", PaperCase(env, c, stop_time=window), None)
+                 for c, p in paper_cases().items() if p.rate > 0 and window > p.stop_time]
     policies += [("squeeze (scripted)", Squeeze(env), None)]  # a hand-written adversary, for reference
     rows = []
     for name, policy, options in policies:
@@ -360,8 +380,8 @@ def target_met(objective: str, policy: str, clearance: Any, contact_p: float, mo
     """Whether the trained policy beats ``policy`` as the objective's target asks (paired, p < 0.05): coverage,
     a lower final H/bound than do-nothing and every paper case; collision, a lower smallest clearance or more
     runs with contact than random and case (vi)."""
-    if objective == "coverage":
-        wanted = policy == "nothing" or policy.startswith("(")
+    if objective == "coverage":  # the paper's cases as the paper runs them (not the processes kept up longer)
+        wanted = policy == "nothing" or policy in {f"({c})" for c in paper_cases()}
         return not wanted or (ratio.diff.mean < 0 and ratio.t_p < 0.05)
     if policy not in ("random", "(vi)"):
         return True
@@ -398,7 +418,7 @@ def compare(args: argparse.Namespace, rows: list[dict], learned: dict, out: Path
         lines += [f"## {physics}", "", "| policy | final H/bound | advantage over twin | smallest clearance (m) | "
                   f"runs with contact [95 %] | {me} - policy ({metric}) [95 %] | t-test p | Wilcoxon p | "
                   "McNemar p (contact) |", "|---|---|---|---|---|---|---|---|---|"]
-        ok = True
+        ok, unbeaten = True, []
         mine = col(me, "collisions") > 0
         for p in by:
             ratio, adv, clear = col(p, "final_ratio"), col(p, "advantage"), col(p, "clearance")
@@ -412,13 +432,17 @@ def compare(args: argparse.Namespace, rows: list[dict], learned: dict, out: Path
                 cells = [f"{c.diff.mean:+.5f} [{c.diff.low:+.5f}, {c.diff.high:+.5f}]", format_p(c.t_p),
                          format_p(c.p), format_p(contact_p)]
                 ok = ok and target_met(args.objective, p, c_clear, contact_p, mine.sum() > contact.sum(), c_ratio)
+                if not (c.diff.mean < 0 and c.t_p < 0.05):
+                    unbeaten.append(f"{p} ({c.diff.mean:+.5f}, p {format_p(c.t_p)})")
             lines.append(f"| {p} | {ratio.mean():.4f} ± {ratio.std(ddof=1) if len(ratio) > 1 else 0:.4f} | "
                          f"{adv.mean():+.5f} | {clear.mean():.4f} | {int(contact.sum())}/{len(seeds)} "
                          f"[{runs.low:.2f}, {runs.high:.2f}] | " + " | ".join(cells) + " |")
         verdicts[physics] = bool(ok)
         wanted = ("below do-nothing and every paper case in final H/bound" if args.objective == "coverage" else
                   "below random and case (vi) in smallest clearance, or more runs with contact")
-        lines += ["", f"Target met under {physics}: {'yes' if ok else 'no'} ({me} {wanted}, p < 0.05).", ""]
+        lines += ["", f"Target met under {physics}: {'yes' if ok else 'no'} ({me} {wanted}, p < 0.05). {me} is "
+                  f"not below these in {metric} at p < 0.05: {', '.join(unbeaten) or 'none'}.", "",
+                  spread_summary({p: col(p, "return") for p in by}, physics), ""]
         if args.rehearse:
             lines += [rehearsal_summary([by[REHEARSED][s] for s in seeds], physics), ""]
     if {"kinematic", "mujoco"} <= set(args.eval_physics):
@@ -434,6 +458,19 @@ def compare(args: argparse.Namespace, rows: list[dict], learned: dict, out: Path
     (out / "verdict.json").write_text(json.dumps({"objective": args.objective, "target_met": verdicts,
                                                   **{k: v for k, v in learned.items() if k != "rows"}}, indent=2))
     return text
+
+
+def spread_summary(returns: dict[str, np.ndarray], physics: str) -> str:
+    """The issue's spread bar: each policy's sd of the return across the held-out starts (one episode each, so the
+    start's share and the draw's together), over the gap |mean(do-nothing) - mean(random)|; at most 1 meets it."""
+    gap = abs(float(returns["nothing"].mean() - returns["random"].mean()))
+    if len(returns["nothing"]) < 2 or gap == 0:
+        return f"Spread under {physics}: not measured (needs 2 or more seeds and a gap)."
+    ratios = {p: float(r.std(ddof=1)) / gap for p, r in returns.items()}
+    over = [p for p, q in ratios.items() if q > 1]
+    return (f"Spread under {physics} (sd of the return across the {len(returns['nothing'])} starts over the gap "
+            f"|mean(nothing) - mean(random)| = {gap:.5f}): " + ", ".join(f"{p} {q:.2f}" for p, q in ratios.items())
+            + (f"; above 1: {', '.join(over)}." if over else "; every policy at most 1."))
 
 
 def rehearsal_summary(rows: list[dict], physics: str) -> str:
@@ -486,7 +523,7 @@ def plot(rows: list[dict], out: Path, objective: str, algo: str) -> None:
 
 def film(args: argparse.Namespace, trained: Any, out: Path) -> Path | None:
     env = gymnasium.make(ENV_ID, **env_args(args, "mujoco"))
-    policy = rehearsal(env, trained, args.rehearse, args.rehearsals) if args.rehearse else trained
+    policy = rehearsal(env, trained, args.rehearse, args.rehearsals) if args.rehearse else acting_in(env, trained)
     episode(env, policy, args.eval_seed_start)
     folder = env.unwrapped.write_run(out / "episode")
     env.close()
@@ -520,10 +557,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", type=int, default=2, help="processes (training envs, preparation, evaluation)")
     parser.add_argument("--seed", type=int, default=0)
     cma = parser.add_argument_group("cmaes")
+    cma.add_argument("--family", choices=tuple(FAMILIES), default="lane",
+                     help="lane: Lane's seven numbers (one entry in a chosen robot's lane); hopper: Hopper's six (shake "
+                          "a settled team until it rests low enough; needs a window with room for several shakes)")
     cma.add_argument("--population", type=int, default=8, help="candidates per generation")
     cma.add_argument("--seeds-per-generation", type=int, default=4, help="training seeds each candidate runs")
     cma.add_argument("--sigma", type=float, default=1.0, help="the search's initial step size")
-    cma.add_argument("--theta-bound", type=float, default=3.0, help="each of the seven numbers in [-b, b]")
+    cma.add_argument("--theta-bound", type=float, default=3.0, help="each of the numbers in [-b, b]")
     ppo = parser.add_argument_group("ppo")
     ppo.add_argument("--policy", choices=("attention", "mlp"), default="attention",
                      help="attention: the actor can aim at a robot (attention_policy); mlp: SB3's MlpPolicy")
@@ -563,7 +603,7 @@ def main(argv: list[str] | None = None) -> int:
         model, venv, learned = train(args, out)
         trained: Any = Trained(model, venv)
     else:
-        trained, learned = train_lane(args, out)
+        trained, learned = train_search(args, out)
     plot(learned["rows"], out, args.objective, args.algo)
     print(f"trained: {learned['env_steps']} steps in {learned['minutes']:.1f} min; evaluating on "
           f"{args.eval_seeds} held-out seeds under {', '.join(args.eval_physics)}", flush=True)

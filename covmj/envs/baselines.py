@@ -1,6 +1,7 @@
 """Baseline policies: the paper's perturbation cases (i)-(vi) inside Perturbation-v0 (and their obstacle processes
 inside v1), a random one, doing nothing, and (Perturbation-v1) ``Lane``, a policy of seven numbers, and
-``Squeeze``, a scripted adversary among them.
+``Squeeze``, a scripted adversary among them, and ``Hopper``, a feedback policy of six numbers that shakes a
+settled team until it rests at a low enough coverage cost.
 
 ``PaperCase(env, "iv")`` replays case (iv) of ``scenarios/perturbation.toml`` through the env's action:
 the case's sensing noise, and obstacles of the case's size entering at the case's rate from
@@ -15,7 +16,7 @@ an env episode is the case's perturbation process, not a bitwise replay of ``cov
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Callable, Sequence
 
 import numpy as np
@@ -48,14 +49,17 @@ def paper_cases() -> dict[str, CaseParams]:
 
 
 class PaperCase:
-    """The fixed policy of one paper case; call ``reset(seed)`` at each episode start."""
+    """The fixed policy of one paper case; call ``reset(seed)`` at each episode start. ``stop_time`` (s) replaces
+    the case's (20 s): the same obstacle process kept up for longer, e.g. for a whole longer perturbation window."""
 
-    def __init__(self, env: Any, case: str, seed: int = 0) -> None:
+    def __init__(self, env: Any, case: str, seed: int = 0, stop_time: float | None = None) -> None:
         cases = paper_cases()
         if case not in cases:
             raise ValueError(f"case: expected one of {', '.join(cases)}, got {case!r}")
+        if stop_time is not None and not (np.isfinite(stop_time) and stop_time > 0):
+            raise ValueError(f"stop_time: expected None or a positive number of seconds, got {stop_time!r}")
         self.task = env.unwrapped.task
-        self.params = cases[case]
+        self.params = cases[case] if stop_time is None else replace(cases[case], stop_time=float(stop_time))
         self.case = case
         self.reset(seed)
 
@@ -74,29 +78,31 @@ class PaperCase:
         if getattr(t, "control_noise", False):  # Perturbation-v0's noise action (v1's noise is the episode's)
             action[3] = np.clip(2 * (p.noise - lo) / (hi - lo) - 1, -1, 1)
         if p.rate > 0 and now >= self.next_time - 1e-6 and self.next_time < p.stop_time - 1e-9:
-            action[0], action[1] = 1.0, self._free_entry(obs, p.radius)
+            action[0], action[1] = 1.0, free_entry(t, obs, self.rng, p.radius)
             while self.next_time <= now + 1e-6:  # at most one entry per decision step
                 self.next_time += 1.0 / p.rate
         return action
 
-    def _free_entry(self, obs: np.ndarray, radius: float) -> float:
-        """A random entry (in [-1, 1]) clear of the others, as the scenario's stream draws it: in Perturbation-v0
-        clear of the obstacles still entering (the observation's), in v1 of every entry scheduled (its
-        ``case_schedule`` rule, ``entry_fits``)."""
-        t = self.task
-        if hasattr(t, "entry_fits"):
-            clear: Callable[[float], bool] = lambda u: t.entry_fits(u, radius)  # noqa: E731
-        else:
-            ob = obs[t.layout.obstacles].reshape(-1, 4)
-            active = ob[:, 3] > 0
-            xy, radii = ob[active, :2] * t.frame.half + t.frame.centre, ob[active, 2] * t.r_large
-            clear = lambda u: t.entry_clear(t.entry_x(u, radius), radius, xy, radii)  # noqa: E731
-        u = 0.0
-        for _ in range(1000):
-            u = float(self.rng.uniform(-1, 1))
-            if clear(u):
-                break
-        return u
+
+
+def free_entry(task: Any, obs: np.ndarray, rng: np.random.Generator, radius: float) -> float:
+    """A random entry (in [-1, 1]) from ``rng`` clear of the others, as the scenario's stream draws it: in
+    Perturbation-v0 clear of the obstacles still entering (the observation's), in v1 of every entry scheduled (its
+    ``case_schedule`` rule, ``entry_fits``)."""
+    t = task
+    if hasattr(t, "entry_fits"):
+        clear: Callable[[float], bool] = lambda u: t.entry_fits(u, radius)  # noqa: E731
+    else:
+        ob = obs[t.layout.obstacles].reshape(-1, 4)
+        active = ob[:, 3] > 0
+        xy, radii = ob[active, :2] * t.frame.half + t.frame.centre, ob[active, 2] * t.r_large
+        clear = lambda u: t.entry_clear(t.entry_x(u, radius), radius, xy, radii)  # noqa: E731
+    u = 0.0
+    for _ in range(1000):
+        u = float(rng.uniform(-1, 1))
+        if clear(u):
+            break
+    return u
 
 
 class RandomPolicy:
@@ -126,6 +132,14 @@ class DoNothing:
         return -np.ones(self.size, dtype=np.float32)
 
 
+def numbers_of(theta: Sequence[float], params: tuple[str, ...], policy: str) -> np.ndarray:
+    """``theta`` as an array of one finite number per name in ``params`` (else a ValueError naming ``policy``)."""
+    out = np.asarray(theta, dtype=float)
+    if out.shape != (len(params),) or not np.all(np.isfinite(out)):
+        raise ValueError(f"{policy} theta: expected {len(params)} finite numbers {params}, got {out!r}")
+    return out
+
+
 class Lane:
     """A Perturbation-v1 policy of seven numbers ``theta`` (``Lane.PARAMS``): each decision step it picks one robot
     and may enter an obstacle in that robot's lane, below it, so that the robot must dodge sideways.
@@ -141,11 +155,8 @@ class Lane:
     PARAMS = ("border", "height", "speed", "offset", "size", "enter", "late")
 
     def __init__(self, env: Any, theta: Sequence[float] = (0.0,) * 7, seed: int = 0) -> None:
-        theta = np.asarray(theta, dtype=float)
-        if theta.shape != (len(self.PARAMS),) or not np.all(np.isfinite(theta)):
-            raise ValueError(f"Lane theta: expected {len(self.PARAMS)} finite numbers {self.PARAMS}, got {theta!r}")
         self.task = env.unwrapped.task
-        self.theta = theta
+        self.theta = numbers_of(theta, self.PARAMS, "Lane")
 
     def reset(self, seed: int = 0) -> None:
         pass
@@ -177,6 +188,70 @@ class Squeeze(Lane):
 
     def __init__(self, env: Any, seed: int = 0, bias: float = 0.5) -> None:
         super().__init__(env, (1.0, float(bias), 0.0, 0.0, 1.0, 1.0, 0.0))
+
+
+class Hopper:
+    """A Perturbation-v1 feedback policy of six numbers ``theta`` (``Hopper.PARAMS``) for the coverage objective:
+    it waits until the team has settled (no obstacle in the space, every robot slower than ``settle`` of its top
+    speed); then, if the team's H/bound (the observation's) is above ``accept`` and the episode is not past
+    ``latest`` of its length, it shakes the team: for ``burst`` decision steps an obstacle enters at each step
+    with probability ``rate``, large with probability ``large`` (else small), at a random free x (all from its
+    generator, ``reset(seed)``). Then it waits for the team to settle again and looks.
+
+    Why this shape: from a converged team a perturbation is a basin hop (``examples/basins.py``): the team comes
+    to rest at one of a few resting costs, and which one is a lottery in the program's details; a long shake
+    forgets the start and tends to end low (as annealing does), and a policy that can look at where the team came
+    to rest can stop there when it is low and shake again when it is high (an optimal-stopping rule). Both need
+    episodes with room (each shake takes its burst, an obstacle's crossing, ~19 s, and the settling after).
+    ``examples/train_perturber.py --family hopper`` learns ``theta`` with CMA-ES from all zeros; each number maps
+    onto its range as ``_values`` says. It asks the task of the env it was made with where an entry fits
+    (``entry_fits``): make it with the env it plays in, ``Hopper(env, theta)``.
+    """
+
+    PARAMS = ("accept", "settle", "burst", "rate", "large", "latest")
+
+    def __init__(self, env: Any, theta: Sequence[float] = (0.0,) * 6, seed: int = 0) -> None:
+        self.task = env.unwrapped.task
+        self.theta = numbers_of(theta, self.PARAMS, "Hopper")
+        self.accept, self.settle, self.burst, self.rate, self.large, self.latest = self._values(self.theta)
+        self.reset(seed)
+
+    @staticmethod
+    def _values(theta: np.ndarray) -> tuple[float, float, int, float, float, float]:
+        """theta (CMA-ES's numbers, ~[-3, 3]) -> accept H/bound 1.075 + 0.005 theta (the resting costs of the
+        12 robots lie in 1.06-1.09), settle 0.05 e^(theta/2) of the top speed, burst 16 e^(0.6 theta) steps (at
+        least 1: 3-97 over [-3, 3]), rate and large the logistic of theta (1/2 at 0), latest 0.6 + 0.1 theta of the
+        episode."""
+        a, s, b, r, z, late = theta
+        logistic = lambda x: float(1 / (1 + np.exp(-x)))  # noqa: E731
+        return (1.075 + 0.005 * a, 0.05 * float(np.exp(s / 2)), max(1, int(round(16 * np.exp(0.6 * b)))),
+                logistic(r), logistic(z), float(np.clip(0.6 + 0.1 * late, 0, 1)))
+
+    def reset(self, seed: int = 0) -> None:
+        self.rng = np.random.default_rng(seed)
+        self.left = 0  # decision steps of the running shake
+        self.shakes = 0
+
+    def settled(self, obs: np.ndarray) -> bool:
+        """No obstacle in the space and every robot slower than ``settle`` of its top speed."""
+        L = self.task.layout
+        robots = np.asarray(obs[L.robots], dtype=float).reshape(-1, 4)
+        active = np.asarray(obs[L.obstacles], dtype=float).reshape(-1, 4)[:, 3] > 0
+        return not active.any() and float(np.hypot(robots[:, 2], robots[:, 3]).max()) < self.settle
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        t, L = self.task, self.task.layout
+        action = np.array([-1.0, 0.0, -1.0], dtype=np.float32)
+        if self.left == 0 and 1 - float(obs[L.time_left]) < self.latest and float(obs[L.ratio]) > self.accept \
+                and self.settled(obs):
+            self.left, self.shakes = self.burst, self.shakes + 1
+        if self.left > 0:
+            self.left -= 1
+            if self.rng.random() < self.rate:
+                large = self.rng.random() < self.large
+                action[0], action[1] = 1.0, free_entry(t, obs, self.rng, t.r_large if large else t.r_small)
+                action[2] = 1.0 if large else -1.0
+        return action
 
 
 def episode(env: Any, policy: Any, seed: int, options: dict | None = None,

@@ -1,5 +1,5 @@
 """examples/train_perturber.py trains, evaluates and writes its results (smoke runs of a few hundred steps):
-CMA-ES over a Lane policy (core dependencies only) and stable-baselines3 PPO (the ``rl`` extra)."""
+CMA-ES over a Lane or a Hopper policy (core dependencies only) and stable-baselines3 PPO (the ``rl`` extra)."""
 
 from __future__ import annotations
 
@@ -37,8 +37,17 @@ def test_cmaes_smoke(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     verdict = run_example(tmp_path, monkeypatch, "--objective", "collision")
     assert verdict["algo"] == "cmaes" and verdict["objective"] == "collision" and verdict["generations"] >= 2
     theta = json.loads((tmp_path / "policy.json").read_text())
+    assert theta == verdict["theta"] and theta.pop("family") == "lane"
     assert set(theta) == {"border", "height", "speed", "offset", "size", "enter", "late"}
-    assert theta == verdict["theta"] and any(v != 0 for v in theta.values())  # the search moved from zeros
+    assert any(v != 0 for v in theta.values())  # the search moved from zeros
+
+
+def test_cmaes_smoke_of_the_hopper_family(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    verdict = run_example(tmp_path, monkeypatch, "--objective", "coverage", "--family", "hopper")
+    theta = json.loads((tmp_path / "policy.json").read_text())
+    assert verdict["family"] == theta.pop("family") == "hopper"
+    assert set(theta) == {"accept", "settle", "burst", "rate", "large", "latest"}
+    assert any(v != 0 for v in theta.values())
 
 
 def test_ppo_smoke(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
@@ -57,3 +66,21 @@ def test_cmaes_smoke_with_the_rehearsing_perturber(tmp_path: Path, monkeypatch: 
     assert len(mine) == 1 and mine[0]["played"] in names  # the trained policy, one draw of (iii)-(vi), or nothing
     text = (tmp_path / "comparison.md").read_text()
     assert "differences are rehearsal - policy" in text and "the rehearsal played:" in text
+
+
+def test_the_trained_hopper_plays_in_each_evaluation_env(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A Hopper asks its env's task where an entry fits: the example makes the trained one again for each env it
+    plays in (it was made with a training env that never ran an episode)."""
+    import gymnasium
+
+    from covmj.envs.baselines import Hopper
+
+    spec = importlib.util.spec_from_file_location("train_perturber", EXAMPLE)
+    example = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(example)
+    kwargs = {"physics": "kinematic", "objective": "coverage", "episode_seconds": 6.0, "perturb_seconds": 6.0,
+              "max_episode_steps": -1}
+    shaking = Hopper(gymnasium.make(example.ENV_ID, **kwargs), (-3, 0, 0, 40, 0, 0))  # shakes at once, every step
+    monkeypatch.setattr(example, "_TRAINED", shaking)
+    rows = {r["policy"]: r for r in example._evaluate((kwargs, 0))}
+    assert rows["trained"]["final_ratio"] != rows["nothing"]["final_ratio"]
