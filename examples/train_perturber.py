@@ -305,16 +305,22 @@ REHEARSED = "rehearsal"
 def rehearsal(env: Any, trained: Any, draws: int, rehearsals: int) -> Rehearsal:
     """The rehearsing perturber: the trained policy (a ``Lane``'s or ``Hopper``'s numbers) and ``draws`` programs
     of each of the paper's obstacle processes, rehearsed on a kinematic copy of ``env``."""
-    searched = isinstance(trained, tuple(FAMILIES.values()))
-    extra = [partial(type(trained), theta=trained.theta)] if searched else []
-    return Rehearsal.paper_programs(env, draws, extra=extra, extra_names=["trained"] if searched else [],
+    make = maker_of(trained)
+    return Rehearsal.paper_programs(env, draws, extra=[make] if make else [], extra_names=["trained"] if make else [],
                                     rehearsals=rehearsals)
+
+
+def maker_of(trained: Any) -> Callable | None:
+    """``env -> policy`` making the trained policy again with its numbers when it is of one of the ``FAMILIES``
+    (a PPO policy: None)."""
+    return partial(type(trained), theta=trained.theta) if isinstance(trained, tuple(FAMILIES.values())) else None
 
 
 def acting_in(env: Any, trained: Any) -> Any:
     """The trained policy made for ``env``: a ``Hopper`` asks the task of the env it was made with where an entry
     fits, so the one trained (made with a training env) is made again, with its numbers, for each env it plays."""
-    return type(trained)(env, trained.theta) if isinstance(trained, tuple(FAMILIES.values())) else trained
+    make = maker_of(trained)
+    return trained if make is None else make(env)
 
 
 def judged(args: argparse.Namespace) -> str:

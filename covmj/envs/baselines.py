@@ -21,6 +21,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from covmj.envs import _common
 from covmj.envs.perturbation import NOISE_RANGE, obstacle_team, paper_scenario
 from covmj.scenario import agent_radius
 
@@ -56,10 +57,9 @@ class PaperCase:
         cases = paper_cases()
         if case not in cases:
             raise ValueError(f"case: expected one of {', '.join(cases)}, got {case!r}")
-        if stop_time is not None and not (np.isfinite(stop_time) and stop_time > 0):
-            raise ValueError(f"stop_time: expected None or a positive number of seconds, got {stop_time!r}")
         self.task = env.unwrapped.task
-        self.params = cases[case] if stop_time is None else replace(cases[case], stop_time=float(stop_time))
+        self.params = cases[case] if stop_time is None else replace(cases[case],
+                                                                    stop_time=_common.positive(stop_time, "stop_time"))
         self.case = case
         self.reset(seed)
 
@@ -85,11 +85,10 @@ class PaperCase:
 
 
 
-def free_entry(task: Any, obs: np.ndarray, rng: np.random.Generator, radius: float) -> float:
-    """A random entry (in [-1, 1]) from ``rng`` clear of the others, as the scenario's stream draws it: in
-    Perturbation-v0 clear of the obstacles still entering (the observation's), in v1 of every entry scheduled (its
-    ``case_schedule`` rule, ``entry_fits``)."""
-    t = task
+def free_entry(t: Any, obs: np.ndarray, rng: np.random.Generator, radius: float) -> float:
+    """A random entry (in [-1, 1]) from ``rng`` clear of the others for the env task ``t``, as the scenario's
+    stream draws it: in Perturbation-v0 clear of the obstacles still entering (the observation's), in v1 of every
+    entry scheduled (its ``case_schedule`` rule, ``entry_fits``)."""
     if hasattr(t, "entry_fits"):
         clear: Callable[[float], bool] = lambda u: t.entry_fits(u, radius)  # noqa: E731
     else:

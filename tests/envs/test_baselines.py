@@ -92,8 +92,9 @@ def test_a_case_kept_up_longer_sends_its_obstacles_until_the_new_stop_time() -> 
             if info["obstacle_entered"]:
                 times.append(info["time"] - 1.0)  # entered at the step's start
         assert max(times) == pytest.approx(last) and len(times) >= 10
-    with pytest.raises(ValueError, match="stop_time: expected None or a positive number"):
-        PaperCase(env, "iv", stop_time=-1.0)
+    for bad in (-1.0, "20", float("nan")):
+        with pytest.raises(ValueError, match="stop_time: expected a number > 0"):
+            PaperCase(env, "iv", stop_time=bad)
 
 
 def test_hopper_maps_its_numbers_onto_their_ranges() -> None:
