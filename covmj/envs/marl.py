@@ -14,6 +14,7 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
+from covmj import checks
 from covmj.envs import _common
 from covmj.envs.coverage import CoverageTask
 from covmj.render.camera import TopCamera
@@ -37,8 +38,7 @@ class CoverageParallelEnv(_common.TaskEnv, ParallelEnv):
                  overrides: Mapping[str, Any] | None = None, render_mode: str | None = None,
                  width: int = 640, height: int = 360) -> None:
         self._remember(locals())
-        if isinstance(neighbours, bool) or not isinstance(neighbours, (int, np.integer)) or neighbours < 0:
-            raise ValueError(f"neighbours: expected an integer >= 0, got {neighbours!r}")
+        neighbours = checks.integer(neighbours, "neighbours", low=0)
         self.render_mode = _common.check_render_mode(render_mode)
         self.task = CoverageTask(scenario=scenario, case=case, team=team, episode_seconds=episode_seconds,
                                  decision_period=decision_period, avoidance=avoidance,

@@ -76,8 +76,7 @@ class PerturbationTask:
         sensing_noise = _common.non_negative(sensing_noise, "sensing_noise")
         if not lo <= sensing_noise <= hi:
             raise ValueError(f"sensing_noise: expected a level in [{lo:g}, {hi:g}] m, got {sensing_noise:g}")
-        if isinstance(size_levels, bool) or not isinstance(size_levels, (int, np.integer)) or size_levels < 1:
-            raise ValueError(f"size_levels: expected an integer >= 1, got {size_levels!r}")
+        size_levels = checks.integer(size_levels, "size_levels", low=1)
         self.collision_penalty = _common.non_negative(collision_penalty, "collision_penalty")
         self.control_noise, self.sensing_noise = control_noise, sensing_noise
 

@@ -98,8 +98,7 @@ class PerturbationV1Task:
             raise ValueError(f"physics: expected one of {PLANTS}, got {physics!r}")
         if robots not in ROBOT_MODELS:
             raise ValueError(f"robots: expected one of {ROBOT_MODELS}, got {robots!r}")
-        if isinstance(size_levels, bool) or not isinstance(size_levels, (int, np.integer)) or size_levels < 1:
-            raise ValueError(f"size_levels: expected an integer >= 1, got {size_levels!r}")
+        size_levels = checks.integer(size_levels, "size_levels", low=1)
         self.objective, self.physics, self.robots = objective, physics, robots
         self.episode_seconds = _common.positive(episode_seconds, "episode_seconds")
         self.sensing_noise = self._noise(sensing_noise, "sensing_noise")

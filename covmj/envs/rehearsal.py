@@ -30,6 +30,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from covmj import checks
 from covmj.envs.baselines import DoNothing, PaperCase, episode, paper_cases
 from covmj.envs.perturbation import NOISE_RANGE
 
@@ -61,8 +62,7 @@ class Rehearsal:
             raise ValueError(f"Rehearsal: expected a covmj/Perturbation-v1 env, got {type(base).__name__}")
         if not candidates:
             raise ValueError("Rehearsal candidates: expected at least one policy")
-        if isinstance(rehearsals, bool) or not isinstance(rehearsals, (int, np.integer)) or rehearsals < 1:
-            raise ValueError(f"Rehearsal rehearsals: expected an integer >= 1, got {rehearsals!r}")
+        rehearsals = checks.integer(rehearsals, "Rehearsal rehearsals", low=1)
         if not np.isfinite(margin):
             raise ValueError(f"Rehearsal margin: expected a finite number, got {margin!r}")
         names = [f"candidate {k}" for k in range(len(candidates))] if names is None else [str(n) for n in names]
@@ -84,8 +84,7 @@ class Rehearsal:
         """A rehearsal among the paper's obstacle processes, cases (iii)-(vi) (their rate, size, 0-20 s), ``draws``
         programs of each (entry x from the candidate's own generator; named "(iv) #k"), and the ``extra`` makers
         first (named ``extra_names``, default "extra k")."""
-        if isinstance(draws, bool) or not isinstance(draws, (int, np.integer)) or draws < 1:
-            raise ValueError(f"Rehearsal draws: expected an integer >= 1, got {draws!r}")
+        draws = checks.integer(draws, "Rehearsal draws", low=1)
         cases = [c for c in PROGRAM_CASES if c in paper_cases()]
         order = [case for _ in range(int(draws)) for case in cases]
         names = [f"extra {k}" for k in range(len(extra))] if extra_names is None else list(extra_names)
