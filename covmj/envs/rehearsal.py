@@ -63,14 +63,12 @@ class Rehearsal:
         if not candidates:
             raise ValueError("Rehearsal candidates: expected at least one policy")
         rehearsals = checks.integer(rehearsals, "Rehearsal rehearsals", low=1)
-        if not np.isfinite(margin):
-            raise ValueError(f"Rehearsal margin: expected a finite number, got {margin!r}")
         names = [f"candidate {k}" for k in range(len(candidates))] if names is None else [str(n) for n in names]
         if len(names) != len(candidates):
             raise ValueError(f"Rehearsal names: expected one per candidate ({len(candidates)}), got {len(names)}")
         self.names = names
         self.task = base.task
-        self.rehearsals, self.margin = int(rehearsals), float(margin)
+        self.rehearsals, self.margin = rehearsals, checks.finite(margin, "Rehearsal margin")
         model_args = {**base.get_state()["init"], "physics": "kinematic", "render_mode": None}
         self.model = PerturbationV1Env(**model_args)
         self.candidates = [make(env) for make in candidates]  # played in the episode

@@ -84,6 +84,7 @@ def test_paper_programs_are_draws_of_the_obstacle_cases_after_the_extras() -> No
     ({"candidates": []}, "expected at least one policy"),
     ({"rehearsals": 0}, "rehearsals: expected an integer >= 1"),
     ({"margin": float("nan")}, "margin: expected a finite number"),
+    ({"margin": "0.1"}, "margin: expected a number, got"),
     ({"names": ["a", "b"]}, "names: expected one per candidate"),
 ])
 def test_bad_arguments_are_one_line_errors(kwargs: dict, message: str) -> None:
